@@ -1,0 +1,1 @@
+//! Cohort data, error metrics and error models (see issue 4).

@@ -1,0 +1,287 @@
+//! The article's training cycle (DESIGN.md §4.2) and its simulation.
+//!
+//! θ₁(t) = θ₁₀ + n·sin(2πt/T) about the horizontal thigh (θ₁₀ = 0), n the hip swing amplitude;
+//! the crank turns uniformly, one revolution per cycle: φ(t) = φ₀ ± 2πt/T. "N samples" means N
+//! steps of T/N, i.e. N + 1 points including both ends (the article: 50 steps → 51 points).
+
+use crate::error::{check_positive, ClosureFailure, ModelError, Result};
+use crate::kinematics::{
+    close_loop, joint_motion, segment_derivatives, InputMotion, JointMotion, Linkage, Pose,
+    SegmentDerivatives,
+};
+use std::f64::consts::TAU;
+
+/// Largest hip swing amplitude the model accepts [deg] (the clinical cap is elsewhere and lower).
+pub const MAX_AMPLITUDE_DEG: f64 = 45.0;
+
+/// Cycle inputs in clinical units.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CycleParams {
+    /// Hip swing amplitude n [deg]; must be in (0, 45]. Default 10 (the article's Fig. 6).
+    pub n_deg: f64,
+    /// Cycle period T [s]; must be in (0, 600]. Default 5.
+    pub period_s: f64,
+    /// Number of steps N (N + 1 points); must be in [1, 1000000]. Default 50.
+    pub samples: usize,
+}
+
+impl Default for CycleParams {
+    fn default() -> Self {
+        CycleParams {
+            n_deg: 10.0,
+            period_s: 5.0,
+            samples: 50,
+        }
+    }
+}
+
+impl CycleParams {
+    /// Validates every field and builds the cycle.
+    pub fn build(&self) -> Result<Cycle> {
+        let n = check_positive("n", self.n_deg, MAX_AMPLITUDE_DEG)?;
+        let period_s = check_positive("period_s", self.period_s, 600.0)?;
+        if !(1..=1_000_000).contains(&self.samples) {
+            return Err(ModelError::OutOfRange {
+                field: "samples",
+                value: self.samples as f64,
+                allowed: "must be a whole number in [1, 1000000]".to_string(),
+            });
+        }
+        Ok(Cycle {
+            amplitude_rad: n.to_radians(),
+            period_s,
+            steps: self.samples,
+        })
+    }
+}
+
+/// A validated cycle in SI units.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Cycle {
+    /// Hip swing amplitude n [rad].
+    pub amplitude_rad: f64,
+    /// Period T [s].
+    pub period_s: f64,
+    /// Steps N; the cycle is sampled at N + 1 points tₖ = kT/N.
+    pub steps: usize,
+}
+
+impl Cycle {
+    /// The input motion at time `t` [s]: thigh sinusoid and uniform crank, with derivatives.
+    pub fn input(&self, link: &Linkage, t: f64) -> InputMotion {
+        let w = TAU / self.period_s;
+        let (s, c) = (w * t).sin_cos();
+        let n = self.amplitude_rad;
+        let wc = link.crank_sign * w;
+        InputMotion {
+            thigh: [n * s, n * w * c, -n * w * w * s, -n * w * w * w * c],
+            crank: [link.crank_phase + wc * t, wc, 0.0, 0.0],
+        }
+    }
+
+    /// Time of point `k` of the N + 1 sample points [s].
+    pub fn time(&self, k: usize) -> f64 {
+        self.period_s * k as f64 / self.steps as f64
+    }
+}
+
+/// The state of the loop at one instant of the cycle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sample {
+    /// Time [s].
+    pub t_s: f64,
+    /// The closed pose.
+    pub pose: Pose,
+    /// Segment rates, accelerations and jerks.
+    pub segments: SegmentDerivatives,
+    /// Clinical joint angles and derivatives.
+    pub joints: JointMotion,
+}
+
+/// Evaluates the cycle at time `t`; the error says where it failed to close.
+pub fn sample_at(link: &Linkage, cycle: &Cycle, t: f64) -> std::result::Result<Sample, f64> {
+    let input = cycle.input(link, t);
+    let pose = close_loop(link, input.thigh[0], input.crank[0]).map_err(|e| e.knee_pedal_m)?;
+    let segments = segment_derivatives(link, &pose, &input);
+    let joints = joint_motion(&pose, &segments);
+    Ok(Sample {
+        t_s: t,
+        pose,
+        segments,
+        joints,
+    })
+}
+
+fn closure_failure(link: &Linkage, cycle: &Cycle, t: f64, knee_pedal_m: f64) -> ModelError {
+    let (lo, hi) = link.closable_interval();
+    let crank = cycle.input(link, t).crank[0];
+    ModelError::Closure(ClosureFailure {
+        t_s: t,
+        crank_deg: crate::kinematics::wrap(crank).to_degrees(),
+        knee_pedal_mm: knee_pedal_m * 1000.0,
+        allowed_mm: (lo * 1000.0, hi * 1000.0),
+        closing_distances_mm: None,
+    })
+}
+
+/// Simulates the N + 1 sample points of the cycle into `out` (cleared first).
+pub fn simulate_into(link: &Linkage, cycle: &Cycle, out: &mut Vec<Sample>) -> Result<()> {
+    out.clear();
+    out.reserve(cycle.steps + 1);
+    for k in 0..=cycle.steps {
+        let t = cycle.time(k);
+        let s = sample_at(link, cycle, t).map_err(|l| closure_failure(link, cycle, t, l))?;
+        out.push(s);
+    }
+    Ok(())
+}
+
+/// Simulates the N + 1 sample points of the cycle.
+pub fn simulate(link: &Linkage, cycle: &Cycle) -> Result<Vec<Sample>> {
+    let mut out = Vec::new();
+    simulate_into(link, cycle, &mut out)?;
+    Ok(out)
+}
+
+/// Minimum and maximum of the three clinical joint angles [rad], index with HIP, KNEE, ANKLE.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Ranges {
+    /// Smallest angle of each joint [rad].
+    pub min: [f64; 3],
+    /// Largest angle of each joint [rad].
+    pub max: [f64; 3],
+}
+
+impl Ranges {
+    fn empty() -> Ranges {
+        Ranges {
+            min: [f64::INFINITY; 3],
+            max: [f64::NEG_INFINITY; 3],
+        }
+    }
+
+    fn include(&mut self, j: &JointMotion) {
+        for i in 0..3 {
+            self.min[i] = self.min[i].min(j.angle[i]);
+            self.max[i] = self.max[i].max(j.angle[i]);
+        }
+    }
+}
+
+/// The ranges as sampled at the N + 1 points (the article's reporting convention).
+pub fn sampled_ranges(samples: &[Sample]) -> Ranges {
+    let mut r = Ranges::empty();
+    for s in samples {
+        r.include(&s.joints);
+    }
+    r
+}
+
+/// Points of the grid that brackets the true extremes before they are refined.
+const EXTREMA_GRID: usize = 720;
+
+/// The true (continuous) extremes over the cycle: each sign change of a joint's rate on a
+/// fine grid is refined by bisection to 1e-12 of the period.
+pub fn continuous_ranges(link: &Linkage, cycle: &Cycle) -> Result<Ranges> {
+    let at = |t: f64| sample_at(link, cycle, t).map_err(|l| closure_failure(link, cycle, t, l));
+    let dt = cycle.period_s / EXTREMA_GRID as f64;
+    let mut r = Ranges::empty();
+    let mut prev = at(0.0)?;
+    r.include(&prev.joints);
+    for k in 1..=EXTREMA_GRID {
+        let next = at(k as f64 * dt)?;
+        r.include(&next.joints);
+        for j in 0..3 {
+            let (r0, r1) = (prev.joints.rate[j], next.joints.rate[j]);
+            if r0 == 0.0 || r0.signum() == r1.signum() {
+                continue;
+            }
+            let (mut lo, mut hi) = (prev.t_s, next.t_s);
+            while hi - lo > 1e-12 * cycle.period_s {
+                let mid = 0.5 * (lo + hi);
+                if at(mid)?.joints.rate[j].signum() == r0.signum() {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            let a = at(0.5 * (lo + hi))?.joints.angle[j];
+            r.min[j] = r.min[j].min(a);
+            r.max[j] = r.max[j].max(a);
+        }
+        prev = next;
+    }
+    Ok(r)
+}
+
+/// The interval of man-machine distances within `travel` [m] over which the whole cycle closes,
+/// scanned at 1 mm (and sampled at the cycle's points). `None` when no distance closes.
+pub fn closing_distances(link: &Linkage, cycle: &Cycle, travel: (f64, f64)) -> Option<(f64, f64)> {
+    let steps = ((travel.1 - travel.0) * 1000.0).round().max(1.0) as usize;
+    let closes = |d: f64| {
+        let l = Linkage {
+            crank_axis: nalgebra::Vector2::new(d, link.crank_axis.y),
+            ..*link
+        };
+        (0..=cycle.steps.max(50)).all(|k| {
+            let t = cycle.period_s * k as f64 / cycle.steps.max(50) as f64;
+            let input = cycle.input(&l, t);
+            close_loop(&l, input.thigh[0], input.crank[0]).is_ok()
+        })
+    };
+    let ok: Vec<f64> = (0..=steps)
+        .map(|i| travel.0 + (travel.1 - travel.0) * i as f64 / steps as f64)
+        .filter(|&d| closes(d))
+        .collect();
+    Some((*ok.first()?, *ok.last()?))
+}
+
+/// [`simulate`], but a closure failure also names the distances in `travel` [m] that would close.
+pub fn simulate_checked(link: &Linkage, cycle: &Cycle, travel: (f64, f64)) -> Result<Vec<Sample>> {
+    simulate(link, cycle).map_err(|e| match e {
+        ModelError::Closure(mut f) => {
+            f.closing_distances_mm =
+                closing_distances(link, cycle, travel).map(|(a, b)| (a * 1000.0, b * 1000.0));
+            ModelError::Closure(f)
+        }
+        other => other,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::device::Device;
+    use crate::kinematics::{HIP, KNEE};
+    use crate::subject::Subject;
+
+    #[test]
+    fn fifty_steps_give_51_points_and_the_article_hip_range() {
+        let link = Linkage::new(&Subject::reference(), &Device::reference());
+        let cycle = CycleParams::default().build().unwrap();
+        let s = simulate(&link, &cycle).unwrap();
+        assert_eq!(s.len(), 51);
+        let r = sampled_ranges(&s);
+        assert!((r.min[HIP].to_degrees() - 80.02).abs() < 0.005);
+        assert!((r.max[HIP].to_degrees() - 99.98).abs() < 0.005);
+        let c = continuous_ranges(&link, &cycle).unwrap();
+        assert!((c.min[HIP].to_degrees() - 80.0).abs() < 1e-9);
+        assert!((c.max[HIP].to_degrees() - 100.0).abs() < 1e-9);
+        assert!(c.min[KNEE] <= r.min[KNEE] && c.max[KNEE] >= r.max[KNEE]);
+    }
+
+    #[test]
+    fn bad_cycle_parameters_are_refused() {
+        let p = CycleParams::default();
+        let e = CycleParams { n_deg: 0.0, ..p }.build().unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "n = 0 is not allowed: must be a finite number in (0, 45]"
+        );
+        let e = CycleParams { samples: 0, ..p }.build().unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "samples = 0 is not allowed: must be a whole number in [1, 1000000]"
+        );
+    }
+}

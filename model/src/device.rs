@@ -1,0 +1,187 @@
+//! The pedal trainer: where its crank axis sits relative to the hip, and the crank itself.
+//!
+//! The article gives the crank length (131 mm) but neither the man-machine distance d, nor the
+//! crank height h, nor the crank phase; the embedded reference device is the geometry that
+//! `rehabplan calibrate` fitted to the article's Fig. 6 ranges (DESIGN.md §4.4). It is stored
+//! as data with its provenance in `data/reference_device.json`.
+
+use serde::Deserialize;
+
+use crate::error::{check_range, ModelError, Result};
+
+/// The embedded reference device, as data (calibrated; see its `provenance` field).
+pub const REFERENCE_DEVICE_JSON: &str = include_str!("../data/reference_device.json");
+
+/// Sense of the crank's uniform rotation, seen with x forward and y up.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CrankDirection {
+    /// Counter-clockwise (the article's "counterclockwise"): the crank angle grows.
+    Ccw,
+    /// Clockwise: the crank angle falls.
+    Cw,
+}
+
+impl CrankDirection {
+    /// +1 for counter-clockwise, −1 for clockwise.
+    pub fn sign(self) -> f64 {
+        match self {
+            CrankDirection::Ccw => 1.0,
+            CrankDirection::Cw => -1.0,
+        }
+    }
+
+    /// Stable word for reports and JSON.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            CrankDirection::Ccw => "ccw",
+            CrankDirection::Cw => "cw",
+        }
+    }
+}
+
+impl std::str::FromStr for CrankDirection {
+    type Err = ModelError;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "ccw" => Ok(CrankDirection::Ccw),
+            "cw" => Ok(CrankDirection::Cw),
+            _ => Err(ModelError::Invalid {
+                field: "crank_direction",
+                value: s.to_string(),
+                allowed: "must be ccw or cw".to_string(),
+            }),
+        }
+    }
+}
+
+/// Device inputs in clinical units. `Default` is the embedded reference device.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+pub struct DeviceParams {
+    /// Man-machine distance: crank axis ahead of the hip [mm]; must lie in the travel.
+    pub distance_mm: f64,
+    /// Crank axis height relative to the hip (negative = below) [mm]; must be in [-1000, 1000].
+    pub crank_height_mm: f64,
+    /// Crank length, axis to pedal joint [mm]; must be in [50, 300]. Article: 131.
+    pub crank_mm: f64,
+    /// Crank angle from +x at the start of the cycle [deg]; must be in [-360, 360].
+    pub crank_phase_deg: f64,
+    /// Sense of the crank rotation.
+    pub crank_direction: CrankDirection,
+    /// Smallest man-machine distance the seat travel allows [mm]; must be in [100, 2000].
+    pub travel_min_mm: f64,
+    /// Largest man-machine distance the seat travel allows [mm]; must be in [100, 2000].
+    pub travel_max_mm: f64,
+}
+
+#[derive(Deserialize)]
+struct StoredDevice {
+    #[serde(flatten)]
+    params: DeviceParams,
+    #[allow(dead_code)]
+    provenance: serde_json::Value,
+}
+
+impl Default for DeviceParams {
+    fn default() -> Self {
+        let stored: StoredDevice =
+            serde_json::from_str(REFERENCE_DEVICE_JSON).expect("embedded device data is valid");
+        stored.params
+    }
+}
+
+impl DeviceParams {
+    /// Validates every field and builds the device.
+    pub fn build(&self) -> Result<Device> {
+        let travel_min = check_range("distance_min_mm", self.travel_min_mm, 100.0, 2000.0)?;
+        let travel_max = check_range("distance_max_mm", self.travel_max_mm, 100.0, 2000.0)?;
+        if travel_min >= travel_max {
+            return Err(ModelError::OutOfRange {
+                field: "distance_max_mm",
+                value: travel_max,
+                allowed: format!("must be greater than distance_min_mm = {travel_min}"),
+            });
+        }
+        let distance = check_range("distance_mm", self.distance_mm, travel_min, travel_max)?;
+        Ok(Device {
+            distance_m: distance / 1000.0,
+            crank_height_m: check_range("crank_height_mm", self.crank_height_mm, -1000.0, 1000.0)?
+                / 1000.0,
+            crank_m: check_range("crank_mm", self.crank_mm, 50.0, 300.0)? / 1000.0,
+            crank_phase_rad: check_range("crank_phase_deg", self.crank_phase_deg, -360.0, 360.0)?
+                .to_radians(),
+            direction: self.crank_direction,
+            travel_m: (travel_min / 1000.0, travel_max / 1000.0),
+        })
+    }
+}
+
+/// A validated device in SI units. Build it with [`DeviceParams::build`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Device {
+    /// Man-machine distance d: crank axis x relative to the hip [m].
+    pub distance_m: f64,
+    /// Crank height h: crank axis y relative to the hip [m].
+    pub crank_height_m: f64,
+    /// Crank length a4 [m].
+    pub crank_m: f64,
+    /// Crank angle at t = 0 [rad].
+    pub crank_phase_rad: f64,
+    /// Sense of the crank rotation.
+    pub direction: CrankDirection,
+    /// Seat travel: the range of d the device allows [m].
+    pub travel_m: (f64, f64),
+}
+
+impl Device {
+    /// The embedded reference (calibrated) device.
+    pub fn reference() -> Device {
+        DeviceParams::default()
+            .build()
+            .expect("the embedded device is valid")
+    }
+
+    /// The same device moved to man-machine distance `distance_m` [m] (not checked against the travel).
+    pub fn at_distance(&self, distance_m: f64) -> Device {
+        Device {
+            distance_m,
+            ..*self
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reference_device_is_valid_and_in_travel() {
+        let d = Device::reference();
+        assert!(d.travel_m.0 <= d.distance_m && d.distance_m <= d.travel_m.1);
+        assert!((d.crank_m - 0.131).abs() < 1e-12);
+        assert!((d.travel_m.0 - 0.4).abs() < 1e-12 && (d.travel_m.1 - 0.9).abs() < 1e-12);
+    }
+
+    #[test]
+    fn unknown_direction_is_refused() {
+        let err = "up".parse::<CrankDirection>().unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "crank_direction = \"up\" is not allowed: must be ccw or cw"
+        );
+    }
+
+    #[test]
+    fn distance_outside_travel_is_refused() {
+        let err = DeviceParams {
+            distance_mm: 1000.0,
+            ..DeviceParams::default()
+        }
+        .build()
+        .unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "distance_mm = 1000 is not allowed: must be a finite number in [400, 900]"
+        );
+    }
+}
