@@ -59,7 +59,10 @@ impl fmt::Display for ClosureFailure {
             self.crank_deg, self.t_s, self.knee_pedal_mm, self.allowed_mm.0, self.allowed_mm.1
         )?;
         match self.closing_distances_mm {
-            Some((lo, hi)) => write!(f, "; distance_mm in [{lo:.0}, {hi:.0}] would close the loop"),
+            Some((lo, hi)) => write!(
+                f,
+                "; distance_mm in [{lo:.0}, {hi:.0}] would close the loop"
+            ),
             None => write!(f, "; no distance_mm in the device travel closes the loop"),
         }
     }

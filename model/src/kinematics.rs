@@ -54,7 +54,12 @@ impl Linkage {
     /// The loop a subject forms with a device (knee-up branch).
     pub fn new(subject: &Subject, device: &Device) -> Linkage {
         Linkage {
-            lengths: [subject.thigh_m, subject.shank_m, subject.foot_m, device.crank_m],
+            lengths: [
+                subject.thigh_m,
+                subject.shank_m,
+                subject.foot_m,
+                device.crank_m,
+            ],
             crank_axis: Vector2::new(device.distance_m, device.crank_height_m),
             crank_phase: device.crank_phase_rad,
             crank_sign: device.direction.sign(),

@@ -1,0 +1,141 @@
+//! `rehabplan calibrate`: fit the unknown device geometry to observed joint ranges.
+
+use std::process::ExitCode;
+
+use clap::Args;
+use rehabplan_model::calibration::{calibrate, CalibrationSettings, RangeTarget};
+use rehabplan_model::{DeviceParams, ModelError};
+use serde_json::json;
+
+use super::args::{CycleArgs, SubjectArgs};
+use super::simulate::ranges_json;
+
+/// Flags of `rehabplan calibrate`. Defaults: the article's Fig. 6 at n = 10, T = 5 s, 50 steps.
+#[derive(Debug, Args)]
+pub struct CalibrateArgs {
+    #[command(flatten)]
+    subject: SubjectArgs,
+    #[command(flatten)]
+    cycle: CycleArgs,
+    /// Crank length [mm] (default 131).
+    #[arg(long, value_name = "MM", allow_negative_numbers = true)]
+    crank_mm: Option<f64>,
+    /// Sense of the crank rotation: ccw or cw (default ccw).
+    #[arg(long, value_name = "ccw|cw")]
+    crank_direction: Option<String>,
+    /// Target knee range "MIN:MAX" [deg] (default 62.62:109.05, Fig. 6).
+    #[arg(long, value_name = "MIN:MAX")]
+    knee_deg: Option<String>,
+    /// Target ankle range "MIN:MAX" [deg] (default 51.24:101.47, Fig. 6).
+    #[arg(long, value_name = "MIN:MAX")]
+    ankle_deg: Option<String>,
+    /// Number of starts (default 12), 1–200.
+    #[arg(long, value_name = "N")]
+    starts: Option<usize>,
+    /// Print one JSON document instead of the table.
+    #[arg(long)]
+    json: bool,
+}
+
+fn range(
+    field: &'static str,
+    text: &Option<String>,
+    default: (f64, f64),
+) -> Result<(f64, f64), ModelError> {
+    let Some(text) = text else { return Ok(default) };
+    let bad = || ModelError::Invalid {
+        field,
+        value: text.clone(),
+        allowed: "must be MIN:MAX in degrees with 0 < MIN < MAX < 180".to_string(),
+    };
+    let (a, b) = text.split_once(':').ok_or_else(bad)?;
+    let (a, b): (f64, f64) = (
+        a.trim().parse().map_err(|_| bad())?,
+        b.trim().parse().map_err(|_| bad())?,
+    );
+    if a.is_finite() && b.is_finite() && 0.0 < a && a < b && b < 180.0 {
+        Ok((a, b))
+    } else {
+        Err(bad())
+    }
+}
+
+/// Runs `calibrate`.
+pub fn run(a: &CalibrateArgs, out: &mut String) -> anyhow::Result<ExitCode> {
+    let subject = a.subject.params().build()?;
+    let cycle = a.cycle.params().build()?;
+    let d = RangeTarget::default();
+    let target = RangeTarget {
+        knee_deg: range("knee_deg", &a.knee_deg, d.knee_deg)?,
+        ankle_deg: range("ankle_deg", &a.ankle_deg, d.ankle_deg)?,
+    };
+    let mut base = DeviceParams::default();
+    if let Some(c) = a.crank_mm {
+        base.crank_mm = c;
+    }
+    let mut settings = CalibrationSettings::default();
+    if let Some(dir) = &a.crank_direction {
+        settings.direction = dir.parse()?;
+    }
+    if let Some(n) = a.starts {
+        if !(1..=200).contains(&n) {
+            return Err(ModelError::OutOfRange {
+                field: "starts",
+                value: n as f64,
+                allowed: "must be a whole number in [1, 200]".to_string(),
+            }
+            .into());
+        }
+        settings.starts = n;
+    }
+    // validate the crank before the search
+    DeviceParams { ..base }.build()?;
+    let r = calibrate(&subject, &base, &cycle, &target, &settings)?;
+    let dev = &r.device;
+    if a.json {
+        let doc = json!({
+            "distance_mm": dev.distance_mm,
+            "crank_height_mm": dev.crank_height_mm,
+            "crank_phase_deg": dev.crank_phase_deg,
+            "crank_direction": dev.crank_direction.as_str(),
+            "max_residual_deg": r.best.max_residual(),
+            "residuals_deg": {
+                "knee_min": r.best.residuals_deg[0], "knee_max": r.best.residuals_deg[1],
+                "ankle_min": r.best.residuals_deg[2], "ankle_max": r.best.residuals_deg[3],
+            },
+            "condition_number": r.condition_number,
+            "solutions_found": r.solutions_found,
+            "starts": r.solutions.len(),
+            "ranges": ranges_json(&r.ranges),
+        });
+        say!(out, "{}", serde_json::to_string_pretty(&doc)?);
+    } else {
+        say!(out, "calibrated geometry ({} starts)", r.solutions.len());
+        say!(out, "  distance_mm      {:>9.2}", dev.distance_mm);
+        say!(out, "  crank_height_mm  {:>9.2}", dev.crank_height_mm);
+        say!(out, "  crank_phase_deg  {:>9.3}", dev.crank_phase_deg);
+        say!(
+            out,
+            "  crank_direction  {:>9}",
+            dev.crank_direction.as_str()
+        );
+        say!(out, "residuals [deg] (simulated - target)");
+        let names = ["knee min", "knee max", "ankle min", "ankle max"];
+        for (n, v) in names.iter().zip(r.best.residuals_deg) {
+            say!(out, "  {n:<10} {v:>+8.3}");
+        }
+        say!(out, "max residual     {:.3} deg", r.best.max_residual());
+        say!(
+            out,
+            "condition number {:.2} (residual Jacobian, 4 x 3)",
+            r.condition_number
+        );
+        say!(
+            out,
+            "solutions found  {} distinct within {} deg",
+            r.solutions_found,
+            settings.tolerance_deg
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,123 @@
+//! The command line: raw flags → domain requests → reports. The libraries never see clap types.
+
+/// Appends one formatted line to a `String` report (writing to a `String` cannot fail).
+macro_rules! say {
+    ($out:expr) => {{
+        $out.push('\n');
+    }};
+    ($out:expr, $($fmt:tt)*) => {{
+        use std::fmt::Write as _;
+        let _ = writeln!($out, $($fmt)*);
+    }};
+}
+
+mod args;
+mod calibrate;
+mod fit;
+mod output;
+mod simulate;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Input the user gave that cannot be used (exit code 2). The message names field, value, range.
+#[derive(Debug)]
+pub struct BadInput(pub String);
+
+impl std::fmt::Display for BadInput {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for BadInput {}
+
+/// Personalised plans for active lower-limb training on a seated pedal trainer.
+#[derive(Debug, Parser)]
+#[command(name = "rehabplan", version, about, propagate_version = true)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Simulate the training cycle of one subject on one device geometry.
+    Simulate(simulate::SimulateArgs),
+    /// Fit the unknown device geometry (distance, crank height, crank phase) to joint ranges.
+    Calibrate(calibrate::CalibrateArgs),
+    /// Fit the error models to cohort data (batch job; default: the article's cohort).
+    Fit(fit::FitArgs),
+}
+
+/// Parses the command line; usage errors print one line and give exit code 2.
+pub fn parse() -> Result<Cli, ExitCode> {
+    Cli::try_parse().map_err(|e| {
+        use clap::error::ErrorKind;
+        match e.kind() {
+            ErrorKind::DisplayHelp
+            | ErrorKind::DisplayVersion
+            | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
+                let _ = e.print();
+                if e.kind() == ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand {
+                    ExitCode::from(2)
+                } else {
+                    ExitCode::SUCCESS
+                }
+            }
+            _ => {
+                let text = e.render().to_string();
+                let first = text.lines().next().unwrap_or("invalid arguments");
+                eprintln!("{first}");
+                ExitCode::from(2)
+            }
+        }
+    })
+}
+
+/// Runs the chosen command.
+/// Runs the chosen command; its report goes to stdout once it is complete.
+pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
+    let mut out = String::new();
+    let code = match cli.command {
+        Command::Simulate(a) => simulate::run(&a, &mut out),
+        Command::Calibrate(a) => calibrate::run(&a, &mut out),
+        Command::Fit(a) => fit::run(&a, &mut out),
+    }?;
+    emit(&out);
+    Ok(code)
+}
+
+/// Writes a report to stdout; a closed pipe (`| head`) is not an error.
+fn emit(text: &str) {
+    use std::io::Write;
+    let mut stdout = std::io::stdout().lock();
+    let _ = stdout
+        .write_all(text.as_bytes())
+        .and_then(|_| stdout.flush());
+}
+
+/// The error as one line (causes joined with ": ").
+pub fn one_line(err: &anyhow::Error) -> String {
+    let mut parts: Vec<String> = Vec::new();
+    for cause in err.chain() {
+        let s = cause.to_string();
+        if !parts.last().is_some_and(|p| p.contains(&s)) {
+            parts.push(s);
+        }
+    }
+    parts.join(": ").replace('\n', " ")
+}
+
+/// 2 for anything the user gave that cannot be used, 1 otherwise.
+pub fn exit_code_of(err: &anyhow::Error) -> u8 {
+    let bad_input = err.chain().any(|c| {
+        c.is::<BadInput>() || c.is::<rehabplan_model::ModelError>() || c.is::<std::io::Error>()
+    });
+    if bad_input {
+        2
+    } else {
+        1
+    }
+}

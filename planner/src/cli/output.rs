@@ -1,0 +1,48 @@
+//! Writing outputs safely: never over a file the user has, always whole (temporary + rename).
+
+use std::io::Write;
+use std::path::Path;
+
+use anyhow::Context;
+
+use super::BadInput;
+
+/// Refuses an output path that already exists, unless `force`.
+pub fn check_new_output(flag: &str, path: &Path, force: bool) -> anyhow::Result<()> {
+    if path.exists() && !force {
+        return Err(BadInput(format!(
+            "{flag} = {} already exists: choose another path or pass --force to replace it",
+            path.display()
+        ))
+        .into());
+    }
+    Ok(())
+}
+
+/// Writes `bytes` to a temporary file beside `path`, then renames it over `path`.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+    let result = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// Degrees with two decimals, for tables.
+pub fn deg(x: f64) -> String {
+    format!("{:.2}", x.to_degrees())
+}
