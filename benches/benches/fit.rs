@@ -1,1 +1,2 @@
+//! Batch fit benchmarks (issue 4).
 fn main() {}

@@ -1,1 +1,30 @@
-fn main() {}
+//! Kinematics of one training cycle: closure, rates, accelerations and jerks at every point.
+
+use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion};
+use rehabplan_model::cycle::simulate_into;
+use rehabplan_model::kinematics::Linkage;
+use rehabplan_model::{CycleParams, Device, Subject};
+
+fn cycle_kinematics(c: &mut Criterion) {
+    let link = Linkage::new(&Subject::reference(), &Device::reference());
+    let mut group = c.benchmark_group("kinematics_cycle");
+    for samples in [50usize, 200] {
+        let cycle = CycleParams {
+            samples,
+            ..CycleParams::default()
+        }
+        .build()
+        .expect("valid cycle");
+        let mut buf = Vec::with_capacity(samples + 1);
+        group.bench_with_input(BenchmarkId::from_parameter(samples), &cycle, |b, cycle| {
+            b.iter(|| {
+                simulate_into(black_box(&link), black_box(cycle), &mut buf).expect("closes");
+                black_box(buf.len())
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, cycle_kinematics);
+criterion_main!(benches);

@@ -6,9 +6,10 @@
 
 use crate::error::{check_positive, ClosureFailure, ModelError, Result};
 use crate::kinematics::{
-    close_loop, joint_motion, segment_derivatives, InputMotion, JointMotion, Linkage, Pose,
+    close_loop, close_loop_with, joint_motion, unit, segment_derivatives, InputMotion, JointMotion, Linkage, Pose,
     SegmentDerivatives,
 };
+use nalgebra::Vector2;
 use std::f64::consts::TAU;
 
 /// Largest hip swing amplitude the model accepts [deg] (the clinical cap is elsewhere and lower).
@@ -69,8 +70,14 @@ pub struct Cycle {
 impl Cycle {
     /// The input motion at time `t` [s]: thigh sinusoid and uniform crank, with derivatives.
     pub fn input(&self, link: &Linkage, t: f64) -> InputMotion {
+        let (s, c) = (TAU / self.period_s * t).sin_cos();
+        self.input_from(link, t, s, c)
+    }
+
+    /// [`Cycle::input`] given s = sin(ωt), c = cos(ωt).
+    #[inline]
+    fn input_from(&self, link: &Linkage, t: f64, s: f64, c: f64) -> InputMotion {
         let w = TAU / self.period_s;
-        let (s, c) = (w * t).sin_cos();
         let n = self.amplitude_rad;
         let wc = link.crank_sign * w;
         InputMotion {
@@ -100,8 +107,26 @@ pub struct Sample {
 
 /// Evaluates the cycle at time `t`; the error says where it failed to close.
 pub fn sample_at(link: &Linkage, cycle: &Cycle, t: f64) -> std::result::Result<Sample, f64> {
-    let input = cycle.input(link, t);
-    let pose = close_loop(link, input.thigh[0], input.crank[0]).map_err(|e| e.knee_pedal_m)?;
+    sample_with(link, cycle, t, unit(link.crank_phase))
+}
+
+/// [`sample_at`] with e(φ₀) known: the crank direction is e(φ₀) turned by ±ωt, so one sin/cos
+/// of ωt serves both the thigh sinusoid and the crank.
+#[inline(always)]
+fn sample_with(
+    link: &Linkage,
+    cycle: &Cycle,
+    t: f64,
+    e_phase: Vector2<f64>,
+) -> std::result::Result<Sample, f64> {
+    let w = TAU / cycle.period_s;
+    let (s, c) = (w * t).sin_cos();
+    let input = cycle.input_from(link, t, s, c);
+    let sc = link.crank_sign * s;
+    let e4 = Vector2::new(e_phase.x * c - e_phase.y * sc, e_phase.y * c + e_phase.x * sc);
+    let thigh = input.thigh[0];
+    let pose = close_loop_with(link, thigh, unit(thigh), input.crank[0], e4)
+        .map_err(|e| e.knee_pedal_m)?;
     let segments = segment_derivatives(link, &pose, &input);
     let joints = joint_motion(&pose, &segments);
     Ok(Sample {
@@ -128,9 +153,11 @@ fn closure_failure(link: &Linkage, cycle: &Cycle, t: f64, knee_pedal_m: f64) -> 
 pub fn simulate_into(link: &Linkage, cycle: &Cycle, out: &mut Vec<Sample>) -> Result<()> {
     out.clear();
     out.reserve(cycle.steps + 1);
+    let e_phase = unit(link.crank_phase);
     for k in 0..=cycle.steps {
         let t = cycle.time(k);
-        let s = sample_at(link, cycle, t).map_err(|l| closure_failure(link, cycle, t, l))?;
+        let s = sample_with(link, cycle, t, e_phase)
+            .map_err(|l| closure_failure(link, cycle, t, l))?;
         out.push(s);
     }
     Ok(())

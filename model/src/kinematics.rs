@@ -122,9 +122,19 @@ pub struct NoClosure {
 
 /// Closes the loop for thigh angle `thigh` and crank angle `crank` [rad] on `link.branch`.
 pub fn close_loop(link: &Linkage, thigh: f64, crank: f64) -> Result<Pose, NoClosure> {
+    close_loop_with(link, thigh, unit(thigh), crank, unit(crank))
+}
+
+/// [`close_loop`] with the unit vectors e(θ₁) and e(φ) already known (saves two sin/cos).
+#[inline]
+pub fn close_loop_with(
+    link: &Linkage,
+    thigh: f64,
+    e1: Vector2<f64>,
+    crank: f64,
+    e4: Vector2<f64>,
+) -> Result<Pose, NoClosure> {
     let [a1, a2, a3, a4] = link.lengths;
-    let e1 = unit(thigh);
-    let e4 = unit(crank);
     let knee = a1 * e1;
     let pedal = link.crank_axis + a4 * e4;
     let kp = pedal - knee;
@@ -184,10 +194,32 @@ fn signed_lengths(link: &Linkage) -> [f64; 4] {
 /// Solves c₂x₂ + c₃x₃ = b for the shank and foot unknowns, cᵢ = sᵢaᵢe⊥(ψᵢ).
 #[inline]
 fn solve_dependent(sa: &[f64; 4], pose: &Pose, b: Vector2<f64>) -> (f64, f64) {
-    let c2 = sa[SHANK] * perp(pose.dirs[SHANK]);
-    let c3 = sa[FOOT] * perp(pose.dirs[FOOT]);
-    let det = cross(c2, c3);
-    (cross(b, c3) / det, cross(c2, b) / det)
+    DependentSolver::new(sa, pose).solve(b)
+}
+
+/// Cramer's rule for the 2×2 closure matrix [c₂ c₃], factored once per pose.
+struct DependentSolver {
+    c2: Vector2<f64>,
+    c3: Vector2<f64>,
+    inv_det: f64,
+}
+
+impl DependentSolver {
+    #[inline]
+    fn new(sa: &[f64; 4], pose: &Pose) -> Self {
+        let c2 = sa[SHANK] * perp(pose.dirs[SHANK]);
+        let c3 = sa[FOOT] * perp(pose.dirs[FOOT]);
+        DependentSolver {
+            c2,
+            c3,
+            inv_det: 1.0 / cross(c2, c3),
+        }
+    }
+
+    #[inline]
+    fn solve(&self, b: Vector2<f64>) -> (f64, f64) {
+        (cross(b, self.c3) * self.inv_det, cross(self.c2, b) * self.inv_det)
+    }
 }
 
 /// The velocity map of the loop: [ψ̇₂, ψ̇₃]ᵀ = G·[θ̇₁, φ̇]ᵀ. Returns G row-major.
@@ -201,11 +233,13 @@ pub fn velocity_map(link: &Linkage, pose: &Pose) -> [[f64; 2]; 2] {
 }
 
 /// Rates, accelerations and jerks of all four segments from the input motion, analytically.
+#[inline]
 pub fn segment_derivatives(link: &Linkage, pose: &Pose, input: &InputMotion) -> SegmentDerivatives {
     let sa = signed_lengths(link);
     let e = &pose.dirs;
-    let c = |i: usize| sa[i] * perp(e[i]);
-    let (c1, c4) = (c(THIGH), c(CRANK));
+    let solver = DependentSolver::new(&sa, pose);
+    let c1 = sa[THIGH] * perp(e[THIGH]);
+    let c4 = sa[CRANK] * perp(e[CRANK]);
     let mut d = SegmentDerivatives::default();
     for (idx, motion) in [(THIGH, &input.thigh), (CRANK, &input.crank)] {
         d.rate[idx] = motion[1];
@@ -213,34 +247,39 @@ pub fn segment_derivatives(link: &Linkage, pose: &Pose, input: &InputMotion) -> 
         d.jerk[idx] = motion[3];
     }
     // level 1: Σ cᵢωᵢ = 0
-    let (w2, w3) = solve_dependent(&sa, pose, -(c1 * d.rate[THIGH] + c4 * d.rate[CRANK]));
-    d.rate[SHANK] = w2;
-    d.rate[FOOT] = w3;
+    (d.rate[SHANK], d.rate[FOOT]) = solver.solve(-(c1 * d.rate[THIGH] + c4 * d.rate[CRANK]));
     let w = d.rate;
     // level 2: Σ cᵢαᵢ = Σ sᵢaᵢe(ψᵢ)ωᵢ²
-    let centripetal: Vector2<f64> = (0..4).map(|i| sa[i] * w[i] * w[i] * e[i]).sum();
-    let (a2, a3) = solve_dependent(
-        &sa,
-        pose,
-        centripetal - (c1 * d.acc[THIGH] + c4 * d.acc[CRANK]),
-    );
-    d.acc[SHANK] = a2;
-    d.acc[FOOT] = a3;
+    let mut b2 = -(c1 * d.acc[THIGH] + c4 * d.acc[CRANK]);
+    for i in 0..4 {
+        b2 += (sa[i] * w[i] * w[i]) * e[i];
+    }
+    (d.acc[SHANK], d.acc[FOOT]) = solver.solve(b2);
     let a = d.acc;
     // level 3: Σ cᵢjᵢ = Σ sᵢaᵢ[e⊥(ψᵢ)ωᵢ³ + 3e(ψᵢ)ωᵢαᵢ]
-    let third: Vector2<f64> = (0..4)
-        .map(|i| sa[i] * (perp(e[i]) * w[i].powi(3) + 3.0 * w[i] * a[i] * e[i]))
-        .sum();
-    let (j2, j3) = solve_dependent(&sa, pose, third - (c1 * d.jerk[THIGH] + c4 * d.jerk[CRANK]));
-    d.jerk[SHANK] = j2;
-    d.jerk[FOOT] = j3;
+    let mut b3 = -(c1 * d.jerk[THIGH] + c4 * d.jerk[CRANK]);
+    for i in 0..4 {
+        b3 += (sa[i] * w[i] * w[i] * w[i]) * perp(e[i]) + (3.0 * sa[i] * w[i] * a[i]) * e[i];
+    }
+    (d.jerk[SHANK], d.jerk[FOOT]) = solver.solve(b3);
     d
 }
 
 /// Wraps an angle to (−π, π].
 #[inline]
 pub fn wrap(x: f64) -> f64 {
-    let y = x.rem_euclid(std::f64::consts::TAU);
+    use std::f64::consts::{PI, TAU};
+    // fast path: differences of two angles in (−π, π] lie in (−2π, 2π)
+    if x > -PI && x <= PI {
+        return x;
+    }
+    if x > PI && x <= PI + TAU {
+        return x - TAU;
+    }
+    if x <= -PI && x > -PI - TAU {
+        return x + TAU;
+    }
+    let y = x.rem_euclid(TAU);
     if y > std::f64::consts::PI {
         y - std::f64::consts::TAU
     } else {
@@ -272,6 +311,7 @@ pub const ANKLE: usize = 2;
 ///
 /// An interior angle between segments i and j is π − |wrap(ψⱼ − ψᵢ)|; its derivatives are
 /// −sign(wrap(ψⱼ − ψᵢ))·(derivative of ψⱼ − ψᵢ), valid away from 0° and 180°.
+#[inline]
 pub fn joint_motion(pose: &Pose, d: &SegmentDerivatives) -> JointMotion {
     let mut j = JointMotion {
         angle: [std::f64::consts::FRAC_PI_2 + pose.angles[THIGH], 0.0, 0.0],
