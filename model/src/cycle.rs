@@ -6,8 +6,8 @@
 
 use crate::error::{check_positive, ClosureFailure, ModelError, Result};
 use crate::kinematics::{
-    close_loop, close_loop_with, joint_motion, unit, segment_derivatives, InputMotion, JointMotion, Linkage, Pose,
-    SegmentDerivatives,
+    close_loop, close_loop_with, joint_motion, segment_derivatives, unit, InputMotion, JointMotion,
+    Linkage, Pose, SegmentDerivatives,
 };
 use nalgebra::Vector2;
 use std::f64::consts::TAU;
@@ -123,7 +123,10 @@ fn sample_with(
     let (s, c) = (w * t).sin_cos();
     let input = cycle.input_from(link, t, s, c);
     let sc = link.crank_sign * s;
-    let e4 = Vector2::new(e_phase.x * c - e_phase.y * sc, e_phase.y * c + e_phase.x * sc);
+    let e4 = Vector2::new(
+        e_phase.x * c - e_phase.y * sc,
+        e_phase.y * c + e_phase.x * sc,
+    );
     let thigh = input.thigh[0];
     let pose = close_loop_with(link, thigh, unit(thigh), input.crank[0], e4)
         .map_err(|e| e.knee_pedal_m)?;
@@ -156,8 +159,8 @@ pub fn simulate_into(link: &Linkage, cycle: &Cycle, out: &mut Vec<Sample>) -> Re
     let e_phase = unit(link.crank_phase);
     for k in 0..=cycle.steps {
         let t = cycle.time(k);
-        let s = sample_with(link, cycle, t, e_phase)
-            .map_err(|l| closure_failure(link, cycle, t, l))?;
+        let s =
+            sample_with(link, cycle, t, e_phase).map_err(|l| closure_failure(link, cycle, t, l))?;
         out.push(s);
     }
     Ok(())

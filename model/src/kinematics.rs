@@ -218,7 +218,10 @@ impl DependentSolver {
 
     #[inline]
     fn solve(&self, b: Vector2<f64>) -> (f64, f64) {
-        (cross(b, self.c3) * self.inv_det, cross(self.c2, b) * self.inv_det)
+        (
+            cross(b, self.c3) * self.inv_det,
+            cross(self.c2, b) * self.inv_det,
+        )
     }
 }
 

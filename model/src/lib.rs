@@ -16,10 +16,12 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod bodies;
 pub mod calibration;
 pub mod cycle;
 pub mod device;
 pub mod dh;
+pub mod dynamics;
 pub mod error;
 pub mod kinematics;
 pub mod subject;

@@ -62,7 +62,9 @@ pub fn workspace(lengths: [f64; 3], ranges: &JointRanges, grid: usize) -> Worksp
     let pedal_radius_m = pedal_points
         .iter()
         .map(|p| p.norm())
-        .fold((f64::INFINITY, 0.0_f64), |(lo, hi), r| (lo.min(r), hi.max(r)));
+        .fold((f64::INFINITY, 0.0_f64), |(lo, hi), r| {
+            (lo.min(r), hi.max(r))
+        });
     Workspace {
         ankle_points,
         pedal_points,
