@@ -1,0 +1,102 @@
+//! Fast, correctly rounded parsing of the decimal numbers found in cohort files.
+//!
+//! Plain decimals (`-123.456789`, at most 18 digits, at most 22 after the point) are read as an
+//! integer mantissa m < 2⁵³ divided by 10^k (k ≤ 22): both are exact in binary64 and IEEE
+//! division rounds correctly, so the result equals the correctly rounded value (Clinger's fast
+//! path). Anything else (exponents, long mantissas, `NaN`, `inf`) falls back to `str::parse`.
+
+/// Exact powers of ten 10^0 … 10^22 in binary64.
+const POW10: [f64; 23] = [
+    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16,
+    1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
+];
+
+/// Parses a cell as a number; surrounding spaces and tabs are ignored. `None` if it is not one.
+pub fn parse_f64(cell: &[u8]) -> Option<f64> {
+    let cell = trim(cell);
+    fast_path(cell).or_else(|| std::str::from_utf8(cell).ok()?.parse::<f64>().ok())
+}
+
+/// The cell without leading and trailing spaces and tabs.
+pub fn trim(cell: &[u8]) -> &[u8] {
+    let start = cell
+        .iter()
+        .position(|&c| c != b' ' && c != b'\t')
+        .unwrap_or(cell.len());
+    let end = cell
+        .iter()
+        .rposition(|&c| c != b' ' && c != b'\t')
+        .map_or(start, |e| e + 1);
+    &cell[start..end]
+}
+
+fn fast_path(s: &[u8]) -> Option<f64> {
+    let (negative, digits) = match s.first()? {
+        b'-' => (true, &s[1..]),
+        b'+' => (false, &s[1..]),
+        _ => (false, s),
+    };
+    let mut mantissa: u64 = 0;
+    let mut count = 0usize;
+    let mut after_point: Option<usize> = None;
+    for &c in digits {
+        match c {
+            b'0'..=b'9' => {
+                count += 1;
+                if count > 18 {
+                    return None;
+                }
+                mantissa = mantissa * 10 + u64::from(c - b'0');
+                if let Some(k) = after_point.as_mut() {
+                    *k += 1;
+                }
+            }
+            b'.' if after_point.is_none() => after_point = Some(0),
+            _ => return None,
+        }
+    }
+    let k = after_point.unwrap_or(0);
+    if count == 0 || mantissa > (1u64 << 53) || k >= POW10.len() {
+        return None;
+    }
+    let v = mantissa as f64 / POW10[k];
+    Some(if negative { -v } else { v })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    #[test]
+    fn plain_and_odd_numbers() {
+        assert_eq!(parse_f64(b"170").map(f64::to_bits), Some(170f64.to_bits()));
+        assert_eq!(parse_f64(b" -0.5 ").map(f64::to_bits), Some((-0.5f64).to_bits()));
+        assert_eq!(parse_f64(b"1e3").map(f64::to_bits), Some(1000f64.to_bits()));
+        assert_eq!(parse_f64(b".25").map(f64::to_bits), Some(0.25f64.to_bits()));
+        assert!(parse_f64(b"NaN").is_some_and(f64::is_nan));
+        assert!(parse_f64(b"abc").is_none());
+        assert!(parse_f64(b"").is_none());
+        assert!(parse_f64(b"1.2.3").is_none());
+        assert!(parse_f64(b"-").is_none());
+        assert_eq!(
+            parse_f64(b"0.12345678901234567891").map(f64::to_bits),
+            Some(0.12345678901234567891f64.to_bits())
+        );
+    }
+
+    proptest! {
+        #[test]
+        fn equals_std_parse(m in 0u64..100_000_000_000, k in 0usize..12, neg in any::<bool>()) {
+            let digits = m.to_string();
+            let s = if k == 0 || k >= digits.len() {
+                format!("{}{}", if neg { "-" } else { "" }, digits)
+            } else {
+                let (a, b) = digits.split_at(digits.len() - k);
+                format!("{}{a}.{b}", if neg { "-" } else { "" })
+            };
+            let want: f64 = s.parse().unwrap();
+            prop_assert_eq!(parse_f64(s.as_bytes()).map(f64::to_bits), Some(want.to_bits()));
+        }
+    }
+}
