@@ -24,6 +24,7 @@ pub mod dh;
 pub mod dynamics;
 pub mod error;
 pub mod kinematics;
+pub mod smoothness;
 pub mod subject;
 pub mod workspace;
 

@@ -8,7 +8,7 @@ use rehabplan_model::{DeviceParams, ModelError};
 use serde_json::json;
 
 use super::args::{CycleArgs, SubjectArgs};
-use super::simulate::ranges_json;
+use super::report::ranges_json;
 
 /// Flags of `rehabplan calibrate`. Defaults: the article's Fig. 6 at n = 10, T = 5 s, 50 steps.
 #[derive(Debug, Args)]

@@ -15,6 +15,7 @@ mod args;
 mod calibrate;
 mod fit;
 mod output;
+mod report;
 mod simulate;
 
 use std::process::ExitCode;

@@ -1,16 +1,21 @@
-//! `rehabplan simulate`: the training cycle of one subject on one device.
+//! `rehabplan simulate`: the training cycle of one subject on one device, or a sweep over n.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Args;
-use rehabplan_model::cycle::{continuous_ranges, sampled_ranges, simulate_checked, Ranges, Sample};
-use rehabplan_model::kinematics::{Linkage, ANKLE, CRANK, HIP, KNEE};
-use rehabplan_model::{Cycle, Device, Subject};
+use rehabplan_model::cycle::{closing_distances, continuous_ranges, sampled_ranges, Ranges};
+use rehabplan_model::dynamics::DynamicModel;
+use rehabplan_model::kinematics::{wrap, ANKLE, CRANK, HIP, KNEE};
+use rehabplan_model::smoothness::{analyse, CycleAnalysis};
+use rehabplan_model::{Cycle, CycleParams, Device, ModelError, Subject};
 use serde_json::{json, Value};
 
 use super::args::{CycleArgs, DeviceArgs, SubjectArgs};
 use super::output::{check_new_output, deg, write_atomic};
+use super::report::{
+    bodies_json, device_json, peak_entries, peaks_json, ranges_json, subject_json,
+};
 
 /// Flags of `rehabplan simulate`.
 #[derive(Debug, Args)]
@@ -21,6 +26,10 @@ pub struct SimulateArgs {
     device: DeviceArgs,
     #[command(flatten)]
     cycle: CycleArgs,
+    /// Sweep the hip swing amplitude: START:END[:STEP] in degrees (e.g. 6:11), one row of
+    /// peaks per n (the article's Figs 7–9 analysis).
+    #[arg(long, value_name = "START:END[:STEP]")]
+    sweep_n: Option<String>,
     /// Print one JSON document instead of the table.
     #[arg(long)]
     json: bool,
@@ -37,6 +46,7 @@ struct SimulationRequest {
     subject: Subject,
     device: Device,
     cycle: Cycle,
+    sweep: Option<Vec<f64>>,
 }
 
 impl SimulationRequest {
@@ -45,12 +55,40 @@ impl SimulationRequest {
             subject: a.subject.params().build()?,
             device: a.device.params()?.build()?,
             cycle: a.cycle.params().build()?,
+            sweep: a.sweep_n.as_deref().map(parse_sweep).transpose()?,
         })
     }
 }
 
+/// "START:END[:STEP]" → the amplitudes START, START + STEP, … ≤ END (at most 1000).
+fn parse_sweep(text: &str) -> rehabplan_model::Result<Vec<f64>> {
+    let bad = |why: &str| ModelError::Invalid {
+        field: "sweep_n",
+        value: text.to_string(),
+        allowed: format!("must be START:END[:STEP] in degrees with {why}"),
+    };
+    let parts: Vec<f64> = text
+        .split(':')
+        .map(|p| p.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| bad("numbers"))?;
+    let (start, end, step) = match parts[..] {
+        [a, b] => (a, b, 1.0),
+        [a, b, c] => (a, b, c),
+        _ => return Err(bad("two or three numbers")),
+    };
+    if !(start.is_finite() && end.is_finite() && step.is_finite()) || start <= 0.0 || end < start {
+        return Err(bad("0 < START <= END"));
+    }
+    if step <= 0.0 || (end - start) / step > 999.0 {
+        return Err(bad("STEP > 0 and at most 1000 rows"));
+    }
+    let count = ((end - start) / step + 1e-9).floor() as usize + 1;
+    Ok((0..count).map(|i| start + step * i as f64).collect())
+}
+
 /// The columns of one sample, in JSON key order (also the CSV header).
-const SAMPLE_KEYS: [&str; 13] = [
+const SAMPLE_KEYS: [&str; 17] = [
     "t_s",
     "hip_deg",
     "knee_deg",
@@ -64,55 +102,54 @@ const SAMPLE_KEYS: [&str; 13] = [
     "knee_acc_dps2",
     "ankle_acc_dps2",
     "closure_mm",
+    "hip_torque_nm",
+    "crank_torque_nm",
+    "kinetic_j",
+    "potential_j",
 ];
 
-fn sample_values(s: &Sample, link: &Linkage) -> [f64; 13] {
-    let j = &s.joints;
-    [
-        s.t_s,
-        j.angle[HIP].to_degrees(),
-        j.angle[KNEE].to_degrees(),
-        j.angle[ANKLE].to_degrees(),
-        rehabplan_model::kinematics::wrap(s.pose.angles[CRANK]).to_degrees(),
-        j.rate[HIP].to_degrees(),
-        j.rate[KNEE].to_degrees(),
-        j.rate[ANKLE].to_degrees(),
-        s.segments.rate[CRANK].to_degrees(),
-        j.acc[HIP].to_degrees(),
-        j.acc[KNEE].to_degrees(),
-        j.acc[ANKLE].to_degrees(),
-        s.pose.closure_residual(link) * 1000.0,
-    ]
+fn sample_rows(model: &DynamicModel, a: &CycleAnalysis) -> Vec<[f64; 17]> {
+    a.samples
+        .iter()
+        .zip(&a.dynamics)
+        .map(|(s, d)| {
+            let j = &s.joints;
+            [
+                s.t_s,
+                j.angle[HIP].to_degrees(),
+                j.angle[KNEE].to_degrees(),
+                j.angle[ANKLE].to_degrees(),
+                wrap(s.pose.angles[CRANK]).to_degrees(),
+                j.rate[HIP].to_degrees(),
+                j.rate[KNEE].to_degrees(),
+                j.rate[ANKLE].to_degrees(),
+                s.segments.rate[CRANK].to_degrees(),
+                j.acc[HIP].to_degrees(),
+                j.acc[KNEE].to_degrees(),
+                j.acc[ANKLE].to_degrees(),
+                s.pose.closure_residual(&model.link) * 1000.0,
+                d.torque_nm[0],
+                d.torque_nm[1],
+                d.kinetic_j,
+                d.potential_j,
+            ]
+        })
+        .collect()
 }
 
-/// Ranges as `{"hip": {"min_deg", "max_deg"}, …}`.
-pub fn ranges_json(r: &Ranges) -> Value {
-    let joint =
-        |i: usize| json!({"min_deg": r.min[i].to_degrees(), "max_deg": r.max[i].to_degrees()});
-    json!({"hip": joint(HIP), "knee": joint(KNEE), "ankle": joint(ANKLE)})
-}
-
-/// The subject as JSON (clinical units).
-pub fn subject_json(s: &Subject) -> Value {
-    json!({
-        "height_cm": s.height_m * 100.0,
-        "weight_kg": s.weight_kg,
-        "thigh_mm": s.thigh_m * 1000.0,
-        "shank_mm": s.shank_m * 1000.0,
-        "foot_mm": s.foot_m * 1000.0,
-        "scaling": s.scaling.as_str(),
-        "scaling_table": rehabplan_model::subject::SCALING_TABLE,
-    })
-}
-
-/// The device as JSON (clinical units).
-pub fn device_json(d: &Device) -> Value {
-    json!({
-        "distance_mm": d.distance_m * 1000.0,
-        "crank_height_mm": d.crank_height_m * 1000.0,
-        "crank_mm": d.crank_m * 1000.0,
-        "crank_phase_deg": d.crank_phase_rad.to_degrees(),
-        "crank_direction": d.direction.as_str(),
+/// Simulates and analyses, naming the distances that would close the loop on failure.
+fn analyse_checked(
+    model: &DynamicModel,
+    cycle: &Cycle,
+    device: &Device,
+) -> rehabplan_model::Result<CycleAnalysis> {
+    analyse(model, cycle).map_err(|e| match e {
+        ModelError::Closure(mut f) => {
+            f.closing_distances_mm = closing_distances(&model.link, cycle, device.travel_m)
+                .map(|(a, b)| (a * 1000.0, b * 1000.0));
+            ModelError::Closure(f)
+        }
+        other => other,
     })
 }
 
@@ -122,11 +159,14 @@ pub fn run(a: &SimulateArgs, out: &mut String) -> anyhow::Result<ExitCode> {
         check_new_output("csv", path, a.force)?;
     }
     let req = SimulationRequest::from_args(a)?;
-    let link = Linkage::new(&req.subject, &req.device);
-    let samples = simulate_checked(&link, &req.cycle, req.device.travel_m)?;
-    let sampled = sampled_ranges(&samples);
-    let continuous = continuous_ranges(&link, &req.cycle)?;
-    let rows: Vec<[f64; 13]> = samples.iter().map(|s| sample_values(s, &link)).collect();
+    let model = DynamicModel::new(&req.subject, &req.device);
+    if let Some(ns) = &req.sweep {
+        return sweep(&req, &model, ns, a.json, out);
+    }
+    let analysis = analyse_checked(&model, &req.cycle, &req.device)?;
+    let sampled = sampled_ranges(&analysis.samples);
+    let continuous = continuous_ranges(&model.link, &req.cycle)?;
+    let rows = sample_rows(&model, &analysis);
 
     if let Some(path) = &a.csv {
         let mut w = csv::Writer::from_writer(Vec::new());
@@ -153,27 +193,121 @@ pub fn run(a: &SimulateArgs, out: &mut String) -> anyhow::Result<ExitCode> {
         let doc = json!({
             "subject": subject_json(&req.subject),
             "device": device_json(&req.device),
-            "cycle": {"n_deg": req.cycle.amplitude_rad.to_degrees(), "period_s": req.cycle.period_s, "steps": req.cycle.steps},
+            "cycle": cycle_json(&req.cycle),
+            "bodies": bodies_json(&model.bodies),
             "samples": samples_json,
             "ranges": ranges_json(&sampled),
             "continuous_ranges": ranges_json(&continuous),
+            "peaks": peaks_json(&analysis.peaks),
         });
         say!(out, "{}", serde_json::to_string_pretty(&doc)?);
     } else {
-        print_table(out, &req, &rows, &sampled, &continuous);
+        print_header(out, &req);
+        print_table(out, &rows, &sampled, &continuous);
+        say!(out);
+        say!(out, "peaks");
+        for (name, v) in peak_entries(&analysis.peaks) {
+            say!(out, "  {name:<24} {v:>10.3}");
+        }
     }
     Ok(ExitCode::SUCCESS)
 }
 
-fn print_table(
-    out: &mut String,
+fn cycle_json(c: &Cycle) -> Value {
+    json!({"n_deg": c.amplitude_rad.to_degrees(), "period_s": c.period_s, "steps": c.steps})
+}
+
+/// The peaks of every n of the sweep; an n whose loop cannot close gets its reason instead.
+fn sweep(
     req: &SimulationRequest,
-    rows: &[[f64; 13]],
-    sampled: &Ranges,
-    cont: &Ranges,
-) {
+    model: &DynamicModel,
+    ns: &[f64],
+    json: bool,
+    out: &mut String,
+) -> anyhow::Result<ExitCode> {
+    let rows: Vec<(f64, Result<CycleAnalysis, ModelError>)> = ns
+        .iter()
+        .map(|&n| {
+            let cycle = CycleParams {
+                n_deg: n,
+                period_s: req.cycle.period_s,
+                samples: req.cycle.steps,
+            }
+            .build()
+            .and_then(|c| analyse_checked(model, &c, &req.device));
+            (n, cycle)
+        })
+        .collect();
+    if json {
+        let sweep: Vec<Value> = rows
+            .iter()
+            .map(|(n, r)| match r {
+                Ok(a) => json!({"n": n, "peaks": peaks_json(&a.peaks)}),
+                Err(e) => json!({"n": n, "peaks": null, "error": e.to_string()}),
+            })
+            .collect();
+        let doc = json!({
+            "subject": subject_json(&req.subject),
+            "device": device_json(&req.device),
+            "cycle": cycle_json(&req.cycle),
+            "bodies": bodies_json(&model.bodies),
+            "sweep": sweep,
+        });
+        say!(out, "{}", serde_json::to_string_pretty(&doc)?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    print_header(out, req);
+    say!(out);
+    say!(
+        out,
+        "{:>6} | {:>7} {:>7} {:>7} | {:>8} {:>8} {:>8} | {:>7} {:>7} | {:>7}",
+        "n",
+        "thigh",
+        "shank",
+        "foot",
+        "thigh",
+        "shank",
+        "foot",
+        "hip",
+        "crank",
+        "margin"
+    );
+    say!(
+        out,
+        "{:>6} | {:>23} | {:>26} | {:>15} | {:>7}",
+        "[deg]",
+        "segment vel [deg/s]",
+        "segment acc [deg/s2]",
+        "torque [N m]",
+        "[deg]"
+    );
+    for (n, r) in &rows {
+        match r {
+            Ok(a) => {
+                let p = &a.peaks;
+                say!(
+                    out,
+                    "{:>6.2} | {:>7.1} {:>7.1} {:>7.1} | {:>8.1} {:>8.1} {:>8.1} | {:>7.2} {:>7.2} | {:>7.1}",
+                    n,
+                    p.segment_vel_dps[0], p.segment_vel_dps[1], p.segment_vel_dps[2],
+                    p.segment_acc_dps2[0], p.segment_acc_dps2[1], p.segment_acc_dps2[2],
+                    p.hip_torque_nm, p.crank_torque_nm, p.singularity_margin_deg
+                );
+            }
+            Err(e) => say!(out, "{n:>6.2} | {e}"),
+        }
+    }
+    say!(
+        out,
+        "(--json for every peak: joint and segment velocity, acceleration, jerk, torque rates)"
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+fn print_header(out: &mut String, req: &SimulationRequest) {
     let (s, d, c) = (&req.subject, &req.device, &req.cycle);
-    say!(out,
+    say!(
+        out,
         "subject  height {:.1} cm, weight {:.1} kg, thigh {:.1} mm, shank {:.1} mm, foot {:.1} mm ({})",
         s.height_m * 100.0,
         s.weight_kg,
@@ -199,6 +333,9 @@ fn print_table(
         c.steps,
         c.steps + 1
     );
+}
+
+fn print_table(out: &mut String, rows: &[[f64; 17]], sampled: &Ranges, cont: &Ranges) {
     say!(out);
     say!(
         out,
@@ -219,7 +356,7 @@ fn print_table(
     say!(out);
     say!(
         out,
-        "{:>7} {:>8} {:>8} {:>8} {:>8} {:>9} {:>9} {:>9}",
+        "{:>7} {:>8} {:>8} {:>8} {:>8} {:>9} {:>9} {:>9} {:>9} {:>9}",
         "t_s",
         "hip",
         "knee",
@@ -227,12 +364,14 @@ fn print_table(
         "crank",
         "hip/s",
         "knee/s",
-        "ankle/s"
+        "ankle/s",
+        "tau_hip",
+        "tau_crank"
     );
     for r in rows {
         say!(
             out,
-            "{:>7.3} {:>8.2} {:>8.2} {:>8.2} {:>8.2} {:>9.2} {:>9.2} {:>9.2}",
+            "{:>7.3} {:>8.2} {:>8.2} {:>8.2} {:>8.2} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>9.3}",
             r[0],
             r[1],
             r[2],
@@ -240,11 +379,33 @@ fn print_table(
             r[4],
             r[5],
             r[6],
-            r[7]
+            r[7],
+            r[13],
+            r[14]
         );
     }
     say!(
         out,
-        "(angles in deg, rates in deg/s; --json or --csv for every column)"
+        "(angles in deg, rates in deg/s, torques in N m; --json or --csv for every column)"
     );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sweeps_parse_with_and_without_step() {
+        assert_eq!(
+            parse_sweep("6:11").unwrap(),
+            vec![6.0, 7.0, 8.0, 9.0, 10.0, 11.0]
+        );
+        assert_eq!(parse_sweep("2:3:0.5").unwrap(), vec![2.0, 2.5, 3.0]);
+        assert_eq!(
+            parse_sweep("6").unwrap_err().to_string(),
+            "sweep_n = \"6\" is not allowed: must be START:END[:STEP] in degrees with two or three numbers"
+        );
+        assert!(parse_sweep("8:6").is_err());
+        assert!(parse_sweep("1:2:0").is_err());
+    }
 }
