@@ -267,7 +267,11 @@ impl Schema {
     }
 
     /// Parses and validates one data record (not yet the simulated ranges: see [`resolve_ranges`]).
-    pub fn parse_row<'r>(&self, rec: &'r ByteRecord, defaults: &Defaults) -> std::result::Result<CohortRow<'r>, RowError> {
+    pub fn parse_row<'r>(
+        &self,
+        rec: &'r ByteRecord,
+        defaults: &Defaults,
+    ) -> std::result::Result<CohortRow<'r>, RowError> {
         if rec.len() != self.fields {
             let column = rec.len().min(self.fields) + 1;
             let missing = if rec.len() < self.fields {
@@ -348,8 +352,18 @@ impl Schema {
         }
         num(Column::Age)?;
         let exp = [
-            self.ordered(Column::HipExpMin, Column::HipExpMax, need(Column::HipExpMin)?, need(Column::HipExpMax)?)?,
-            self.ordered(Column::KneeExpMin, Column::KneeExpMax, need(Column::KneeExpMin)?, need(Column::KneeExpMax)?)?,
+            self.ordered(
+                Column::HipExpMin,
+                Column::HipExpMax,
+                need(Column::HipExpMin)?,
+                need(Column::HipExpMax)?,
+            )?,
+            self.ordered(
+                Column::KneeExpMin,
+                Column::KneeExpMax,
+                need(Column::KneeExpMin)?,
+                need(Column::KneeExpMax)?,
+            )?,
         ];
         let sim = [
             (num(Column::HipSimMin)?, num(Column::HipSimMax)?),
@@ -371,7 +385,13 @@ impl Schema {
         })
     }
 
-    fn ordered(&self, lo_c: Column, hi_c: Column, lo: f64, hi: f64) -> std::result::Result<(f64, f64), RowError> {
+    fn ordered(
+        &self,
+        lo_c: Column,
+        hi_c: Column,
+        lo: f64,
+        hi: f64,
+    ) -> std::result::Result<(f64, f64), RowError> {
         if lo < hi {
             Ok((lo, hi))
         } else {
@@ -461,7 +481,10 @@ pub fn resolve_ranges(
     Ok(out)
 }
 
-fn simulate_row(row: &CohortRow<'_>, cache: &mut SimCache) -> std::result::Result<[(f64, f64); 2], RowError> {
+fn simulate_row(
+    row: &CohortRow<'_>,
+    cache: &mut SimCache,
+) -> std::result::Result<[(f64, f64); 2], RowError> {
     let bits = |v: Option<f64>| v.map_or(u64::MAX, f64::to_bits);
     let key = [
         row.height_cm.to_bits(),
@@ -477,7 +500,9 @@ fn simulate_row(row: &CohortRow<'_>, cache: &mut SimCache) -> std::result::Resul
     }
     let fail = |e: rehabplan_model::ModelError| RowError {
         column: None,
-        reason: format!("the simulated ranges are missing and the model cannot simulate this row: {e}"),
+        reason: format!(
+            "the simulated ranges are missing and the model cannot simulate this row: {e}"
+        ),
     };
     let subject = SubjectParams {
         height_cm: row.height_cm,
@@ -518,7 +543,8 @@ mod tests {
         ByteRecord::from(s.split(',').collect::<Vec<_>>())
     }
 
-    const HEADER: &str = "subject,height_cm,weight_kg,hip_exp_min,hip_exp_max,knee_exp_min,knee_exp_max";
+    const HEADER: &str =
+        "subject,height_cm,weight_kg,hip_exp_min,hip_exp_max,knee_exp_min,knee_exp_max";
 
     fn schema(h: &str) -> Result<Schema> {
         Schema::from_header(&rec(h), "c.csv", 1)
@@ -542,7 +568,9 @@ mod tests {
             "c.csv: line 1: missing required column knee_exp_max (required: subject, height_cm, weight_kg, hip_exp_min, hip_exp_max, knee_exp_min, knee_exp_max)"
         );
         assert_eq!(
-            schema(&format!("{HEADER},height_cm")).unwrap_err().to_string(),
+            schema(&format!("{HEADER},height_cm"))
+                .unwrap_err()
+                .to_string(),
             "c.csv: line 1, column 8: duplicate column \"height_cm\" (also column 2)"
         );
         let s = schema(&format!("{HEADER},colour")).unwrap();

@@ -4,12 +4,21 @@
 pub mod cohort;
 pub mod error;
 pub mod features;
+pub mod job;
 pub mod metrics;
+pub mod model_file;
 pub mod number;
 pub mod prior;
 pub mod regression;
 pub mod stats;
+pub mod stream;
 pub mod student_t;
 
 pub use error::{FitsError, Result};
 pub use features::{Feature, Joint, PatientFeatures};
+pub use job::{
+    fit_paper_cohort, fit_reader, BadRowPolicy, CohortFit, FitObserver, FitOptions, Reject,
+};
+pub use metrics::{EndRule, Metric};
+pub use model_file::{EffectSource, ErrorModel, Prediction};
+pub use prior::PriorKind;

@@ -71,7 +71,10 @@ mod tests {
     #[test]
     fn plain_and_odd_numbers() {
         assert_eq!(parse_f64(b"170").map(f64::to_bits), Some(170f64.to_bits()));
-        assert_eq!(parse_f64(b" -0.5 ").map(f64::to_bits), Some((-0.5f64).to_bits()));
+        assert_eq!(
+            parse_f64(b" -0.5 ").map(f64::to_bits),
+            Some((-0.5f64).to_bits())
+        );
         assert_eq!(parse_f64(b"1e3").map(f64::to_bits), Some(1000f64.to_bits()));
         assert_eq!(parse_f64(b".25").map(f64::to_bits), Some(0.25f64.to_bits()));
         assert!(parse_f64(b"NaN").is_some_and(f64::is_nan));
@@ -81,7 +84,10 @@ mod tests {
         assert!(parse_f64(b"-").is_none());
         assert_eq!(
             parse_f64(b"0.12345678901234567891").map(f64::to_bits),
-            Some(0.12345678901234567891f64.to_bits())
+            "0.12345678901234567891"
+                .parse::<f64>()
+                .ok()
+                .map(f64::to_bits)
         );
     }
 

@@ -148,7 +148,12 @@ mod tests {
         let n = slope_prior(PriorKind::Paper, Joint::Knee, Feature::N);
         assert!(n.mean > 0.0 && n.source.starts_with("assumption"));
         assert!((intercept_prior(PriorKind::Paper, Joint::Hip).precision() - 1e-8).abs() < 1e-20);
-        assert!(slope_prior(PriorKind::None, Joint::Hip, Feature::N).precision().abs() < 1e-300);
+        assert!(
+            slope_prior(PriorKind::None, Joint::Hip, Feature::N)
+                .precision()
+                .abs()
+                < 1e-300
+        );
     }
 
     #[test]

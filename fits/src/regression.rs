@@ -81,7 +81,11 @@ pub fn univariate(m: &Moments, joint: Joint, feature: Feature) -> Univariate {
     let slope = cxy / cxx;
     u.slope = Some(slope);
     u.intercept = Some(m.mean[y] - slope * m.mean[x]);
-    u.r2 = Some(if cyy > 0.0 { cxy * cxy / (cxx * cyy) } else { 1.0 });
+    u.r2 = Some(if cyy > 0.0 {
+        cxy * cxy / (cxx * cyy)
+    } else {
+        1.0
+    });
     if m.count >= 3 {
         let dof = m.count as f64 - 2.0;
         let rss = (cyy - slope * cxy).max(0.0);
@@ -152,24 +156,21 @@ fn mat(rows: &[Vec<f64>]) -> Mat<f64> {
     Mat::from_fn(rows.len(), rows.len(), |i, j| rows[i][j])
 }
 
-fn to_rows(m: &Mat<f64>) -> Vec<Vec<f64>> {
-    (0..m.nrows())
-        .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
-        .collect()
-}
-
 /// Inverse of a symmetric positive definite matrix by Jacobi-scaled Cholesky; `None` if the
 /// scaled matrix is numerically singular (reciprocal condition below 1e-14).
 fn spd_inverse(a: &[Vec<f64>]) -> Option<Vec<Vec<f64>>> {
     let k = a.len();
-    if a.iter().enumerate().any(|(i, r)| !(r[i] > 0.0) || !r[i].is_finite()) {
+    if a.iter()
+        .enumerate()
+        .any(|(i, r)| !r[i].is_finite() || r[i] <= 0.0)
+    {
         return None;
     }
     let s: Vec<f64> = (0..k).map(|i| 1.0 / a[i][i].sqrt()).collect();
     let scaled = Mat::from_fn(k, k, |i, j| a[i][j] * s[i] * s[j]);
     let eig = scaled.self_adjoint_eigenvalues(Side::Lower).ok()?;
     let (lo, hi) = (eig[0], eig[k - 1]);
-    if !(lo > 1e-14 * hi) {
+    if lo.is_nan() || lo <= 1e-14 * hi {
         return None;
     }
     let inv = scaled.llt(Side::Lower).ok()?.inverse();
@@ -283,7 +284,11 @@ pub fn fit_joint(
     let mut result = None;
     for _ in 0..500 {
         let a: Vec<Vec<f64>> = (0..k)
-            .map(|i| (0..k).map(|j| data(i, j) / sigma2 + prior_prec[i][j]).collect())
+            .map(|i| {
+                (0..k)
+                    .map(|j| data(i, j) / sigma2 + prior_prec[i][j])
+                    .collect()
+            })
             .collect();
         let cov = spd_inverse(&a).ok_or_else(|| {
             not_identifiable(format!(
@@ -291,7 +296,9 @@ pub fn fit_joint(
                 features.iter().map(|f| f.as_str()).collect::<Vec<_>>().join(", ")
             ))
         })?;
-        let rhs: Vec<f64> = (0..k).map(|i| data_rhs(i) / sigma2 + prior_rhs[i]).collect();
+        let rhs: Vec<f64> = (0..k)
+            .map(|i| data_rhs(i) / sigma2 + prior_rhs[i])
+            .collect();
         let theta: Vec<f64> = (0..k)
             .map(|i| (0..k).map(|j| cov[i][j] * rhs[j]).sum())
             .collect();
@@ -503,15 +510,27 @@ mod tests {
     fn a_constant_feature_takes_its_prior_or_is_refused() {
         let rows = cohort(0.3);
         let m = Moments::from_rows(&rows);
-        let f = [Feature::HeightCm, Feature::WeightKg, Feature::N, Feature::DistanceMm];
+        let f = [
+            Feature::HeightCm,
+            Feature::WeightKg,
+            Feature::N,
+            Feature::DistanceMm,
+        ];
         let post = fit_joint(&m, Joint::Knee, &f, PriorKind::Paper, None).unwrap();
         let n_prior = slope_prior(PriorKind::Paper, Joint::Knee, Feature::N);
         let d_prior = slope_prior(PriorKind::Paper, Joint::Knee, Feature::DistanceMm);
         // Equal to the prior up to the pull of the vague intercept prior (~1e-6).
-        assert!((post.coefficients[3] - n_prior.mean).abs() < 1e-5, "{:?}", post.coefficients);
+        assert!(
+            (post.coefficients[3] - n_prior.mean).abs() < 1e-5,
+            "{:?}",
+            post.coefficients
+        );
         assert!((post.covariance[3][3].sqrt() - n_prior.sd.unwrap()).abs() < 1e-5);
         assert!((post.coefficients[4] - d_prior.mean).abs() < 1e-5);
-        assert_eq!(post.diagnostics.constant_features, vec![Feature::N, Feature::DistanceMm]);
+        assert_eq!(
+            post.diagnostics.constant_features,
+            vec![Feature::N, Feature::DistanceMm]
+        );
         assert!((post.p_eff - 3.0).abs() < 1e-3, "{}", post.p_eff);
         assert_eq!(post.diagnostics.loo_method, "gcv");
         let err = fit_joint(&m, Joint::Knee, &f, PriorKind::None, None).unwrap_err();
@@ -531,7 +550,9 @@ mod tests {
         for (a, b) in ols.coefficients.iter().zip(&bayes.coefficients) {
             assert!((a - b).abs() < 1e-5 * a.abs().max(1.0), "{a} vs {b}");
         }
-        assert!((ols.diagnostics.vif[0].unwrap() - bayes.diagnostics.vif[0].unwrap()).abs() < 1e-12);
+        assert!(
+            (ols.diagnostics.vif[0].unwrap() - bayes.diagnostics.vif[0].unwrap()).abs() < 1e-12
+        );
         assert!(ols.diagnostics.condition_number.unwrap() >= 1.0);
     }
 

@@ -8,6 +8,9 @@
 //! rounding) by the pairwise rule of Chan, Golub & LeVeque (1979):
 //! N = Nₐ + N_b, δ = z̄_b − z̄ₐ, z̄ = z̄ₐ + δ N_b / N, C = Cₐ + C_b + δ δᵀ Nₐ N_b / N.
 
+// Index loops over the fixed-size vectors read like the formulas above.
+#![allow(clippy::needless_range_loop)]
+
 use crate::features::{Feature, Joint};
 
 /// Length of the per-row vector z.

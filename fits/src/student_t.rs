@@ -144,7 +144,10 @@ mod tests {
         ];
         for (dof, want) in cases {
             let got = two_sided_quantile(0.05, dof);
-            assert!((got - want).abs() < 1e-9 * want, "dof {dof}: {got} vs {want}");
+            assert!(
+                (got - want).abs() < 1e-9 * want,
+                "dof {dof}: {got} vs {want}"
+            );
         }
     }
 
@@ -157,7 +160,10 @@ mod tests {
         ];
         for (t, dof, want) in cases {
             let got = two_sided_p(t, dof);
-            assert!((got - want).abs() < 1e-10 * want.max(1e-3), "t {t}, dof {dof}: {got} vs {want}");
+            assert!(
+                (got - want).abs() < 1e-10 * want.max(1e-3),
+                "t {t}, dof {dof}: {got} vs {want}"
+            );
         }
         assert!((two_sided_p(0.0, 5.0) - 1.0).abs() < 1e-15);
         assert!((ln_gamma(5.0) - 24f64.ln()).abs() < 1e-13);

@@ -1,0 +1,588 @@
+//! The batch fitting job: stream a cohort file, validate and score every row, fit the models.
+//!
+//! The file is read in batches of whole records (see [`crate::stream`]); the pieces of a batch
+//! are parsed, validated and summarised in parallel (rayon) into [`Moments`], which are merged
+//! in file order, so the result does not depend on the number of threads and memory stays
+//! bounded whatever the file's size.
+
+use std::io::Read;
+
+use csv::ByteRecord;
+use rayon::prelude::*;
+
+use crate::cohort::{resolve_ranges, Defaults, RowError, Schema, SimCache};
+use crate::error::{FitsError, Result};
+use crate::features::{Feature, Joint};
+use crate::metrics::{disagrees, Metric};
+use crate::prior::PriorKind;
+use crate::regression::{fit_joint, univariate, Posterior, Univariate, LOO_EXACT_MAX_ROWS};
+use crate::stats::{Moments, DIM};
+use crate::stream::Splitter;
+
+/// The article's cohort (Tables IV and V) in the cohort schema: the embedded default input.
+pub const PAPER_COHORT_CSV: &str = include_str!("../data/paper_cohort.csv");
+/// How reports name the embedded cohort.
+pub const PAPER_COHORT_NAME: &str = "paper_cohort.csv (embedded)";
+
+/// What to do with a row that fails validation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BadRowPolicy {
+    /// Stop at the first bad row with its error (the default).
+    Fail,
+    /// Leave the row out of the fit and hand it to [`FitObserver::reject`].
+    Skip,
+}
+
+impl BadRowPolicy {
+    /// Parses `fail` or `skip`.
+    pub fn parse(s: &str) -> Result<BadRowPolicy> {
+        match s.trim() {
+            "fail" => Ok(BadRowPolicy::Fail),
+            "skip" => Ok(BadRowPolicy::Skip),
+            _ => Err(FitsError::Invalid {
+                field: "on-bad-row",
+                value: s.to_string(),
+                allowed: "must be fail or skip".to_string(),
+            }),
+        }
+    }
+}
+
+/// Settings of the job.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FitOptions {
+    /// Error metric. Default: the `paper` profile.
+    pub metric: Metric,
+    /// Features of the multivariate model, at least one. Default: height_cm, weight_kg, n, distance_mm.
+    pub features: Vec<Feature>,
+    /// Prior of the multivariate model. Default: `paper`.
+    pub prior: PriorKind,
+    /// Bad rows: fail (default) or skip.
+    pub on_bad_row: BadRowPolicy,
+    /// Bytes read per batch; must be ≥ 1. Default 8 MiB.
+    pub batch_bytes: usize,
+    /// Bytes per parallel piece; must be ≥ 1. Default 512 KiB.
+    pub piece_bytes: usize,
+    /// Most rows listed in [`CohortFit::subjects`] and [`CohortFit::disagreements`]. Default 1000.
+    pub list_limit: usize,
+}
+
+impl Default for FitOptions {
+    fn default() -> Self {
+        FitOptions {
+            metric: Metric::PAPER,
+            features: Feature::DEFAULT.to_vec(),
+            prior: PriorKind::Paper,
+            on_bad_row: BadRowPolicy::Fail,
+            batch_bytes: 8 << 20,
+            piece_bytes: 512 << 10,
+            list_limit: 1000,
+        }
+    }
+}
+
+/// A row left out of the fit, with the reason; nothing is lost.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Reject {
+    /// 1-based line of the file.
+    pub line: u64,
+    /// 1-based column at fault, if one.
+    pub column: Option<usize>,
+    /// Why.
+    pub reason: String,
+    /// The row's fields as they were.
+    pub fields: Vec<Vec<u8>>,
+}
+
+/// Callbacks of a running job. Every method has a do-nothing default.
+pub trait FitObserver {
+    /// The header's column names, before any row.
+    fn header(&mut self, _names: &[String]) -> Result<()> {
+        Ok(())
+    }
+    /// A row that was skipped (only with [`BadRowPolicy::Skip`]), in file order.
+    fn reject(&mut self, _reject: &Reject) -> Result<()> {
+        Ok(())
+    }
+    /// Bytes of the input read so far, after each batch.
+    fn progress(&mut self, _bytes: u64) {}
+}
+
+/// A [`FitObserver`] that ignores everything.
+pub struct Quiet;
+impl FitObserver for Quiet {}
+
+/// One row's computed errors (listed for the first rows of the file).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SubjectErrors {
+    /// 1-based line of the file.
+    pub line: u64,
+    /// The subject's identifier.
+    pub subject: String,
+    /// Computed error [%], hip then knee.
+    pub err_pct: [f64; 2],
+    /// Stated error [%], hip then knee, if the file gives them.
+    pub stated_pct: [Option<f64>; 2],
+    /// False when a stated value disagrees with the computed one.
+    pub agrees: bool,
+}
+
+/// A stated error that disagrees with the computed one by more than 0.005.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Disagreement {
+    /// 1-based line of the file.
+    pub line: u64,
+    /// The subject's identifier.
+    pub subject: String,
+    /// The joint.
+    pub joint: Joint,
+    /// The file's value [%].
+    pub stated_pct: f64,
+    /// Ours [%].
+    pub computed_pct: f64,
+}
+
+/// Everything the job found.
+#[derive(Debug, Clone)]
+pub struct CohortFit {
+    /// The input's name.
+    pub source: String,
+    /// SHA-256 of the input's bytes (lowercase hex).
+    pub sha256: String,
+    /// Size of the input [bytes].
+    pub bytes: u64,
+    /// Rows used.
+    pub rows: u64,
+    /// Rows skipped (with [`BadRowPolicy::Skip`]).
+    pub rejected: u64,
+    /// The settings used.
+    pub options: FitOptions,
+    /// Remarks on the input (ignored columns, missing optional columns defaulted…).
+    pub notes: Vec<String>,
+    /// The first rows' errors (at most `list_limit`).
+    pub subjects: Vec<SubjectErrors>,
+    /// Stated values that disagree (at most `list_limit`).
+    pub disagreements: Vec<Disagreement>,
+    /// Number of stated values that disagree.
+    pub disagreement_count: u64,
+    /// The sufficient statistics of the rows used.
+    pub moments: Moments,
+    /// Univariate fits on height, weight and BMI, hip then knee.
+    pub univariate: [[Univariate; 3]; 2],
+    /// The multivariate models, hip then knee.
+    pub posteriors: [Posterior; 2],
+}
+
+/// The regressors of the univariate fits (the article's Figs 14–15).
+pub const UNIVARIATE_FEATURES: [Feature; 3] = [Feature::HeightCm, Feature::WeightKg, Feature::Bmi];
+
+struct PieceOut {
+    rows: Vec<[f64; DIM]>,
+    moments: Moments,
+    error: Option<FitsError>,
+    rejects: Vec<Reject>,
+    subjects: Vec<SubjectErrors>,
+    disagreements: Vec<Disagreement>,
+    disagreement_count: u64,
+}
+
+struct Ctx<'a> {
+    schema: &'a Schema,
+    defaults: Defaults,
+    opts: &'a FitOptions,
+    source: &'a str,
+}
+
+fn process_piece(ctx: &Ctx<'_>, bytes: &[u8], first_line: u64, list: usize) -> PieceOut {
+    let mut out = PieceOut {
+        rows: Vec::with_capacity(bytes.len() / 100 + 1),
+        moments: Moments::default(),
+        error: None,
+        rejects: Vec::new(),
+        subjects: Vec::new(),
+        disagreements: Vec::new(),
+        disagreement_count: 0,
+    };
+    let mut rdr = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .from_reader(bytes);
+    let mut rec = ByteRecord::new();
+    let mut cache = SimCache::new();
+    loop {
+        let line_in_piece = rdr.position().line();
+        match rdr.read_byte_record(&mut rec) {
+            Ok(false) => break,
+            Ok(true) => {}
+            Err(e) => {
+                out.error = Some(FitsError::Csv {
+                    file: ctx.source.to_string(),
+                    line: first_line + line_in_piece - 1,
+                    column: None,
+                    reason: format!("cannot read the row: {e}"),
+                });
+                break;
+            }
+        }
+        let line = first_line + rec.position().map_or(line_in_piece, |p| p.line()) - 1;
+        match score_row(ctx, &rec, &mut cache) {
+            Ok((z, stated)) => {
+                let subject = || {
+                    String::from_utf8_lossy(crate::number::trim(
+                        &rec[ctx
+                            .schema
+                            .position(crate::cohort::Column::Subject)
+                            .expect("required")],
+                    ))
+                    .into_owned()
+                };
+                let mut agrees = true;
+                for j in Joint::ALL {
+                    if let Some(s) = stated[j.index()] {
+                        let computed = z[5 + j.index()];
+                        if disagrees(s, computed) {
+                            agrees = false;
+                            out.disagreement_count += 1;
+                            if out.disagreements.len() < ctx.opts.list_limit {
+                                out.disagreements.push(Disagreement {
+                                    line,
+                                    subject: subject(),
+                                    joint: j,
+                                    stated_pct: s,
+                                    computed_pct: computed,
+                                });
+                            }
+                        }
+                    }
+                }
+                if out.subjects.len() < list {
+                    out.subjects.push(SubjectErrors {
+                        line,
+                        subject: subject(),
+                        err_pct: [z[5], z[6]],
+                        stated_pct: stated,
+                        agrees,
+                    });
+                }
+                out.rows.push(z);
+            }
+            Err(e) => match ctx.opts.on_bad_row {
+                BadRowPolicy::Fail => {
+                    out.error = Some(e.at(ctx.source, line));
+                    break;
+                }
+                BadRowPolicy::Skip => out.rejects.push(Reject {
+                    line,
+                    column: e.column,
+                    reason: e.reason,
+                    fields: rec.iter().map(<[u8]>::to_vec).collect(),
+                }),
+            },
+        }
+    }
+    out.moments = Moments::from_rows(&out.rows);
+    out
+}
+
+type Scored = ([f64; DIM], [Option<f64>; 2]);
+
+fn score_row(
+    ctx: &Ctx<'_>,
+    rec: &ByteRecord,
+    cache: &mut SimCache,
+) -> std::result::Result<Scored, RowError> {
+    let row = ctx.schema.parse_row(rec, &ctx.defaults)?;
+    let sims = resolve_ranges(&row, ctx.schema, cache)?;
+    let m = &ctx.opts.metric;
+    let hip = m.hip.error_pct(sims[0], row.exp[0]);
+    let knee = m.knee.error_pct(sims[1], row.exp[1]);
+    Ok((
+        [
+            row.height_cm,
+            row.weight_kg,
+            row.bmi,
+            row.n,
+            row.distance_mm,
+            hip,
+            knee,
+        ],
+        row.stated,
+    ))
+}
+
+/// Runs the job on a CSV stream named `source` (for messages).
+pub fn fit_reader<R: Read>(
+    reader: R,
+    source: &str,
+    opts: &FitOptions,
+    observer: &mut dyn FitObserver,
+) -> Result<CohortFit> {
+    if opts.features.is_empty() {
+        return Err(FitsError::Invalid {
+            field: "features",
+            value: String::new(),
+            allowed: format!("must name at least one of {}", Feature::names()),
+        });
+    }
+    let io = |e: std::io::Error| FitsError::Io {
+        path: source.to_string(),
+        source: e,
+    };
+    let mut splitter = Splitter::new(reader, opts.batch_bytes, opts.piece_bytes);
+    let Some((header, header_line)) = splitter.header().map_err(io)? else {
+        return Err(FitsError::Csv {
+            file: source.to_string(),
+            line: 1,
+            column: None,
+            reason: format!(
+                "the file is empty: expected a header naming the columns {}",
+                crate::cohort::Column::required_names()
+            ),
+        });
+    };
+    let mut rdr = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .from_reader(&header[..]);
+    let mut rec = ByteRecord::new();
+    rdr.read_byte_record(&mut rec).map_err(|e| FitsError::Csv {
+        file: source.to_string(),
+        line: header_line,
+        column: None,
+        reason: format!("cannot read the header: {e}"),
+    })?;
+    let schema = Schema::from_header(&rec, source, header_line)?;
+    observer.header(&schema.names)?;
+    let mut notes = Vec::new();
+    if !schema.unknown.is_empty() {
+        notes.push(format!(
+            "ignored unknown columns: {}",
+            schema
+                .unknown
+                .iter()
+                .map(|(c, n)| format!("{n:?} (column {c})"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
+    }
+    let defaults = Defaults::default();
+    use crate::cohort::Column as C;
+    if schema.position(C::N).is_none() {
+        notes.push(format!(
+            "no n column: every row uses n = {} deg",
+            crate::cohort::DEFAULT_N_DEG
+        ));
+    }
+    if schema.position(C::DistanceMm).is_none() {
+        notes.push(format!(
+            "no distance_mm column: every row uses the reference device's {:.1} mm",
+            defaults.distance_mm
+        ));
+    }
+    let sims = [C::HipSimMin, C::HipSimMax, C::KneeSimMin, C::KneeSimMax];
+    if sims.iter().any(|c| schema.position(*c).is_none()) {
+        notes.push("simulated ranges missing from the file are simulated with the model (n, distance and subject of each row; 50 steps of a 5 s cycle)".to_string());
+    }
+    let ctx = Ctx {
+        schema: &schema,
+        defaults,
+        opts,
+        source,
+    };
+
+    let mut moments = Moments::default();
+    let mut kept: Option<Vec<[f64; DIM]>> = Some(Vec::new());
+    let (mut rejected, mut disagreement_count) = (0u64, 0u64);
+    let mut subjects = Vec::new();
+    let mut disagreements = Vec::new();
+    while let Some((bytes, pieces)) = splitter.next_batch().map_err(io)? {
+        let list = opts.list_limit.saturating_sub(subjects.len());
+        let outs: Vec<PieceOut> = pieces
+            .par_iter()
+            .map(|p| process_piece(&ctx, &bytes[p.range.clone()], p.first_line, list))
+            .collect();
+        for out in outs {
+            for r in &out.rejects {
+                observer.reject(r)?;
+            }
+            rejected += out.rejects.len() as u64;
+            moments.merge(&out.moments);
+            if let Some(k) = kept.as_mut() {
+                if k.len() + out.rows.len() <= LOO_EXACT_MAX_ROWS {
+                    k.extend_from_slice(&out.rows);
+                } else {
+                    kept = None;
+                }
+            }
+            let room = opts.list_limit.saturating_sub(subjects.len());
+            subjects.extend(out.subjects.into_iter().take(room));
+            let room = opts.list_limit.saturating_sub(disagreements.len());
+            disagreements.extend(out.disagreements.into_iter().take(room));
+            disagreement_count += out.disagreement_count;
+            if let Some(e) = out.error {
+                return Err(e);
+            }
+        }
+        observer.progress(splitter.bytes_read());
+    }
+    if moments.count == 0 {
+        if rejected == 0 {
+            return Err(FitsError::Csv {
+                file: source.to_string(),
+                line: header_line + 1,
+                column: None,
+                reason: "no data rows after the header".to_string(),
+            });
+        }
+        return Err(FitsError::NoRows {
+            file: source.to_string(),
+            reason: format!("all {rejected} rows were rejected (see the rejects file)"),
+        });
+    }
+    let univariate = Joint::ALL.map(|j| UNIVARIATE_FEATURES.map(|f| univariate(&moments, j, f)));
+    let posteriors = fit_models(&moments, opts, kept.as_deref())?;
+    Ok(CohortFit {
+        source: source.to_string(),
+        sha256: splitter.sha256_hex(),
+        bytes: splitter.bytes_read(),
+        rows: moments.count,
+        rejected,
+        options: opts.clone(),
+        notes,
+        subjects,
+        disagreements,
+        disagreement_count,
+        moments,
+        univariate,
+        posteriors,
+    })
+}
+
+/// The multivariate models of both joints from merged statistics (and, when every row was
+/// kept, the rows themselves for the exact leave-one-out RMSE).
+pub fn fit_models(
+    m: &Moments,
+    opts: &FitOptions,
+    rows: Option<&[[f64; DIM]]>,
+) -> Result<[Posterior; 2]> {
+    let hip = fit_joint(m, Joint::Hip, &opts.features, opts.prior, rows)?;
+    let knee = fit_joint(m, Joint::Knee, &opts.features, opts.prior, rows)?;
+    Ok([hip, knee])
+}
+
+/// Runs the job on the embedded article cohort.
+pub fn fit_paper_cohort(opts: &FitOptions) -> Result<CohortFit> {
+    fit_reader(
+        PAPER_COHORT_CSV.as_bytes(),
+        PAPER_COHORT_NAME,
+        opts,
+        &mut Quiet,
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const TABLE_V_HIP: [f64; 6] = [7.25, 9.84, 8.20, 6.59, 2.13, 2.35];
+    const TABLE_V_KNEE: [f64; 6] = [1.70, 4.51, 5.79, 3.07, 5.60, 8.17];
+
+    #[test]
+    fn the_paper_cohort_reproduces_table_v() {
+        let fit = fit_paper_cohort(&FitOptions::default()).unwrap();
+        assert_eq!((fit.rows, fit.rejected), (6, 0));
+        for (i, s) in fit.subjects.iter().enumerate() {
+            assert!((s.err_pct[0] - TABLE_V_HIP[i]).abs() <= 0.01, "hip {i}");
+            if i == 4 {
+                assert!((s.err_pct[1] - 5.98).abs() < 0.005);
+                assert!(!s.agrees);
+            } else {
+                assert!((s.err_pct[1] - TABLE_V_KNEE[i]).abs() <= 0.01, "knee {i}");
+                assert!(s.agrees);
+            }
+        }
+        assert_eq!(fit.disagreement_count, 1);
+        let d = &fit.disagreements[0];
+        assert_eq!((d.line, d.subject.as_str(), d.joint), (6, "5", Joint::Knee));
+        // Figs 14–15: hip error falls with height and weight, knee error rises.
+        for f in 0..2 {
+            assert!(fit.univariate[0][f].slope.unwrap() < 0.0);
+            assert!(fit.univariate[1][f].slope.unwrap() > 0.0);
+        }
+        assert_eq!(fit.sha256.len(), 64);
+        assert!(fit
+            .notes
+            .iter()
+            .any(|n| n.starts_with("no distance_mm column")));
+    }
+
+    fn run(text: &str, opts: &FitOptions) -> Result<CohortFit> {
+        fit_reader(text.as_bytes(), "c.csv", opts, &mut Quiet)
+    }
+
+    const H: &str = "subject,height_cm,weight_kg,hip_exp_min,hip_exp_max,knee_exp_min,knee_exp_max,hip_sim_min,hip_sim_max,knee_sim_min,knee_sim_max";
+
+    #[test]
+    fn bad_files_name_line_and_column() {
+        let o = FitOptions::default();
+        assert_eq!(
+            run("", &o).unwrap_err().to_string(),
+            "c.csv: line 1: the file is empty: expected a header naming the columns subject, height_cm, weight_kg, hip_exp_min, hip_exp_max, knee_exp_min, knee_exp_max"
+        );
+        assert_eq!(
+            run(&format!("{H}\n"), &o).unwrap_err().to_string(),
+            "c.csv: line 2: no data rows after the header"
+        );
+        let bad = format!(
+            "{H}\n1,170,65,78,112,76,110,80,100,70,109\n2,170,65,78,112,76,110,80,100,70,x\n"
+        );
+        assert_eq!(
+            run(&bad, &o).unwrap_err().to_string(),
+            "c.csv: line 3, column 11: knee_sim_max = \"x\" is not allowed: must be a number"
+        );
+    }
+
+    #[test]
+    fn skipped_rows_are_handed_over_with_the_reason() {
+        struct Collect(Vec<Reject>);
+        impl FitObserver for Collect {
+            fn reject(&mut self, r: &Reject) -> Result<()> {
+                self.0.push(r.clone());
+                Ok(())
+            }
+        }
+        let text = format!("{H}\n1,170,65,78,112,76,110,80,100,70,109\n2,170,65,78,112,76,110,80,100,70,x\n3,180,75,78,112,76,110,80,100,70,109\n4,175,70,79,111,75,108,80,100,70,109\n");
+        let o = FitOptions {
+            on_bad_row: BadRowPolicy::Skip,
+            features: vec![Feature::HeightCm],
+            ..FitOptions::default()
+        };
+        let mut c = Collect(Vec::new());
+        let fit = fit_reader(text.as_bytes(), "c.csv", &o, &mut c).unwrap();
+        assert_eq!((fit.rows, fit.rejected), (3, 1));
+        assert_eq!(c.0.len(), 1);
+        assert_eq!((c.0[0].line, c.0[0].column), (3, Some(11)));
+        assert_eq!(c.0[0].fields[10], b"x");
+    }
+
+    #[test]
+    fn the_result_does_not_depend_on_how_the_file_is_cut() {
+        let whole = fit_paper_cohort(&FitOptions::default()).unwrap();
+        let tiny = FitOptions {
+            batch_bytes: 200,
+            piece_bytes: 50,
+            ..FitOptions::default()
+        };
+        let cut = fit_paper_cohort(&tiny).unwrap();
+        assert_eq!(whole.sha256, cut.sha256);
+        assert_eq!(whole.subjects, cut.subjects);
+        for j in 0..2 {
+            for (a, b) in whole.posteriors[j]
+                .coefficients
+                .iter()
+                .zip(&cut.posteriors[j].coefficients)
+            {
+                assert!((a - b).abs() <= 1e-9 * a.abs().max(1.0));
+            }
+        }
+    }
+}
