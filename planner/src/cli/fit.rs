@@ -1,18 +1,639 @@
-//! `rehabplan fit`: the batch fitting job (issue 4; being written).
+//! `rehabplan fit`: the batch fitting job — cohort CSV in, error models and a report out.
 
-use std::path::PathBuf;
+use std::fs::File;
+use std::io::{BufWriter, IsTerminal, Write};
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::Args;
+use rehabplan_fits::job::{PAPER_COHORT_CSV, PAPER_COHORT_NAME, UNIVARIATE_FEATURES};
+use rehabplan_fits::regression::{Posterior, Univariate};
+use rehabplan_fits::{
+    fit_reader, BadRowPolicy, CohortFit, ErrorModel, Feature, FitObserver, FitOptions, FitsError,
+    Joint, Metric, PriorKind, Reject,
+};
+use serde_json::{json, Value};
+
+use super::output::{check_new_output, write_atomic};
+use super::BadInput;
 
 /// Flags of `rehabplan fit`.
 #[derive(Debug, Args)]
 pub struct FitArgs {
     /// Cohort CSV (default: the article's cohort, embedded).
     file: Option<PathBuf>,
+    /// Error metric: paper (hip mean, knee max-end), mean, max-end, min-end, worst, or
+    /// hip=RULE,knee=RULE.
+    #[arg(long, value_name = "METRIC", default_value = "paper")]
+    metric: String,
+    /// Features of the multivariate model, comma-separated, from height_cm, weight_kg, bmi, n,
+    /// distance_mm.
+    #[arg(
+        long,
+        value_name = "LIST",
+        default_value = "height_cm,weight_kg,n,distance_mm"
+    )]
+    features: String,
+    /// Prior of the multivariate model: paper (the article's distance effects, an assumed n
+    /// effect, vague elsewhere) or none (ordinary least squares).
+    #[arg(long, value_name = "paper|none", default_value = "paper")]
+    prior: String,
+    /// What to do with a row that fails validation: fail (stop with its error) or skip (write
+    /// it to the rejects file with the reason).
+    #[arg(long, value_name = "fail|skip", default_value = "fail")]
+    on_bad_row: String,
+    /// Rejects CSV for skipped rows (default: beside --out as NAME.rejects.csv, else
+    /// INPUT.rejects.csv in the current folder). Written only if a row is skipped.
+    #[arg(long, value_name = "FILE")]
+    rejects: Option<PathBuf>,
+    /// Write the fitted model to this JSON file (refused if it exists, unless --force).
+    #[arg(long, value_name = "FILE")]
+    out: Option<PathBuf>,
+    /// Replace the --out and --rejects files if they exist.
+    #[arg(long)]
+    force: bool,
+    /// Print one JSON document instead of the report.
+    #[arg(long)]
+    json: bool,
+}
+
+/// A validated fitting request.
+struct FitRequest {
+    input: Option<PathBuf>,
+    options: FitOptions,
+    out: Option<PathBuf>,
+    rejects: Option<PathBuf>,
+}
+
+fn bad(e: FitsError) -> anyhow::Error {
+    if e.is_bad_input() {
+        BadInput(e.to_string()).into()
+    } else {
+        anyhow::Error::new(e)
+    }
+}
+
+fn same_file(a: &Path, b: &Path) -> bool {
+    match (a.canonicalize(), b.canonicalize()) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => false,
+    }
+}
+
+impl FitRequest {
+    fn from_args(a: &FitArgs) -> anyhow::Result<FitRequest> {
+        let options = FitOptions {
+            metric: Metric::parse(&a.metric).map_err(bad)?,
+            features: Feature::parse_list(&a.features).map_err(bad)?,
+            prior: PriorKind::parse(&a.prior).map_err(bad)?,
+            on_bad_row: BadRowPolicy::parse(&a.on_bad_row).map_err(bad)?,
+            ..FitOptions::default()
+        };
+        let rejects = (options.on_bad_row == BadRowPolicy::Skip).then(|| {
+            a.rejects.clone().unwrap_or_else(|| {
+                let (dir, stem) = match (&a.out, &a.file) {
+                    (Some(out), _) => (out.parent().map(Path::to_path_buf), out.file_stem()),
+                    (None, Some(input)) => (None, input.file_stem()),
+                    (None, None) => (None, None),
+                };
+                let stem = stem.map_or("paper_cohort".into(), |s| s.to_string_lossy());
+                let name = format!("{stem}.rejects.csv");
+                match dir {
+                    Some(d) => d.join(name),
+                    None => PathBuf::from(name),
+                }
+            })
+        });
+        for (flag, path) in [("out", &a.out), ("rejects", &rejects)] {
+            let Some(path) = path else { continue };
+            if let Some(input) = &a.file {
+                if same_file(path, input) {
+                    return Err(BadInput(format!(
+                        "{flag} = {} is the input file: the input is never overwritten",
+                        path.display()
+                    ))
+                    .into());
+                }
+            }
+            check_new_output(flag, path, a.force)?;
+        }
+        if let (Some(o), Some(r)) = (&a.out, &rejects) {
+            if o == r {
+                return Err(BadInput(format!(
+                    "rejects = {} is also the --out file: choose another path",
+                    r.display()
+                ))
+                .into());
+            }
+        }
+        Ok(FitRequest {
+            input: a.file.clone(),
+            options,
+            out: a.out.clone(),
+            rejects,
+        })
+    }
+}
+
+/// Writes skipped rows to a temporary file beside the rejects path (renamed at the end) and
+/// shows progress on stderr when it is a terminal.
+struct Observer {
+    rejects_path: Option<PathBuf>,
+    tmp: Option<(PathBuf, csv::Writer<BufWriter<File>>)>,
+    names: Vec<String>,
+    written: u64,
+    bar: Option<indicatif::ProgressBar>,
+}
+
+impl Observer {
+    fn new(rejects_path: Option<PathBuf>, total_bytes: Option<u64>) -> Observer {
+        let bar = total_bytes
+            .filter(|_| std::io::stderr().is_terminal())
+            .map(|total| {
+                let bar = indicatif::ProgressBar::new(total);
+                bar.set_style(
+                    indicatif::ProgressStyle::with_template(
+                        "fitting {bar:40} {bytes}/{total_bytes} {bytes_per_sec} eta {eta}",
+                    )
+                    .expect("valid template"),
+                );
+                bar
+            });
+        Observer {
+            rejects_path,
+            tmp: None,
+            names: Vec::new(),
+            written: 0,
+            bar,
+        }
+    }
+
+    fn io_error(path: &Path, e: impl std::fmt::Display) -> FitsError {
+        FitsError::Io {
+            path: path.display().to_string(),
+            source: std::io::Error::other(e.to_string()),
+        }
+    }
+
+    /// Renames the temporary rejects file into place (if any row was skipped).
+    fn finish(&mut self) -> anyhow::Result<Option<PathBuf>> {
+        if let Some(bar) = self.bar.take() {
+            bar.finish_and_clear();
+        }
+        let Some((tmp, w)) = self.tmp.take() else {
+            return Ok(None);
+        };
+        let path = self
+            .rejects_path
+            .clone()
+            .expect("rejects path when writing");
+        let result = (|| -> std::io::Result<()> {
+            let mut inner = w
+                .into_inner()
+                .map_err(|e| std::io::Error::other(e.to_string()))?;
+            inner.flush()?;
+            inner.get_ref().sync_all()?;
+            std::fs::rename(&tmp, &path)
+        })();
+        if let Err(e) = result {
+            let _ = std::fs::remove_file(&tmp);
+            return Err(anyhow::Error::new(e)
+                .context(format!("cannot write the rejects file {}", path.display())));
+        }
+        Ok(Some(path))
+    }
+
+    fn discard(&mut self) {
+        if let Some(bar) = self.bar.take() {
+            bar.finish_and_clear();
+        }
+        if let Some((tmp, _)) = self.tmp.take() {
+            let _ = std::fs::remove_file(tmp);
+        }
+    }
+}
+
+impl FitObserver for Observer {
+    fn header(&mut self, names: &[String]) -> Result<(), FitsError> {
+        self.names = names.to_vec();
+        Ok(())
+    }
+
+    fn reject(&mut self, r: &Reject) -> Result<(), FitsError> {
+        let path = self
+            .rejects_path
+            .clone()
+            .expect("skip mode has a rejects path");
+        if self.tmp.is_none() {
+            let dir = match path.parent() {
+                Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+                _ => PathBuf::from("."),
+            };
+            let name = path
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+            let file = File::create(&tmp).map_err(|e| FitsError::Io {
+                path: tmp.display().to_string(),
+                source: e,
+            })?;
+            let mut w = csv::WriterBuilder::new()
+                .flexible(true)
+                .from_writer(BufWriter::new(file));
+            let mut header = vec![
+                "line".to_string(),
+                "column".to_string(),
+                "reason".to_string(),
+            ];
+            header.extend(self.names.iter().cloned());
+            w.write_record(&header)
+                .map_err(|e| Self::io_error(&path, e))?;
+            self.tmp = Some((tmp, w));
+        }
+        let (_, w) = self.tmp.as_mut().expect("created above");
+        let mut rec: Vec<Vec<u8>> = vec![
+            r.line.to_string().into_bytes(),
+            r.column
+                .map(|c| c.to_string())
+                .unwrap_or_default()
+                .into_bytes(),
+            r.reason.clone().into_bytes(),
+        ];
+        rec.extend(r.fields.iter().cloned());
+        w.write_record(&rec).map_err(|e| Self::io_error(&path, e))?;
+        self.written += 1;
+        Ok(())
+    }
+
+    fn progress(&mut self, bytes: u64) {
+        if let Some(bar) = &self.bar {
+            bar.set_position(bytes);
+        }
+    }
 }
 
 /// Runs `fit`.
-pub fn run(a: &FitArgs, _out: &mut String) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("fit is not built yet (file {:?})", a.file)
+pub fn run(a: &FitArgs, out: &mut String) -> anyhow::Result<ExitCode> {
+    let req = FitRequest::from_args(a)?;
+    let (result, mut observer) = match &req.input {
+        Some(path) => {
+            let file = File::open(path).map_err(|e| {
+                bad(FitsError::Io {
+                    path: path.display().to_string(),
+                    source: e,
+                })
+            })?;
+            let size = file.metadata().ok().map(|m| m.len());
+            let mut obs = Observer::new(req.rejects.clone(), size);
+            let name = path.display().to_string();
+            (fit_reader(file, &name, &req.options, &mut obs), obs)
+        }
+        None => {
+            let mut obs = Observer::new(req.rejects.clone(), None);
+            let r = fit_reader(
+                PAPER_COHORT_CSV.as_bytes(),
+                PAPER_COHORT_NAME,
+                &req.options,
+                &mut obs,
+            );
+            (r, obs)
+        }
+    };
+    let fit = match result {
+        Ok(fit) => fit,
+        Err(e) => {
+            // Skipped rows are kept even when nothing could be fitted.
+            if matches!(e, FitsError::NoRows { .. }) {
+                observer.finish()?;
+            } else {
+                observer.discard();
+            }
+            return Err(bad(e));
+        }
+    };
+    let rejects_file = observer.finish()?;
+    let model = ErrorModel::from_fit(&fit);
+    if let Some(path) = &req.out {
+        write_atomic(path, model.to_json().as_bytes())?;
+    }
+    if a.json {
+        let doc = report_json(&fit, &model, req.out.as_deref(), rejects_file.as_deref());
+        say!(out, "{}", serde_json::to_string_pretty(&doc)?);
+    } else {
+        report_text(out, &fit, req.out.as_deref(), rejects_file.as_deref());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn univariate_key(f: Feature) -> &'static str {
+    match f {
+        Feature::HeightCm => "height",
+        Feature::WeightKg => "weight",
+        Feature::Bmi => "bmi",
+        Feature::N => "n",
+        Feature::DistanceMm => "distance",
+    }
+}
+
+fn univariate_json(u: &Univariate) -> Value {
+    json!({
+        "slope": u.slope,
+        "intercept": u.intercept,
+        "r2": u.r2,
+        "p_value": u.p_value,
+        "ci95": u.ci95.map(|(lo, hi)| vec![lo, hi]),
+        "rows": u.rows,
+    })
+}
+
+fn report_json(
+    fit: &CohortFit,
+    model: &ErrorModel,
+    out: Option<&Path>,
+    rejects: Option<&Path>,
+) -> Value {
+    let subjects: Vec<Value> = fit
+        .subjects
+        .iter()
+        .map(|s| {
+            json!({
+                "line": s.line,
+                "subject": s.subject,
+                "hip_err_pct": s.err_pct[0],
+                "knee_err_pct": s.err_pct[1],
+                "stated_hip_err_pct": s.stated_pct[0],
+                "stated_knee_err_pct": s.stated_pct[1],
+                "agrees": s.agrees,
+            })
+        })
+        .collect();
+    let disagreements: Vec<Value> = fit
+        .disagreements
+        .iter()
+        .map(|d| {
+            json!({
+                "line": d.line,
+                "subject": d.subject,
+                "joint": d.joint.as_str(),
+                "stated_pct": d.stated_pct,
+                "computed_pct": d.computed_pct,
+            })
+        })
+        .collect();
+    let mut univariate = serde_json::Map::new();
+    for j in Joint::ALL {
+        let per: serde_json::Map<String, Value> = fit.univariate[j.index()]
+            .iter()
+            .map(|u| (univariate_key(u.feature).to_string(), univariate_json(u)))
+            .collect();
+        univariate.insert(j.as_str().to_string(), Value::Object(per));
+    }
+    let m = fit.options.metric;
+    json!({
+        "source": fit.source,
+        "sha256": fit.sha256,
+        "rows": fit.rows,
+        "rejected": fit.rejected,
+        "metric": {"name": m.name(), "hip": m.hip.as_str(), "knee": m.knee.as_str()},
+        "features": fit.options.features.iter().map(|f| f.as_str()).collect::<Vec<_>>(),
+        "prior": fit.options.prior.as_str(),
+        "notes": fit.notes,
+        "subjects": subjects,
+        "disagreement_count": fit.disagreement_count,
+        "disagreements": disagreements,
+        "univariate": univariate,
+        "model": model.to_value()["joints"].clone(),
+        "out": out.map(|p| p.display().to_string()),
+        "rejects_file": rejects.map(|p| p.display().to_string()),
+    })
+}
+
+fn opt(v: Option<f64>, prec: usize) -> String {
+    match v {
+        Some(x) if x.is_finite() => format!("{x:.prec$}"),
+        Some(_) => "inf".to_string(),
+        None => "-".to_string(),
+    }
+}
+
+fn p_text(p: Option<f64>) -> String {
+    match p {
+        Some(p) if p < 1e-4 => format!("{p:.1e}"),
+        other => opt(other, 4),
+    }
+}
+
+fn report_text(
+    out: &mut String,
+    fit: &CohortFit,
+    model_out: Option<&Path>,
+    rejects: Option<&Path>,
+) {
+    let o = &fit.options;
+    say!(
+        out,
+        "cohort    {} ({} bytes, sha256 {})",
+        fit.source,
+        fit.bytes,
+        fit.sha256
+    );
+    say!(
+        out,
+        "rows      {} used, {} rejected",
+        fit.rows,
+        fit.rejected
+    );
+    say!(
+        out,
+        "metric    {} ({})",
+        o.metric.name(),
+        o.metric.describe()
+    );
+    for n in &fit.notes {
+        say!(out, "note      {n}");
+    }
+    say!(out);
+    let shown = fit.subjects.len().min(50);
+    say!(
+        out,
+        "{:<10} {:>9} {:>8} {:>10} {:>8}  agrees",
+        "subject",
+        "hip err%",
+        "stated",
+        "knee err%",
+        "stated"
+    );
+    for s in &fit.subjects[..shown] {
+        say!(
+            out,
+            "{:<10} {:>9.2} {:>8} {:>10.2} {:>8}  {}",
+            s.subject,
+            s.err_pct[0],
+            opt(s.stated_pct[0], 2),
+            s.err_pct[1],
+            opt(s.stated_pct[1], 2),
+            if s.agrees { "yes" } else { "NO" }
+        );
+    }
+    if (fit.rows as usize) > shown {
+        say!(
+            out,
+            "... {} more rows (--json lists the first 1000)",
+            fit.rows as usize - shown
+        );
+    }
+    say!(out);
+    say!(
+        out,
+        "stated values that disagree with the computed ones by more than 0.005: {}",
+        fit.disagreement_count
+    );
+    for d in fit.disagreements.iter().take(20) {
+        say!(
+            out,
+            "  line {} subject {} {}: stated {:.2}, computed {:.2}",
+            d.line,
+            d.subject,
+            d.joint.as_str(),
+            d.stated_pct,
+            d.computed_pct
+        );
+    }
+    if fit.disagreement_count > 20 {
+        say!(out, "  ... and {} more", fit.disagreement_count - 20);
+    }
+    say!(out);
+    say!(
+        out,
+        "univariate fits: error % = intercept + slope x (least squares; Figs 14-15)"
+    );
+    say!(
+        out,
+        "{:<6} {:<10} {:>10} {:>10} {:>7} {:>9}  {}",
+        "joint",
+        "on",
+        "slope",
+        "intercept",
+        "R2",
+        "p",
+        "95% CI of slope"
+    );
+    for j in Joint::ALL {
+        for (u, f) in fit.univariate[j.index()].iter().zip(UNIVARIATE_FEATURES) {
+            let ci = u
+                .ci95
+                .map_or("-".to_string(), |(lo, hi)| format!("[{lo:.4}, {hi:.4}]"));
+            say!(
+                out,
+                "{:<6} {:<10} {:>10} {:>10} {:>7} {:>9}  {}",
+                j.as_str(),
+                f.as_str(),
+                opt(u.slope, 4),
+                opt(u.intercept, 3),
+                opt(u.r2, 3),
+                p_text(u.p_value),
+                ci
+            );
+        }
+    }
+    say!(out);
+    say!(
+        out,
+        "multivariate model (Bayesian linear, prior {}): error % = intercept + sum of slope x feature",
+        o.prior.as_str()
+    );
+    for p in &fit.posteriors {
+        posterior_text(out, p);
+    }
+    match model_out {
+        Some(path) => say!(out, "model written to {}", path.display()),
+        None => say!(
+            out,
+            "(--out FILE writes the model; --json prints everything)"
+        ),
+    }
+    if let Some(r) = rejects {
+        say!(
+            out,
+            "{} skipped rows written to {}",
+            fit.rejected,
+            r.display()
+        );
+    }
+}
+
+fn posterior_text(out: &mut String, p: &Posterior) {
+    say!(
+        out,
+        "{:<6} {:<12} {:>11} {:>10} {:>12} {:>10}  source",
+        p.joint.as_str(),
+        "term",
+        "mean",
+        "sd",
+        "prior mean",
+        "prior sd"
+    );
+    let names: Vec<&str> = std::iter::once("intercept")
+        .chain(p.features.iter().map(|f| f.as_str()))
+        .collect();
+    for (i, name) in names.iter().enumerate() {
+        let prior = &p.prior[i];
+        let post_var = p.covariance[i][i];
+        let source = if i == 0 {
+            ""
+        } else {
+            match prior.sd {
+                Some(sd)
+                    if post_var
+                        > rehabplan_fits::model_file::PRIOR_DOMINATED_FRACTION * sd * sd =>
+                {
+                    "prior"
+                }
+                _ => "data",
+            }
+        };
+        say!(
+            out,
+            "{:<6} {:<12} {:>11.5} {:>10.5} {:>12} {:>10}  {}",
+            "",
+            name,
+            p.coefficients[i],
+            post_var.max(0.0).sqrt(),
+            format!("{}", prior.mean),
+            prior.sd.map_or("flat".to_string(), |s| format!("{s}")),
+            source
+        );
+    }
+    let d = &p.diagnostics;
+    let vif: Vec<String> = p
+        .features
+        .iter()
+        .zip(&d.vif)
+        .filter_map(|(f, v)| v.map(|v| format!("{} {}", f.as_str(), opt(Some(v), 2))))
+        .collect();
+    say!(
+        out,
+        "{:<6} sigma {:.3} %, dof {:.2}, rmse {:.3} %, loo rmse {} % ({}), condition number {}, VIF {}",
+        "",
+        p.sigma_pct,
+        p.dof,
+        d.rmse_pct,
+        opt(d.loo_rmse_pct, 3),
+        d.loo_method,
+        opt(d.condition_number, 2),
+        if vif.is_empty() { "-".to_string() } else { vif.join(", ") }
+    );
+    if !d.constant_features.is_empty() {
+        say!(
+            out,
+            "{:<6} not varied by the data (slope = prior): {}",
+            "",
+            d.constant_features
+                .iter()
+                .map(|f| f.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
 }
