@@ -1,0 +1,55 @@
+//! The one error type of the planner library.
+
+use rehabplan_fits::FitsError;
+use rehabplan_model::ModelError;
+
+/// What can go wrong when a plan is requested (bad input); "infeasible" is an outcome, not this.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum PlanError {
+    /// A parameter outside its allowed range.
+    #[error("{field} = {value} is not allowed: {allowed}")]
+    OutOfRange {
+        /// Boundary name of the parameter, with its unit.
+        field: &'static str,
+        /// The value given.
+        value: f64,
+        /// What is allowed, in words.
+        allowed: String,
+    },
+    /// A word that is not one of the allowed ones.
+    #[error("{field} = {value:?} is not allowed: {allowed}")]
+    Invalid {
+        /// Boundary name of the parameter.
+        field: &'static str,
+        /// The value given.
+        value: String,
+        /// What is allowed.
+        allowed: String,
+    },
+    /// The subject or device is invalid.
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    /// The error model could not be used.
+    #[error(transparent)]
+    Fits(#[from] FitsError),
+    /// The QP solver failed on a subproblem (not an outcome of the plan: a numerical failure).
+    #[error("QP subproblem failed: {0}")]
+    Qp(String),
+}
+
+/// Shorthand for results of this crate.
+pub type Result<T> = std::result::Result<T, PlanError>;
+
+/// Checks that `value` is finite and in `[min, max]`.
+pub(crate) fn check_range(field: &'static str, value: f64, min: f64, max: f64) -> Result<f64> {
+    if value.is_finite() && (min..=max).contains(&value) {
+        Ok(value)
+    } else {
+        Err(PlanError::OutOfRange {
+            field,
+            value,
+            allowed: format!("must be a finite number in [{min}, {max}]"),
+        })
+    }
+}

@@ -1,0 +1,246 @@
+//! The planning problem of DESIGN.md §6 at one setting x = (n [deg], d [mm]).
+//!
+//! Objective, a sum of squares F(x) = Σ rᵢ(x)²:
+//! - r₀ = √w_hip · e_hip(x), r₁ = √w_knee · e_knee(x): predicted errors [%] (weights by focus);
+//! - r₂ = √w_rom · (2n − target hip ROM), r₃ = √w_rom · (knee ROM(x) − target) when a knee
+//!   target is given [deg], w_rom = 0.25 (a 2° shortfall costs as much as 1 point of error);
+//! - r₄ = √ρ (n − 7°)/1°, r₅ = √ρ (d − d_ref)/50 mm: a small pull (ρ = 0.01) towards the
+//!   reference setting (the article's accepted n = 7 on the calibrated device).
+//!
+//! Constraints g(x) ≤ 0 from a simulation of the patient's cycle (200 steps): the smoothness
+//! limits, the ankle's distance from its singular poses, the closure margin, the knee's and the
+//! ankle's ROM limits. Bounds n_min ≤ n ≤ n_max ≤ 7 and the seat travel are kept apart.
+
+use rehabplan_fits::{Feature, Joint, PatientFeatures, Prediction};
+use rehabplan_model::cycle::{sampled_ranges, Ranges};
+use rehabplan_model::dynamics::DynamicModel;
+use rehabplan_model::kinematics::{unit, Linkage, ANKLE, KNEE};
+use rehabplan_model::smoothness::{analyse_into, CycleAnalysis, Peaks, CLINICAL_N_CAP_DEG};
+use rehabplan_model::{Cycle, CycleParams};
+
+use crate::request::PlanRequest;
+
+/// Steps of the simulated cycle the planner checks (0.025 s at T = 5 s).
+pub const PLAN_SAMPLES: usize = 200;
+/// Weight of the squared ROM shortfalls [1/deg²].
+pub const ROM_WEIGHT: f64 = 0.25;
+/// Weight of the pull towards the reference setting.
+pub const REGULARISER: f64 = 0.01;
+/// Scale of the pull in d [mm].
+pub const REGULARISER_D_MM: f64 = 50.0;
+/// Number of residuals of the objective.
+pub const RESIDUALS: usize = 6;
+
+/// One constraint at one setting: `value` against `limit`; `upper` means value ≤ limit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Constraint {
+    /// Stable name with unit (`foot_acc_dps2`, `closure_margin_mm`, …).
+    pub name: &'static str,
+    /// The value at the setting.
+    pub value: f64,
+    /// The limit.
+    pub limit: f64,
+    /// True for value ≤ limit, false for value ≥ limit.
+    pub upper: bool,
+}
+
+impl Constraint {
+    /// g = value − limit (upper) or limit − value (lower); g ≤ 0 holds the limit.
+    pub fn g(&self) -> f64 {
+        if self.upper {
+            self.value - self.limit
+        } else {
+            self.limit - self.value
+        }
+    }
+
+    /// Scale that makes g dimensionless for the merit function and the QP rows.
+    pub fn scale(&self) -> f64 {
+        self.limit.abs().max(1.0)
+    }
+}
+
+/// Everything the planner knows about one setting.
+#[derive(Debug, Clone)]
+pub struct Evaluation {
+    /// (n [deg], d [mm]).
+    pub x: [f64; 2],
+    /// Objective residuals; F = Σ r².
+    pub residuals: [f64; RESIDUALS],
+    /// Predicted hip and knee errors.
+    pub predicted: [Prediction; 2],
+    /// Constraints, in a fixed order for a request; empty values (NaN) if the loop does not close.
+    pub constraints: Vec<Constraint>,
+    /// Sampled joint ranges (None if the loop does not close).
+    pub ranges: Option<Ranges>,
+    /// Peaks (None if the loop does not close).
+    pub peaks: Option<Peaks>,
+}
+
+impl Evaluation {
+    /// F(x) = Σ rᵢ².
+    pub fn objective(&self) -> f64 {
+        self.residuals.iter().map(|r| r * r).sum()
+    }
+
+    /// Whether the whole cycle closes.
+    pub fn closes(&self) -> bool {
+        self.ranges.is_some()
+    }
+
+    /// Σ max(0, gⱼ)/scaleⱼ: the scaled total violation.
+    pub fn violation(&self) -> f64 {
+        self.constraints
+            .iter()
+            .map(|c| (c.g() / c.scale()).max(0.0))
+            .sum::<f64>()
+    }
+}
+
+/// The planning problem for one request: immutable, shared across threads.
+#[derive(Debug, Clone)]
+pub struct Problem<'a> {
+    /// The request.
+    pub req: &'a PlanRequest,
+    /// Weights (hip, knee) of the squared predicted errors.
+    pub weights: (f64, f64),
+}
+
+impl<'a> Problem<'a> {
+    /// The problem of `req`.
+    pub fn new(req: &'a PlanRequest) -> Problem<'a> {
+        Problem {
+            req,
+            weights: req.params.focus.weights(),
+        }
+    }
+
+    /// The predicted errors at a setting.
+    pub fn predict(&self, x: [f64; 2]) -> [Prediction; 2] {
+        let s = &self.req.subject;
+        let f = PatientFeatures {
+            height_cm: s.height_m * 100.0,
+            weight_kg: s.weight_kg,
+            n: x[0],
+            distance_mm: x[1],
+        };
+        let m = &self.req.params.model;
+        [m.predict(Joint::Hip, &f), m.predict(Joint::Knee, &f)]
+    }
+
+    /// Whether the n and d effects of `joint` came from the data or from the prior.
+    pub fn effect_sources(&self, joint: Joint) -> [(Feature, rehabplan_fits::EffectSource); 2] {
+        let m = &self.req.params.model;
+        [Feature::N, Feature::DistanceMm].map(|f| (f, m.effect_source(joint, f)))
+    }
+
+    fn cycle(&self, n: f64) -> Option<Cycle> {
+        CycleParams {
+            n_deg: n,
+            period_s: self.req.params.period_s,
+            samples: PLAN_SAMPLES,
+        }
+        .build()
+        .ok()
+    }
+
+    /// Evaluates the objective and every constraint at x, reusing `scratch`.
+    pub fn evaluate(&self, x: [f64; 2], scratch: &mut CycleAnalysis) -> Evaluation {
+        let p = &self.req.params;
+        let device = self.req.device.at_distance(x[1] / 1000.0);
+        let model = DynamicModel::new(&self.req.subject, &device);
+        let cycle = self.cycle(x[0]);
+        let analysed = cycle
+            .as_ref()
+            .is_some_and(|c| analyse_into(&model, c, scratch).is_ok());
+        let ranges = analysed.then(|| sampled_ranges(&scratch.samples));
+        let peaks = analysed.then_some(scratch.peaks);
+
+        let predicted = self.predict(x);
+        let (wh, wk) = self.weights;
+        let knee_rom = ranges.map(|r| (r.max[KNEE] - r.min[KNEE]).to_degrees());
+        let knee_term = match (p.target_knee_rom_deg, knee_rom) {
+            (Some(t), Some(rom)) => ROM_WEIGHT.sqrt() * (rom - t),
+            _ => 0.0,
+        };
+        let residuals = [
+            wh.sqrt() * predicted[0].mean_pct,
+            wk.sqrt() * predicted[1].mean_pct,
+            ROM_WEIGHT.sqrt() * (2.0 * x[0] - self.req.target_hip_rom_deg),
+            knee_term,
+            REGULARISER.sqrt() * (x[0] - CLINICAL_N_CAP_DEG),
+            REGULARISER.sqrt() * (x[1] - reference_distance_mm()) / REGULARISER_D_MM,
+        ];
+
+        let mut constraints = Vec::with_capacity(12);
+        let nan = f64::NAN;
+        for c in p.smoothness.checks(&peaks.unwrap_or_default()) {
+            let (value, limit, upper) = if c.name == "singularity_margin_deg" {
+                (-c.value, -c.limit, false)
+            } else {
+                (c.value, c.limit, true)
+            };
+            constraints.push(Constraint {
+                name: c.name,
+                value: if analysed { value } else { nan },
+                limit,
+                upper,
+            });
+        }
+        constraints.push(Constraint {
+            name: "closure_margin_mm",
+            value: cycle.map_or(nan, |c| closure_margin_mm(&model.link, &c)),
+            limit: p.closure_margin_mm,
+            upper: false,
+        });
+        let r = ranges;
+        let deg = |v: Option<f64>| v.map_or(nan, f64::to_degrees);
+        constraints.push(Constraint {
+            name: "knee_min_deg",
+            value: deg(r.map(|r| r.min[KNEE])),
+            limit: p.rom.knee_min_deg,
+            upper: false,
+        });
+        constraints.push(Constraint {
+            name: "knee_max_deg",
+            value: deg(r.map(|r| r.max[KNEE])),
+            limit: p.rom.knee_max_deg,
+            upper: true,
+        });
+        constraints.push(Constraint {
+            name: "ankle_rom_deg",
+            value: deg(r.map(|r| r.max[ANKLE] - r.min[ANKLE])),
+            limit: p.rom.ankle_excursion_deg,
+            upper: true,
+        });
+        Evaluation {
+            x,
+            residuals,
+            predicted,
+            constraints,
+            ranges,
+            peaks,
+        }
+    }
+}
+
+/// The embedded device's man-machine distance [mm]: the reference setting's d.
+pub fn reference_distance_mm() -> f64 {
+    rehabplan_model::DeviceParams::default().distance_mm
+}
+
+/// How far the knee–pedal distance stays inside [|a₂ − a₃|, a₂ + a₃] over the cycle's points
+/// [mm]; negative where the loop cannot close. Needs no closure, so it is defined everywhere.
+pub fn closure_margin_mm(link: &Linkage, cycle: &Cycle) -> f64 {
+    let (lo, hi) = link.closable_interval();
+    let a1 = link.lengths[0];
+    let a4 = link.lengths[3];
+    (0..=cycle.steps)
+        .map(|k| {
+            let i = cycle.input(link, cycle.time(k));
+            let kp = (link.crank_axis + a4 * unit(i.crank[0]) - a1 * unit(i.thigh[0])).norm();
+            (kp - lo).min(hi - kp)
+        })
+        .fold(f64::INFINITY, f64::min)
+        * 1000.0
+}

@@ -1,0 +1,239 @@
+//! What a therapist asks for: the patient, the training focus, targets and limits.
+
+use rehabplan_fits::ErrorModel;
+use rehabplan_model::smoothness::{SmoothnessLimits, CLINICAL_N_CAP_DEG};
+use rehabplan_model::{Device, DeviceParams, Subject, SubjectParams};
+
+use crate::error::{check_range, PlanError, Result};
+
+/// The training focus: how the predicted hip and knee errors are weighted in the objective.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Focus {
+    /// Hip-based training: hip error weight 1, knee 0.25.
+    Hip,
+    /// Knee-based training: hip error weight 0.25, knee 1.
+    Knee,
+    /// Both joints alike: weights 1 and 1 (the default).
+    #[default]
+    Balanced,
+}
+
+impl Focus {
+    /// Weights (hip, knee) of the squared predicted errors [1/%²].
+    pub fn weights(self) -> (f64, f64) {
+        match self {
+            Focus::Hip => (1.0, 0.25),
+            Focus::Knee => (0.25, 1.0),
+            Focus::Balanced => (1.0, 1.0),
+        }
+    }
+
+    /// Stable word for reports.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Focus::Hip => "hip",
+            Focus::Knee => "knee",
+            Focus::Balanced => "balanced",
+        }
+    }
+}
+
+impl std::str::FromStr for Focus {
+    type Err = PlanError;
+    fn from_str(s: &str) -> Result<Focus> {
+        match s {
+            "hip" => Ok(Focus::Hip),
+            "knee" => Ok(Focus::Knee),
+            "balanced" => Ok(Focus::Balanced),
+            _ => Err(PlanError::Invalid {
+                field: "focus",
+                value: s.to_string(),
+                allowed: "must be hip, knee or balanced".to_string(),
+            }),
+        }
+    }
+}
+
+/// Patient range-of-motion limits. Defaults from the normal ranges of motion of the American
+/// Academy of Orthopaedic Surgeons (Joint Motion: Method of Measuring and Recording, 1965):
+/// knee flexion 0–135°, ankle dorsiflexion 20° and plantarflexion 50°. The model's ankle angle
+/// is measured to the ankle→pedal link, whose neutral angle to the anatomical foot is not known,
+/// so the ankle limit is on its excursion (max − min ≤ 20° + 50°), not on its end values.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RomLimits {
+    /// Smallest knee interior angle [deg] (180° − largest flexion). Default 45.
+    pub knee_min_deg: f64,
+    /// Largest knee interior angle [deg] (no hyperextension). Default 180.
+    pub knee_max_deg: f64,
+    /// Largest ankle excursion over the cycle [deg]. Default 70.
+    pub ankle_excursion_deg: f64,
+}
+
+impl Default for RomLimits {
+    fn default() -> Self {
+        RomLimits {
+            knee_min_deg: 45.0,
+            knee_max_deg: 180.0,
+            ankle_excursion_deg: 70.0,
+        }
+    }
+}
+
+/// Default smallest hip swing amplitude a plan may use [deg].
+pub const DEFAULT_N_MIN_DEG: f64 = 3.0;
+/// Default smallest closure margin over the cycle [mm]: the knee–pedal distance stays this far
+/// inside [|a₂ − a₃|, a₂ + a₃].
+pub const DEFAULT_CLOSURE_MARGIN_MM: f64 = 2.0;
+
+/// A plan request in clinical units, with the defaults written next to each field.
+#[derive(Debug, Clone)]
+pub struct PlanParams {
+    /// The patient (default: the article's reference subject).
+    pub subject: SubjectParams,
+    /// Training focus (default balanced).
+    pub focus: Focus,
+    /// Target knee range of motion [deg], in (0, 135] (default none).
+    pub target_knee_rom_deg: Option<f64>,
+    /// Target hip range of motion [deg], in (0, 14] (default 14, the swing at the cap).
+    pub target_hip_rom_deg: Option<f64>,
+    /// Cycle period [s], in (0, 600] (default 5).
+    pub period_s: f64,
+    /// Seat travel: smallest and largest man-machine distance [mm] (default 400, 900).
+    pub distance_mm: (f64, f64),
+    /// Smallest hip swing amplitude [deg], in (0, n_max] (default 3).
+    pub n_min: f64,
+    /// Largest hip swing amplitude [deg], at most the clinical cap 7 (default 7).
+    pub n_max: f64,
+    /// Patient ROM limits (defaults: normal ranges, see [`RomLimits`]).
+    pub rom: RomLimits,
+    /// Smoothness limits (defaults: the article's Fig. 9 peaks at n = 7).
+    pub smoothness: SmoothnessLimits,
+    /// Smallest closure margin [mm], in [0, 100] (default 2).
+    pub closure_margin_mm: f64,
+    /// The error model (default: the fit of the article's cohort).
+    pub model: ErrorModel,
+}
+
+impl Default for PlanParams {
+    fn default() -> Self {
+        let device = DeviceParams::default();
+        PlanParams {
+            subject: SubjectParams::default(),
+            focus: Focus::Balanced,
+            target_knee_rom_deg: None,
+            target_hip_rom_deg: None,
+            period_s: 5.0,
+            distance_mm: (device.travel_min_mm, device.travel_max_mm),
+            n_min: DEFAULT_N_MIN_DEG,
+            n_max: CLINICAL_N_CAP_DEG,
+            rom: RomLimits::default(),
+            smoothness: SmoothnessLimits::default(),
+            closure_margin_mm: DEFAULT_CLOSURE_MARGIN_MM,
+            model: ErrorModel::embedded(),
+        }
+    }
+}
+
+/// A validated plan request.
+#[derive(Debug, Clone)]
+pub struct PlanRequest {
+    /// The patient.
+    pub subject: Subject,
+    /// The inputs it was built from.
+    pub params: PlanParams,
+    /// The device: the embedded calibrated geometry with the request's seat travel.
+    pub device: Device,
+    /// Target hip ROM [deg] (explicit or the swing at the cap).
+    pub target_hip_rom_deg: f64,
+}
+
+impl PlanParams {
+    /// Validates every field. An `n_max` above the clinical cap is refused.
+    pub fn build(self) -> Result<PlanRequest> {
+        if !(self.n_max.is_finite() && self.n_max <= CLINICAL_N_CAP_DEG) || self.n_max <= 0.0 {
+            return Err(PlanError::OutOfRange {
+                field: "n_max",
+                value: self.n_max,
+                allowed: format!(
+                    "must be in (0, {CLINICAL_N_CAP_DEG}]: the clinical cap n <= {CLINICAL_N_CAP_DEG} deg (the article's limit for smooth motion) holds for every plan"
+                ),
+            });
+        }
+        check_range("n_min", self.n_min, 0.5, self.n_max)?;
+        let subject = self.subject.build()?;
+        check_range("period_s", self.period_s, 0.5, 600.0)?;
+        let (lo, hi) = self.distance_mm;
+        check_range("distance_min_mm", lo, 100.0, 2000.0)?;
+        check_range("distance_max_mm", hi, 100.0, 2000.0)?;
+        if lo >= hi {
+            return Err(PlanError::OutOfRange {
+                field: "distance_max_mm",
+                value: hi,
+                allowed: format!("must be greater than distance_min_mm = {lo}"),
+            });
+        }
+        if let Some(t) = self.target_knee_rom_deg {
+            check_range("target_knee_rom_deg", t, 1.0, 135.0)?;
+        }
+        let target_hip = match self.target_hip_rom_deg {
+            Some(t) => check_range("target_hip_rom_deg", t, 1.0, 2.0 * CLINICAL_N_CAP_DEG)?,
+            None => 2.0 * self.n_max,
+        };
+        check_range("knee_min_deg", self.rom.knee_min_deg, 0.0, 179.0)?;
+        check_range(
+            "knee_max_deg",
+            self.rom.knee_max_deg,
+            self.rom.knee_min_deg + 1.0,
+            180.0,
+        )?;
+        check_range(
+            "ankle_rom_max_deg",
+            self.rom.ankle_excursion_deg,
+            1.0,
+            180.0,
+        )?;
+        check_range("closure_margin_mm", self.closure_margin_mm, 0.0, 100.0)?;
+        self.smoothness.validate()?;
+        let reference = DeviceParams::default();
+        let device = DeviceParams {
+            distance_mm: reference.distance_mm.clamp(lo, hi),
+            travel_min_mm: lo,
+            travel_max_mm: hi,
+            ..reference
+        }
+        .build()?;
+        Ok(PlanRequest {
+            subject,
+            device,
+            target_hip_rom_deg: target_hip,
+            params: self,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn n_max_above_the_clinical_cap_is_refused_with_a_sentence() {
+        let err = PlanParams {
+            n_max: 8.0,
+            ..PlanParams::default()
+        }
+        .build()
+        .unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "n_max = 8 is not allowed: must be in (0, 7]: the clinical cap n <= 7 deg (the article's limit for smooth motion) holds for every plan"
+        );
+    }
+
+    #[test]
+    fn defaults_are_valid() {
+        let r = PlanParams::default().build().unwrap();
+        assert!((r.target_hip_rom_deg - 14.0).abs() < 1e-12);
+        assert_eq!(r.params.focus, Focus::Balanced);
+        assert!("sideways".parse::<Focus>().is_err());
+    }
+}

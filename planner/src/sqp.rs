@@ -1,0 +1,278 @@
+//! Sequential quadratic programming over x = (n, d) with a trust region and an ℓ₁ merit.
+//!
+//! In scaled variables u = (n [deg], d [dm]), at the iterate uₖ the residuals r and the scaled
+//! constraints ĝ = g/scale are linearised by central differences (the peaks are maxima over the
+//! cycle's samples: piecewise smooth, so differences beat chasing analytic kinks). Each step p
+//! solves the convex QP (elastic in the constraints, so it is always feasible)
+//!
+//! min ‖r + Jp‖² + μ·Σsⱼ   s.t.  ĝ + Ĝp ≤ s,  s ≥ 0,  bounds on u + p,  |pᵢ| ≤ Δᵢ,
+//!
+//! with clarabel. A step is taken when the merit φ = F + μ·Σmax(0, ĝ) falls by at least a
+//! tenth of what the QP predicted; the trust region halves on a poor step and doubles on a
+//! good one that reached its edge. Stopping rules: the predicted merit decrease falls below
+//! 1e-10·(1 + φ) or the step below 1e-7 (converged), or 60 iterations (not converged).
+
+use rehabplan_model::smoothness::CycleAnalysis;
+
+use crate::error::Result;
+use crate::problem::{Evaluation, Problem, RESIDUALS};
+use crate::qp::QpSolver;
+
+/// Settings of the SQP.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SqpSettings {
+    /// Largest number of iterations; must be ≥ 1. Default 60.
+    pub max_iterations: usize,
+    /// Initial trust region in (deg, dm). Default (1, 0.5).
+    pub trust_initial: [f64; 2],
+    /// Largest trust region in (deg, dm). Default (2, 1).
+    pub trust_max: [f64; 2],
+    /// Penalty μ on the scaled constraint violation; must exceed the largest multiplier.
+    /// Default 1e5.
+    pub penalty: f64,
+    /// Central-difference steps in (deg, dm). Default (0.005, 0.005).
+    pub fd_step: [f64; 2],
+}
+
+impl Default for SqpSettings {
+    fn default() -> Self {
+        SqpSettings {
+            max_iterations: 60,
+            trust_initial: [1.0, 0.5],
+            trust_max: [2.0, 1.0],
+            penalty: 1e5,
+            fd_step: [0.005, 0.005],
+        }
+    }
+}
+
+/// How far inside each scaled limit the linearised constraints aim.
+const INSIDE: f64 = 1e-7;
+
+/// Scale of d in the QP: u₁ = d / 100 mm.
+const D_SCALE_MM: f64 = 100.0;
+
+/// Bounds of the box in natural units: ([n_lo, d_lo], [n_hi, d_hi]).
+pub type Box2 = ([f64; 2], [f64; 2]);
+
+/// What one SQP run reached.
+#[derive(Debug, Clone)]
+pub struct SqpOutcome {
+    /// The final evaluation (at the last accepted iterate).
+    pub eval: Evaluation,
+    /// Iterations taken.
+    pub iterations: usize,
+    /// Whether a stopping rule other than the iteration limit ended the run.
+    pub converged: bool,
+    /// Multipliers at the end, per natural unit of each constraint (same order as
+    /// `eval.constraints`), then of the bounds n_lo, n_hi, d_lo, d_hi (per deg, per mm).
+    pub multipliers: Vec<f64>,
+    /// How many QPs reused the solver.
+    pub qp_reused: usize,
+}
+
+/// The merit φ = F + μ·Σmax(0, ĝ); infinite where the loop does not close.
+pub fn merit(e: &Evaluation, penalty: f64) -> f64 {
+    if !e.closes() || e.constraints.iter().any(|c| !c.value.is_finite()) {
+        return f64::INFINITY;
+    }
+    e.objective() + penalty * e.violation()
+}
+
+fn to_u(x: [f64; 2]) -> [f64; 2] {
+    [x[0], x[1] / D_SCALE_MM]
+}
+
+fn to_x(u: [f64; 2]) -> [f64; 2] {
+    [u[0], u[1] * D_SCALE_MM]
+}
+
+struct Linearisation {
+    r: [f64; RESIDUALS],
+    j: [[f64; 2]; RESIDUALS],
+    g: Vec<f64>,
+    gj: Vec<[f64; 2]>,
+}
+
+fn linearise(
+    problem: &Problem,
+    e: &Evaluation,
+    bounds: &Box2,
+    h: [f64; 2],
+    scratch: &mut CycleAnalysis,
+) -> Linearisation {
+    let u = to_u(e.x);
+    let (lo, hi) = (to_u(bounds.0), to_u(bounds.1));
+    let m = e.constraints.len();
+    let mut lin = Linearisation {
+        r: e.residuals,
+        j: [[0.0; 2]; RESIDUALS],
+        g: e.constraints.iter().map(|c| c.g() / c.scale()).collect(),
+        gj: vec![[0.0; 2]; m],
+    };
+    for k in 0..2 {
+        let step = |s: f64| {
+            let mut v = u;
+            v[k] += s;
+            v
+        };
+        // central differences, one-sided at a bound or where one side does not close
+        let plus =
+            (u[k] + h[k] <= hi[k] + 1e-12).then(|| problem.evaluate(to_x(step(h[k])), scratch));
+        let minus =
+            (u[k] - h[k] >= lo[k] - 1e-12).then(|| problem.evaluate(to_x(step(-h[k])), scratch));
+        let ok = |x: &Option<Evaluation>| x.as_ref().filter(|e| e.closes()).cloned();
+        let (p, mn) = (ok(&plus), ok(&minus));
+        let (a, b, span) = match (&p, &mn) {
+            (Some(p), Some(q)) => (p, q, 2.0 * h[k]),
+            (Some(p), None) => (p, e, h[k]),
+            (None, Some(q)) => (e, q, h[k]),
+            (None, None) => continue,
+        };
+        for i in 0..RESIDUALS {
+            lin.j[i][k] = (a.residuals[i] - b.residuals[i]) / span;
+        }
+        for (j, (ca, cb)) in a.constraints.iter().zip(&b.constraints).enumerate() {
+            lin.gj[j][k] = (ca.g() - cb.g()) / (ca.scale() * span);
+        }
+    }
+    lin
+}
+
+/// The elastic trust-region QP at a linearisation: returns (step, multipliers of all rows).
+fn step_qp(
+    lin: &Linearisation,
+    u: [f64; 2],
+    bounds: &Box2,
+    trust: [f64; 2],
+    penalty: f64,
+    qp: &mut QpSolver,
+) -> Result<(Vec<f64>, Vec<f64>)> {
+    let m = lin.g.len();
+    let nv = 2 + m;
+    let mut p = vec![vec![0.0; nv]; nv];
+    let mut q = vec![0.0; nv];
+    for a in 0..2 {
+        for b in 0..2 {
+            p[a][b] = 2.0
+                * (0..RESIDUALS)
+                    .map(|i| lin.j[i][a] * lin.j[i][b])
+                    .sum::<f64>();
+        }
+        p[a][a] += 1e-9;
+        q[a] = 2.0 * (0..RESIDUALS).map(|i| lin.j[i][a] * lin.r[i]).sum::<f64>();
+    }
+    for v in q.iter_mut().skip(2) {
+        *v = penalty;
+    }
+    let (lo, hi) = (to_u(bounds.0), to_u(bounds.1));
+    let mut a = Vec::with_capacity(2 * m + 4);
+    let mut b = Vec::with_capacity(2 * m + 4);
+    for j in 0..m {
+        let mut row = vec![0.0; nv];
+        row[0] = lin.gj[j][0];
+        row[1] = lin.gj[j][1];
+        row[2 + j] = -1.0;
+        a.push(row);
+        // aim a hair inside the limit so that the iterates end feasible, not on the wrong side
+        b.push(-lin.g[j] - INSIDE);
+    }
+    for j in 0..m {
+        let mut row = vec![0.0; nv];
+        row[2 + j] = -1.0;
+        a.push(row);
+        b.push(0.0);
+    }
+    for k in 0..2 {
+        let mut row = vec![0.0; nv];
+        row[k] = -1.0;
+        a.push(row.clone());
+        b.push(trust[k].min((u[k] - lo[k]).max(0.0)));
+        row[k] = 1.0;
+        a.push(row);
+        b.push(trust[k].min((hi[k] - u[k]).max(0.0)));
+    }
+    let sol = qp.solve(&p, &q, &a, &b)?;
+    Ok((sol.x, sol.z))
+}
+
+fn model_merit(lin: &Linearisation, p: &[f64], penalty: f64) -> f64 {
+    let f: f64 = (0..RESIDUALS)
+        .map(|i| {
+            let v = lin.r[i] + lin.j[i][0] * p[0] + lin.j[i][1] * p[1];
+            v * v
+        })
+        .sum();
+    let viol: f64 = (0..lin.g.len())
+        .map(|j| (lin.g[j] + lin.gj[j][0] * p[0] + lin.gj[j][1] * p[1]).max(0.0))
+        .sum();
+    f + penalty * viol
+}
+
+/// Runs the SQP from `start` (which should close the loop) within `bounds`.
+pub fn solve(
+    problem: &Problem,
+    start: [f64; 2],
+    bounds: &Box2,
+    settings: &SqpSettings,
+    scratch: &mut CycleAnalysis,
+    qp: &mut QpSolver,
+) -> Result<SqpOutcome> {
+    let mu = settings.penalty;
+    let mut e = problem.evaluate(start, scratch);
+    let mut phi = merit(&e, mu);
+    let mut trust = settings.trust_initial;
+    let mut converged = false;
+    let mut iterations = 0;
+    let reused0 = qp.reused;
+    while iterations < settings.max_iterations && phi.is_finite() {
+        iterations += 1;
+        let lin = linearise(problem, &e, bounds, settings.fd_step, scratch);
+        let u = to_u(e.x);
+        let (z, _) = step_qp(&lin, u, bounds, trust, mu, qp)?;
+        let pred = phi - model_merit(&lin, &z, mu);
+        let step = z[0].abs().max(z[1].abs());
+        if pred <= 1e-10 * (1.0 + phi.abs()) || step < 1e-7 {
+            converged = true;
+            break;
+        }
+        let trial = problem.evaluate(to_x([u[0] + z[0], u[1] + z[1]]), scratch);
+        let phi_trial = merit(&trial, mu);
+        let ratio = (phi - phi_trial) / pred;
+        if ratio > 0.1 {
+            e = trial;
+            phi = phi_trial;
+            if ratio > 0.75 && step >= 0.9 * trust[0].min(trust[1]) {
+                trust = [0, 1].map(|k| (2.0 * trust[k]).min(settings.trust_max[k]));
+            }
+        } else {
+            trust = trust.map(|t| 0.5 * t);
+            if trust[0] < 1e-8 {
+                converged = true;
+                break;
+            }
+        }
+    }
+    // multipliers at the end: the QP at the final point with a wide trust region
+    let lin = linearise(problem, &e, bounds, settings.fd_step, scratch);
+    let multipliers = match step_qp(&lin, to_u(e.x), bounds, settings.trust_max, mu, qp) {
+        Ok((_, zq)) => {
+            let m = e.constraints.len();
+            let mut out: Vec<f64> = (0..m).map(|j| zq[j] / e.constraints[j].scale()).collect();
+            // bound rows: [−p₀ ≤ …] n_lo, [p₀ ≤ …] n_hi, then d_lo, d_hi (per dm → per mm)
+            out.push(zq[2 * m]);
+            out.push(zq[2 * m + 1]);
+            out.push(zq[2 * m + 2] / D_SCALE_MM);
+            out.push(zq[2 * m + 3] / D_SCALE_MM);
+            out
+        }
+        Err(_) => vec![0.0; e.constraints.len() + 4],
+    };
+    Ok(SqpOutcome {
+        eval: e,
+        iterations,
+        converged,
+        multipliers,
+        qp_reused: qp.reused - reused0,
+    })
+}
