@@ -311,7 +311,7 @@ fn score_row(
 }
 
 /// Runs the job on a CSV stream named `source` (for messages).
-pub fn fit_reader<R: Read>(
+pub fn fit_reader<R: Read + Send>(
     reader: R,
     source: &str,
     opts: &FitOptions,
@@ -394,12 +394,20 @@ pub fn fit_reader<R: Read>(
     let (mut rejected, mut disagreement_count) = (0u64, 0u64);
     let mut subjects = Vec::new();
     let mut disagreements = Vec::new();
-    while let Some((bytes, pieces)) = splitter.next_batch().map_err(io)? {
+    // Parse batch k while batch k + 1 is read and hashed.
+    let mut current = splitter.next_batch().map_err(io)?;
+    while let Some(batch) = current {
         let list = opts.list_limit.saturating_sub(subjects.len());
-        let outs: Vec<PieceOut> = pieces
-            .par_iter()
-            .map(|p| process_piece(&ctx, &bytes[p.range.clone()], p.first_line, list))
-            .collect();
+        let (outs, next) = rayon::join(
+            || {
+                batch
+                    .pieces
+                    .par_iter()
+                    .map(|p| process_piece(&ctx, &batch.bytes[p.range.clone()], p.first_line, list))
+                    .collect::<Vec<PieceOut>>()
+            },
+            || splitter.next_batch(),
+        );
         for out in outs {
             for r in &out.rejects {
                 observer.reject(r)?;
@@ -423,6 +431,8 @@ pub fn fit_reader<R: Read>(
             }
         }
         observer.progress(splitter.bytes_read());
+        splitter.recycle(batch);
+        current = next.map_err(io)?;
     }
     if moments.count == 0 {
         if rejected == 0 {

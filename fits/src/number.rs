@@ -13,8 +13,10 @@ const POW10: [f64; 23] = [
 
 /// Parses a cell as a number; surrounding spaces and tabs are ignored. `None` if it is not one.
 pub fn parse_f64(cell: &[u8]) -> Option<f64> {
-    let cell = trim(cell);
-    fast_path(cell).or_else(|| std::str::from_utf8(cell).ok()?.parse::<f64>().ok())
+    fast_path(cell).or_else(|| {
+        let cell = trim(cell);
+        fast_path(cell).or_else(|| std::str::from_utf8(cell).ok()?.parse::<f64>().ok())
+    })
 }
 
 /// The cell without leading and trailing spaces and tabs.
@@ -31,35 +33,44 @@ pub fn trim(cell: &[u8]) -> &[u8] {
 }
 
 fn fast_path(s: &[u8]) -> Option<f64> {
-    let (negative, digits) = match s.first()? {
+    let (negative, s) = match s.first()? {
         b'-' => (true, &s[1..]),
         b'+' => (false, &s[1..]),
         _ => (false, s),
     };
+    let digit = |c: u8| c.wrapping_sub(b'0');
     let mut mantissa: u64 = 0;
-    let mut count = 0usize;
-    let mut after_point: Option<usize> = None;
-    for &c in digits {
-        match c {
-            b'0'..=b'9' => {
-                count += 1;
-                if count > 18 {
-                    return None;
-                }
-                mantissa = mantissa * 10 + u64::from(c - b'0');
-                if let Some(k) = after_point.as_mut() {
-                    *k += 1;
-                }
-            }
-            b'.' if after_point.is_none() => after_point = Some(0),
-            _ => return None,
-        }
+    let mut i = 0;
+    while i < s.len() && digit(s[i]) < 10 {
+        mantissa = mantissa
+            .wrapping_mul(10)
+            .wrapping_add(u64::from(digit(s[i])));
+        i += 1;
     }
-    let k = after_point.unwrap_or(0);
-    if count == 0 || mantissa > (1u64 << 53) || k >= POW10.len() {
+    let int_digits = i;
+    let mut frac_digits = 0;
+    if i < s.len() && s[i] == b'.' {
+        i += 1;
+        let start = i;
+        while i < s.len() && digit(s[i]) < 10 {
+            mantissa = mantissa
+                .wrapping_mul(10)
+                .wrapping_add(u64::from(digit(s[i])));
+            i += 1;
+        }
+        frac_digits = i - start;
+    }
+    let count = int_digits + frac_digits;
+    // 18 digits cannot overflow u64; m ≤ 2⁵³ and k ≤ 22 keep both operands exact.
+    if i != s.len()
+        || count == 0
+        || count > 18
+        || mantissa > (1u64 << 53)
+        || frac_digits >= POW10.len()
+    {
         return None;
     }
-    let v = mantissa as f64 / POW10[k];
+    let v = mantissa as f64 / POW10[frac_digits];
     Some(if negative { -v } else { v })
 }
 

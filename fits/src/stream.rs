@@ -21,13 +21,24 @@ pub struct Piece {
     pub first_line: u64,
 }
 
+/// A batch of whole records, owning its bytes (so that the next batch can be read while this
+/// one is parsed).
+#[derive(Debug, Default)]
+pub struct Batch {
+    /// The bytes of the batch.
+    pub bytes: Vec<u8>,
+    /// Its pieces, in file order.
+    pub pieces: Vec<Piece>,
+}
+
 /// Reads a CSV stream batch by batch, hashing every byte (SHA-256) as it is read.
 pub struct Splitter<R> {
     reader: R,
-    buf: Vec<u8>,
+    /// Bytes read but not yet handed out (a partial record, or the header's batch).
+    carry: Vec<u8>,
+    spare: Vec<u8>,
     batch_bytes: usize,
     piece_bytes: usize,
-    consumed: usize,
     next_line: u64,
     eof: bool,
     hasher: Sha256,
@@ -36,15 +47,48 @@ pub struct Splitter<R> {
 
 const BOM: &[u8] = b"\xEF\xBB\xBF";
 
+/// The end (exclusive) of the record starting at `start` — one past its newline outside
+/// quotes — searching from `from` ≥ `start`; `None` if `buf` ends first.
+fn record_end(buf: &[u8], start: usize, from: usize) -> Option<usize> {
+    let mut open = count_byte(&buf[start..from], b'"') % 2 == 1;
+    for (i, &c) in buf[from..].iter().enumerate() {
+        match c {
+            b'"' => open = !open,
+            b'\n' if !open => return Some(from + i + 1),
+            _ => {}
+        }
+    }
+    None
+}
+
+fn count_lines(bytes: &[u8]) -> u64 {
+    count_byte(bytes, b'\n') as u64
+}
+
+/// How many bytes of `bytes` equal `c` (eight at a time: SWAR zero-byte count).
+fn count_byte(bytes: &[u8], c: u8) -> usize {
+    const LOW7: u64 = 0x7f7f_7f7f_7f7f_7f7f;
+    let pattern = u64::from_ne_bytes([c; 8]);
+    let mut words = bytes.chunks_exact(8);
+    let mut total = 0usize;
+    for w in &mut words {
+        let x = u64::from_ne_bytes(w.try_into().expect("8 bytes")) ^ pattern;
+        // High bit of each byte set iff that byte of x is non-zero, i.e. differs from c.
+        let nonzero = ((x & LOW7).wrapping_add(LOW7) | x) & !LOW7;
+        total += 8 - nonzero.count_ones() as usize;
+    }
+    total + words.remainder().iter().filter(|&&b| b == c).count()
+}
+
 impl<R: Read> Splitter<R> {
     /// A splitter reading batches of about `batch_bytes`, cut into pieces of about `piece_bytes`.
     pub fn new(reader: R, batch_bytes: usize, piece_bytes: usize) -> Splitter<R> {
         Splitter {
             reader,
-            buf: Vec::new(),
+            carry: Vec::new(),
+            spare: Vec::new(),
             batch_bytes: batch_bytes.max(1),
             piece_bytes: piece_bytes.max(1),
-            consumed: 0,
             next_line: 1,
             eof: false,
             hasher: Sha256::new(),
@@ -63,24 +107,24 @@ impl<R: Read> Splitter<R> {
         digest.iter().map(|b| format!("{b:02x}")).collect()
     }
 
-    fn fill(&mut self) -> std::io::Result<()> {
-        self.buf.drain(..self.consumed);
-        self.consumed = 0;
-        while !self.eof && self.buf.len() < self.batch_bytes {
-            let start = self.buf.len();
-            self.buf.resize(self.batch_bytes.max(start + 1), 0);
+    /// Gives back a batch's buffer for reuse.
+    pub fn recycle(&mut self, batch: Batch) {
+        self.spare = batch.bytes;
+    }
+
+    /// Reads until `buf` holds at least `target` bytes or the input ends.
+    fn fill(&mut self, buf: &mut Vec<u8>, target: usize) -> std::io::Result<()> {
+        while !self.eof && buf.len() < target {
+            let start = buf.len();
+            let want = (target - start) as u64;
             let got = loop {
-                match self.reader.read(&mut self.buf[start..]) {
+                match (&mut self.reader).take(want).read_to_end(buf) {
                     Ok(n) => break n,
                     Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
-                    Err(e) => {
-                        self.buf.truncate(start);
-                        return Err(e);
-                    }
+                    Err(e) => return Err(e),
                 }
             };
-            self.buf.truncate(start + got);
-            self.hasher.update(&self.buf[start..]);
+            self.hasher.update(&buf[start..]);
             self.bytes_read += got as u64;
             if got == 0 {
                 self.eof = true;
@@ -89,74 +133,64 @@ impl<R: Read> Splitter<R> {
         Ok(())
     }
 
-    /// The end (exclusive) of the record starting at `start`, i.e. one past its newline outside
-    /// quotes, searching from `from` ≥ `start`; `None` if the buffer ends first.
-    fn record_end(&self, start: usize, from: usize) -> Option<usize> {
-        let mut open = self.buf[start..from].iter().filter(|&&c| c == b'"').count() % 2 == 1;
-        for (i, &c) in self.buf[from..].iter().enumerate() {
-            match c {
-                b'"' => open = !open,
-                b'\n' if !open => return Some(from + i + 1),
-                _ => {}
-            }
-        }
-        None
-    }
-
     /// The header record's bytes (a leading UTF-8 BOM removed) and its line number (1);
     /// `None` if the input is empty. Must be called before [`Splitter::next_batch`].
     pub fn header(&mut self) -> std::io::Result<Option<(Vec<u8>, u64)>> {
+        let mut buf = std::mem::take(&mut self.carry);
+        let mut target = self.batch_bytes;
         loop {
-            self.fill()?;
-            let skip = if self.buf.starts_with(BOM) {
-                BOM.len()
-            } else {
-                0
-            };
-            let end = match self.record_end(skip, skip) {
+            self.fill(&mut buf, target)?;
+            let skip = if buf.starts_with(BOM) { BOM.len() } else { 0 };
+            let end = match record_end(&buf, skip, skip) {
                 Some(e) => e,
-                None if self.eof => self.buf.len(),
+                None if self.eof => buf.len(),
                 None => {
-                    self.batch_bytes *= 2;
+                    target *= 2;
                     continue;
                 }
             };
-            let header = self.buf[skip..end].to_vec();
-            if header.iter().all(|c| c.is_ascii_whitespace()) && self.eof && end == self.buf.len() {
+            let header = buf[skip..end].to_vec();
+            if header.iter().all(|c| c.is_ascii_whitespace()) && self.eof && end == buf.len() {
                 return Ok(None);
             }
-            self.consumed = end;
-            self.next_line += header.iter().filter(|&&c| c == b'\n').count() as u64;
+            self.next_line += count_lines(&header);
+            buf.drain(..end);
+            self.carry = buf;
             return Ok(Some((header, 1)));
         }
     }
 
-    /// The next batch: its bytes and its pieces; `None` at the end of the input.
-    pub fn next_batch(&mut self) -> std::io::Result<Option<(&[u8], Vec<Piece>)>> {
+    /// The next batch of whole records; `None` at the end of the input.
+    pub fn next_batch(&mut self) -> std::io::Result<Option<Batch>> {
+        let mut buf = std::mem::take(&mut self.spare);
+        buf.clear();
+        buf.extend_from_slice(&self.carry);
+        self.carry.clear();
+        let mut target = self.batch_bytes;
         loop {
-            self.fill()?;
-            if self.buf.is_empty() {
+            self.fill(&mut buf, target)?;
+            if buf.is_empty() {
                 return Ok(None);
             }
             let mut pieces = Vec::new();
             let mut start = 0;
             let mut line = self.next_line;
-            while start < self.buf.len() {
+            while start < buf.len() {
                 let tentative = start + self.piece_bytes;
-                let end = if tentative >= self.buf.len() {
+                let end = if tentative >= buf.len() {
                     if self.eof {
-                        self.buf.len()
+                        buf.len()
                     } else {
-                        match self.record_end(start, start) {
+                        match record_end(&buf, start, start) {
                             // Keep the tail for the next batch unless it is all we have.
                             Some(e) if pieces.is_empty() => e,
                             _ => break,
                         }
                     }
                 } else {
-                    match self.record_end(start, tentative) {
+                    match record_end(&buf, start, tentative) {
                         Some(e) => e,
-                        None if self.eof => self.buf.len(),
+                        None if self.eof => buf.len(),
                         None => break,
                     }
                 };
@@ -164,17 +198,18 @@ impl<R: Read> Splitter<R> {
                     range: start..end,
                     first_line: line,
                 });
-                line += self.buf[start..end].iter().filter(|&&c| c == b'\n').count() as u64;
+                line += count_lines(&buf[start..end]);
                 start = end;
             }
             if pieces.is_empty() {
                 // One record longer than the batch: read more.
-                self.batch_bytes *= 2;
+                target *= 2;
                 continue;
             }
-            self.consumed = start;
+            self.carry.extend_from_slice(&buf[start..]);
+            buf.truncate(start);
             self.next_line = line;
-            return Ok(Some((&self.buf[..start], pieces)));
+            return Ok(Some(Batch { bytes: buf, pieces }));
         }
     }
 }
@@ -187,13 +222,14 @@ mod tests {
         let mut s = Splitter::new(text.as_bytes(), batch, piece);
         let (h, _) = s.header().unwrap().unwrap();
         let mut out = Vec::new();
-        while let Some((bytes, pieces)) = s.next_batch().unwrap() {
-            for p in pieces {
+        while let Some(b) = s.next_batch().unwrap() {
+            for p in &b.pieces {
                 out.push((
-                    String::from_utf8(bytes[p.range].to_vec()).unwrap(),
+                    String::from_utf8(b.bytes[p.range.clone()].to_vec()).unwrap(),
                     p.first_line,
                 ));
             }
+            s.recycle(b);
         }
         (h, out)
     }
@@ -217,6 +253,17 @@ mod tests {
                     assert_eq!(p.matches('"').count() % 2, 0, "{p:?}");
                 }
             }
+        }
+    }
+
+    #[test]
+    fn byte_counts() {
+        let text: Vec<u8> = (0..20_000u32)
+            .map(|i| if i % 7 == 0 { b'\n' } else { b'x' })
+            .collect();
+        for end in [0, 1, 31, 32, 33, 8160, 8161, 20_000] {
+            let want = text[..end].iter().filter(|&&c| c == b'\n').count();
+            assert_eq!(count_byte(&text[..end], b'\n'), want);
         }
     }
 
