@@ -1,6 +1,8 @@
 //! One training cycle: kinematics (closure, rates, accelerations, jerks at every point) and
 //! kinematics + inverse dynamics + peaks.
 
+#![allow(missing_docs)] // criterion_group! generates undocumented public items
+
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion};
 use rehabplan_model::cycle::simulate_into;
 use rehabplan_model::dynamics::DynamicModel;

@@ -109,12 +109,12 @@ pub fn com_motion(
     let r = model.arms();
     let mut v = [Vector2::zeros(); 4];
     let mut a = [Vector2::zeros(); 4];
-    for i in 0..4 {
-        for k in 0..4 {
-            if r[i][k] != 0.0 {
+    for (i, arms) in r.iter().enumerate() {
+        for (k, &arm) in arms.iter().enumerate() {
+            if arm != 0.0 {
                 let (e, n) = (pose.dirs[k], perp(pose.dirs[k]));
-                v[i] += r[i][k] * d.rate[k] * n;
-                a[i] += r[i][k] * (d.acc[k] * n - d.rate[k] * d.rate[k] * e);
+                v[i] += arm * d.rate[k] * n;
+                a[i] += arm * (d.acc[k] * n - d.rate[k] * d.rate[k] * e);
             }
         }
     }

@@ -255,7 +255,10 @@ fn rest_pose(m: &DynamicModel) -> Option<[f64; 2]> {
     let mut best: Option<(f64, [f64; 2])> = None;
     for i in 0..=90 {
         for k in 0..315 {
-            let q = [-1.2 + 0.02 * i as f64, -3.14 + 0.02 * k as f64];
+            let q = [
+                -1.2 + 0.02 * i as f64,
+                -std::f64::consts::PI + 0.02 * k as f64,
+            ];
             let Ok(p) = close_loop(&m.link, q[0], q[1]) else {
                 continue;
             };

@@ -38,6 +38,13 @@ pub enum PlanError {
     Qp(String),
 }
 
+impl PlanError {
+    /// Whether the error is the user's input (exit code 2) rather than a numerical failure.
+    pub fn is_bad_input(&self) -> bool {
+        !matches!(self, PlanError::Qp(_))
+    }
+}
+
 /// Shorthand for results of this crate.
 pub type Result<T> = std::result::Result<T, PlanError>;
 

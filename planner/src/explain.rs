@@ -87,7 +87,7 @@ fn relaxed(req: &PlanRequest, bx: &Box2, name: &str) -> Option<(PlanRequest, Box
         "closure_margin_mm" => p.closure_margin_mm = (p.closure_margin_mm - 1.0).max(0.0),
         "knee_min_deg" => p.rom.knee_min_deg = (p.rom.knee_min_deg - 1.0).max(0.0),
         "knee_max_deg" => p.rom.knee_max_deg = (p.rom.knee_max_deg + 1.0).min(180.0),
-        "ankle_rom_deg" => p.rom.ankle_excursion_deg += 1.0,
+        "ankle_rom_deg" => *p.rom.ankle_excursion_deg.as_mut()? += 1.0,
         "n_max" if b.1[0] < CLINICAL_N_CAP_DEG => {
             b.1[0] = (b.1[0] + 1.0).min(CLINICAL_N_CAP_DEG);
             p.n_max = b.1[0];
@@ -150,20 +150,20 @@ pub fn binding_constraints(
             match relaxed(req, bx, &name) {
                 Some((r, b)) => {
                     let again = plan_core(&r, &b, settings, false)?;
-                    if again.status == PlanStatus::Solved {
+                    if matches!(again.status, PlanStatus::Solved | PlanStatus::NotConverged) {
                         let dh =
                             again.evaluation.predicted[0].mean_pct - eval.predicted[0].mean_pct;
                         let dk =
                             again.evaluation.predicted[1].mean_pct - eval.predicted[1].mean_pct;
                         format!(
-                            "{what} binds at {limit:.4} {unit}; relaxing it by 1 {unit} would {}",
+                            "{what} binds at {limit} {unit}; relaxing it by 1 {unit} would {}",
                             change_words(dh, dk)
                         )
                     } else {
-                        format!("{what} binds at {limit:.4} {unit}")
+                        format!("{what} binds at {limit} {unit}")
                     }
                 }
-                None => format!("{what} binds at {limit:.4} {unit}"),
+                None => format!("{what} binds at {limit} {unit}"),
             }
         };
         out.push(Binding {

@@ -207,12 +207,14 @@ impl<'a> Problem<'a> {
             limit: p.rom.knee_max_deg,
             upper: true,
         });
-        constraints.push(Constraint {
-            name: "ankle_rom_deg",
-            value: deg(r.map(|r| r.max[ANKLE] - r.min[ANKLE])),
-            limit: p.rom.ankle_excursion_deg,
-            upper: true,
-        });
+        if let Some(limit) = p.rom.ankle_excursion_deg {
+            constraints.push(Constraint {
+                name: "ankle_rom_deg",
+                value: deg(r.map(|r| r.max[ANKLE] - r.min[ANKLE])),
+                limit,
+                upper: true,
+            });
+        }
         Evaluation {
             x,
             residuals,

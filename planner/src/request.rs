@@ -54,19 +54,21 @@ impl std::str::FromStr for Focus {
     }
 }
 
-/// Patient range-of-motion limits. Defaults from the normal ranges of motion of the American
-/// Academy of Orthopaedic Surgeons (Joint Motion: Method of Measuring and Recording, 1965):
-/// knee flexion 0–135°, ankle dorsiflexion 20° and plantarflexion 50°. The model's ankle angle
-/// is measured to the ankle→pedal link, whose neutral angle to the anatomical foot is not known,
-/// so the ankle limit is on its excursion (max − min ≤ 20° + 50°), not on its end values.
+/// Patient range-of-motion limits. The knee defaults are the normal range of motion of the
+/// American Academy of Orthopaedic Surgeons (Joint Motion: Method of Measuring and Recording,
+/// 1965): knee flexion 0–135°. The ankle's normal arc there is dorsiflexion 20° + plantarflexion
+/// 50° = 70°, but it is not applied by default: on the calibrated device the model's ankle
+/// (shank to the ankle→pedal link of a rigid foot) sweeps more than 70° at every setting for
+/// four of the article's six subjects, who nevertheless trained on the device, so the model's
+/// ankle arc is not the anatomical one. A therapist may set it (`--ankle-rom-max-deg 70`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RomLimits {
     /// Smallest knee interior angle [deg] (180° − largest flexion). Default 45.
     pub knee_min_deg: f64,
     /// Largest knee interior angle [deg] (no hyperextension). Default 180.
     pub knee_max_deg: f64,
-    /// Largest ankle excursion over the cycle [deg]. Default 70.
-    pub ankle_excursion_deg: f64,
+    /// Largest ankle excursion over the cycle [deg]. Default none (see above).
+    pub ankle_excursion_deg: Option<f64>,
 }
 
 impl Default for RomLimits {
@@ -74,7 +76,7 @@ impl Default for RomLimits {
         RomLimits {
             knee_min_deg: 45.0,
             knee_max_deg: 180.0,
-            ankle_excursion_deg: 70.0,
+            ankle_excursion_deg: None,
         }
     }
 }
@@ -186,12 +188,9 @@ impl PlanParams {
             self.rom.knee_min_deg + 1.0,
             180.0,
         )?;
-        check_range(
-            "ankle_rom_max_deg",
-            self.rom.ankle_excursion_deg,
-            1.0,
-            180.0,
-        )?;
+        if let Some(a) = self.rom.ankle_excursion_deg {
+            check_range("ankle_rom_max_deg", a, 1.0, 180.0)?;
+        }
         check_range("closure_margin_mm", self.closure_margin_mm, 0.0, 100.0)?;
         self.smoothness.validate()?;
         let reference = DeviceParams::default();

@@ -9,8 +9,11 @@
 //!
 //! with clarabel. A step is taken when the merit φ = F + μ·Σmax(0, ĝ) falls by at least a
 //! tenth of what the QP predicted; the trust region halves on a poor step and doubles on a
-//! good one that reached its edge. Stopping rules: the predicted merit decrease falls below
-//! 1e-10·(1 + φ) or the step below 1e-7 (converged), or 60 iterations (not converged).
+//! good one that reached its edge. Stopping rules (converged): the predicted merit decrease
+//! falls below 1e-10·(1 + φ), the step below 1e-7, the trust region below 1e-6, or the merit
+//! fell by less than 1e-7·(1 + φ) over the last five iterations (the peaks are maxima over the
+//! cycle's samples, so near a kink the SQP creeps: that is a stationary point to tolerance);
+//! otherwise 60 iterations (not converged).
 
 use rehabplan_model::smoothness::CycleAnalysis;
 
@@ -225,8 +228,14 @@ pub fn solve(
     let mut converged = false;
     let mut iterations = 0;
     let reused0 = qp.reused;
+    let mut history = vec![phi];
     while iterations < settings.max_iterations && phi.is_finite() {
         iterations += 1;
+        // no progress: the merit fell by less than 1e-7 relative over the last 5 iterations
+        if history.len() > 5 && history[history.len() - 6] - phi <= 1e-7 * (1.0 + phi.abs()) {
+            converged = true;
+            break;
+        }
         let lin = linearise(problem, &e, bounds, settings.fd_step, scratch);
         let u = to_u(e.x);
         let (z, _) = step_qp(&lin, u, bounds, trust, mu, qp)?;
@@ -247,11 +256,12 @@ pub fn solve(
             }
         } else {
             trust = trust.map(|t| 0.5 * t);
-            if trust[0] < 1e-8 {
+            if trust[0] < 1e-6 {
                 converged = true;
                 break;
             }
         }
+        history.push(phi);
     }
     // multipliers at the end: the QP at the final point with a wide trust region
     let lin = linearise(problem, &e, bounds, settings.fd_step, scratch);

@@ -101,3 +101,158 @@ impl CycleArgs {
         }
     }
 }
+
+/// The plan flags shared by `plan` and `evaluate` (the patient fields of `batch` rows too).
+#[derive(Debug, Clone, Args)]
+pub struct PlanArgs {
+    #[command(flatten)]
+    pub subject: SubjectArgs,
+    /// Training focus: hip, knee or balanced (default balanced; weights hip/knee 1/0.25,
+    /// 0.25/1, 1/1 on the squared predicted errors).
+    #[arg(long, value_name = "hip|knee|balanced")]
+    pub focus: Option<String>,
+    /// Target knee range of motion [deg] (default none).
+    #[arg(long, value_name = "DEG", allow_negative_numbers = true)]
+    pub target_knee_rom_deg: Option<f64>,
+    /// Target hip range of motion [deg] (default 14: the swing at the clinical cap n = 7).
+    #[arg(long, value_name = "DEG", allow_negative_numbers = true)]
+    pub target_hip_rom_deg: Option<f64>,
+    /// Cycle period T [s] (default 5).
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    pub period_s: Option<f64>,
+    /// Near end of the seat travel [mm] (default 400).
+    #[arg(long, value_name = "MM", allow_negative_numbers = true)]
+    pub distance_min_mm: Option<f64>,
+    /// Far end of the seat travel [mm] (default 900).
+    #[arg(long, value_name = "MM", allow_negative_numbers = true)]
+    pub distance_max_mm: Option<f64>,
+    /// Smallest hip swing amplitude n [deg] (default 3).
+    #[arg(long, value_name = "DEG", allow_negative_numbers = true)]
+    pub n_min: Option<f64>,
+    /// Largest hip swing amplitude n [deg] (default 7; above 7 is refused: the clinical cap).
+    #[arg(long, value_name = "DEG", allow_negative_numbers = true)]
+    pub n_max: Option<f64>,
+    /// Smallest knee angle [deg] (default 45: knee flexion 135°, AAOS normal range).
+    #[arg(long, value_name = "DEG", allow_negative_numbers = true)]
+    pub knee_min_deg: Option<f64>,
+    /// Largest knee angle [deg] (default 180: no hyperextension).
+    #[arg(long, value_name = "DEG", allow_negative_numbers = true)]
+    pub knee_max_deg: Option<f64>,
+    /// Largest ankle excursion over the cycle [deg] (default none; the AAOS normal arc is 70:
+    /// dorsiflexion 20° + plantarflexion 50°).
+    #[arg(long, value_name = "DEG", allow_negative_numbers = true)]
+    pub ankle_rom_max_deg: Option<f64>,
+    /// Set a smoothness limit, NAME=VALUE, repeatable: {thigh,shank,foot}_{vel_dps,acc_dps2,
+    /// jerk_dps3}, hip_torque_nm, crank_torque_nm, singularity_margin_deg, closure_margin_mm
+    /// (defaults: the article's Fig. 9 peaks at n = 7, a 10° singularity margin, 2 mm).
+    #[arg(long = "limit", value_name = "NAME=VALUE")]
+    pub limits: Vec<String>,
+    /// Error model file written by `rehabplan fit --out` (default: the embedded fit of the
+    /// article's cohort).
+    #[arg(long, value_name = "FILE")]
+    pub model: Option<std::path::PathBuf>,
+}
+
+/// The plan fields that a flag or a batch row can set (the error model aside).
+#[derive(Debug, Clone, Default)]
+pub struct PlanFields {
+    pub subject: SubjectParams,
+    pub focus: Option<String>,
+    pub target_knee_rom_deg: Option<f64>,
+    pub target_hip_rom_deg: Option<f64>,
+    pub period_s: Option<f64>,
+    pub distance_min_mm: Option<f64>,
+    pub distance_max_mm: Option<f64>,
+    pub n_min: Option<f64>,
+    pub n_max: Option<f64>,
+    pub knee_min_deg: Option<f64>,
+    pub knee_max_deg: Option<f64>,
+    pub ankle_rom_max_deg: Option<f64>,
+    pub limits: Vec<String>,
+}
+
+impl PlanArgs {
+    /// The fields these flags set.
+    pub fn fields(&self) -> PlanFields {
+        PlanFields {
+            subject: self.subject.params(),
+            focus: self.focus.clone(),
+            target_knee_rom_deg: self.target_knee_rom_deg,
+            target_hip_rom_deg: self.target_hip_rom_deg,
+            period_s: self.period_s,
+            distance_min_mm: self.distance_min_mm,
+            distance_max_mm: self.distance_max_mm,
+            n_min: self.n_min,
+            n_max: self.n_max,
+            knee_min_deg: self.knee_min_deg,
+            knee_max_deg: self.knee_max_deg,
+            ankle_rom_max_deg: self.ankle_rom_max_deg,
+            limits: self.limits.clone(),
+        }
+    }
+
+    /// The error model these flags name (or the embedded one).
+    pub fn error_model(&self) -> anyhow::Result<rehabplan_fits::ErrorModel> {
+        match &self.model {
+            Some(path) => rehabplan_fits::ErrorModel::load(path)
+                .map_err(|e| super::BadInput(e.to_string()).into()),
+            None => Ok(rehabplan_fits::ErrorModel::embedded()),
+        }
+    }
+}
+
+impl PlanFields {
+    /// The validated plan request, with `model` as the error model.
+    pub fn request(
+        &self,
+        model: rehabplan_fits::ErrorModel,
+    ) -> rehabplan_planner::Result<rehabplan_planner::PlanRequest> {
+        use rehabplan_planner::PlanError;
+        let mut p = rehabplan_planner::PlanParams {
+            subject: self.subject,
+            model,
+            ..rehabplan_planner::PlanParams::default()
+        };
+        if let Some(f) = &self.focus {
+            p.focus = f.parse()?;
+        }
+        p.target_knee_rom_deg = self.target_knee_rom_deg;
+        p.target_hip_rom_deg = self.target_hip_rom_deg;
+        p.period_s = self.period_s.unwrap_or(p.period_s);
+        p.distance_mm = (
+            self.distance_min_mm.unwrap_or(p.distance_mm.0),
+            self.distance_max_mm.unwrap_or(p.distance_mm.1),
+        );
+        p.n_min = self.n_min.unwrap_or(p.n_min);
+        p.n_max = self.n_max.unwrap_or(p.n_max);
+        p.rom.knee_min_deg = self.knee_min_deg.unwrap_or(p.rom.knee_min_deg);
+        p.rom.knee_max_deg = self.knee_max_deg.unwrap_or(p.rom.knee_max_deg);
+        p.rom.ankle_excursion_deg = self.ankle_rom_max_deg.or(p.rom.ankle_excursion_deg);
+        for spec in &self.limits {
+            let bad = || {
+                PlanError::Invalid {
+                field: "limit",
+                value: spec.clone(),
+                allowed: "must be NAME=VALUE with NAME one of {thigh,shank,foot}_{vel_dps,acc_dps2,jerk_dps3}, hip_torque_nm, crank_torque_nm, singularity_margin_deg, closure_margin_mm".to_string(),
+            }
+            };
+            let (name, value) = spec.split_once('=').ok_or_else(bad)?;
+            let v: f64 = value.trim().parse().map_err(|_| bad())?;
+            let s = &mut p.smoothness;
+            let seg = ["thigh", "shank", "foot"]
+                .iter()
+                .position(|s| name.starts_with(&format!("{s}_")));
+            match (name, seg) {
+                (n, Some(i)) if n.ends_with("_vel_dps") => s.segment_vel_dps[i] = Some(v),
+                (n, Some(i)) if n.ends_with("_acc_dps2") => s.segment_acc_dps2[i] = Some(v),
+                (n, Some(i)) if n.ends_with("_jerk_dps3") => s.segment_jerk_dps3[i] = Some(v),
+                ("hip_torque_nm", _) => s.hip_torque_nm = Some(v),
+                ("crank_torque_nm", _) => s.crank_torque_nm = Some(v),
+                ("singularity_margin_deg", _) => s.singularity_margin_deg = v,
+                ("closure_margin_mm", _) => p.closure_margin_mm = v,
+                _ => return Err(bad()),
+            }
+        }
+        p.build()
+    }
+}

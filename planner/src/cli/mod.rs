@@ -12,9 +12,11 @@ macro_rules! say {
 }
 
 mod args;
+mod batch;
 mod calibrate;
 mod fit;
 mod output;
+mod plan;
 mod report;
 mod simulate;
 
@@ -44,6 +46,12 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// Plan one patient: the hip swing amplitude n and the man-machine distance.
+    Plan(plan::PlanCmdArgs),
+    /// What-if: every metric at a given n and distance, and which limits it breaks.
+    Evaluate(plan::EvaluateArgs),
+    /// Plan every patient of a CSV file, in parallel (batch job).
+    Batch(batch::BatchArgs),
     /// Simulate the training cycle of one subject on one device geometry.
     Simulate(simulate::SimulateArgs),
     /// Fit the unknown device geometry (distance, crank height, crank phase) to joint ranges.
@@ -82,6 +90,9 @@ pub fn parse() -> Result<Cli, ExitCode> {
 pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     let mut out = String::new();
     let code = match cli.command {
+        Command::Plan(a) => plan::run_plan(&a, &mut out),
+        Command::Evaluate(a) => plan::run_evaluate(&a, &mut out),
+        Command::Batch(a) => batch::run(&a, &mut out),
         Command::Simulate(a) => simulate::run(&a, &mut out),
         Command::Calibrate(a) => calibrate::run(&a, &mut out),
         Command::Fit(a) => fit::run(&a, &mut out),
@@ -114,7 +125,11 @@ pub fn one_line(err: &anyhow::Error) -> String {
 /// 2 for anything the user gave that cannot be used, 1 otherwise.
 pub fn exit_code_of(err: &anyhow::Error) -> u8 {
     let bad_input = err.chain().any(|c| {
-        c.is::<BadInput>() || c.is::<rehabplan_model::ModelError>() || c.is::<std::io::Error>()
+        c.is::<BadInput>()
+            || c.is::<rehabplan_model::ModelError>()
+            || c.downcast_ref::<rehabplan_planner::PlanError>()
+                .is_some_and(|e| e.is_bad_input())
+            || c.is::<std::io::Error>()
     });
     if bad_input {
         2

@@ -1,0 +1,274 @@
+//! `rehabplan plan` and `rehabplan evaluate`: one patient's plan, or a what-if at one setting.
+
+use std::process::ExitCode;
+
+use clap::Args;
+use rehabplan_fits::Joint;
+use rehabplan_planner::plan::{bounds_of, limit_words};
+use rehabplan_planner::problem::{Evaluation, Problem};
+use rehabplan_planner::{evaluate, plan, Plan, PlanRequest, PlanStatus};
+use serde_json::{json, Value};
+
+use super::args::PlanArgs;
+use super::report::{peak_entries, peaks_json, ranges_json, subject_json};
+
+/// Flags of `rehabplan plan`.
+#[derive(Debug, Args)]
+pub struct PlanCmdArgs {
+    #[command(flatten)]
+    plan: PlanArgs,
+    /// Print one JSON document instead of the report.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Flags of `rehabplan evaluate`.
+#[derive(Debug, Args)]
+pub struct EvaluateArgs {
+    #[command(flatten)]
+    plan: PlanArgs,
+    /// Hip swing amplitude n [deg] to evaluate.
+    #[arg(long, value_name = "DEG", allow_negative_numbers = true)]
+    n: f64,
+    /// Man-machine distance [mm] to evaluate.
+    #[arg(long, value_name = "MM", allow_negative_numbers = true)]
+    distance_mm: f64,
+    /// Print one JSON document instead of the report.
+    #[arg(long)]
+    json: bool,
+}
+
+/// The metrics of a setting shared by `plan` and `evaluate` (same keys, same meaning).
+pub fn metrics_json(req: &PlanRequest, e: &Evaluation) -> serde_json::Map<String, Value> {
+    let problem = Problem::new(req);
+    let bx = bounds_of(req);
+    let [h, k] = e.predicted;
+    let sources = |j: Joint| {
+        let s = problem.effect_sources(j);
+        json!({"n": s[0].1.as_str(), "distance_mm": s[1].1.as_str()})
+    };
+    let mut m = serde_json::Map::new();
+    m.insert("n".into(), json!(e.x[0]));
+    m.insert("distance_mm".into(), json!(e.x[1]));
+    m.insert("objective".into(), json!(e.objective()));
+    m.insert(
+        "bounds".into(),
+        json!({"n": [bx.0[0], bx.1[0]], "distance_mm": [bx.0[1], bx.1[1]]}),
+    );
+    m.insert(
+        "predicted_error_pct".into(),
+        json!({"hip": h.mean_pct, "knee": k.mean_pct}),
+    );
+    m.insert(
+        "prediction_interval_pct".into(),
+        json!({"hip": [h.interval95_pct.0, h.interval95_pct.1], "knee": [k.interval95_pct.0, k.interval95_pct.1]}),
+    );
+    m.insert(
+        "ranges".into(),
+        e.ranges.as_ref().map_or(Value::Null, ranges_json),
+    );
+    m.insert(
+        "peaks".into(),
+        e.peaks.as_ref().map_or(Value::Null, peaks_json),
+    );
+    m.insert(
+        "constraints".into(),
+        Value::Array(
+            e.constraints
+                .iter()
+                .map(|c| json!({"constraint": c.name, "value": c.value, "limit": c.limit, "kind": if c.upper { "max" } else { "min" }}))
+                .collect(),
+        ),
+    );
+    m.insert(
+        "effects_source".into(),
+        json!({"hip": sources(Joint::Hip), "knee": sources(Joint::Knee)}),
+    );
+    m.insert("subject".into(), subject_json(&req.subject));
+    m
+}
+
+fn plan_json(req: &PlanRequest, p: &Plan) -> Value {
+    let mut m = serde_json::Map::new();
+    m.insert("status".into(), json!(p.status.as_str()));
+    m.extend(metrics_json(req, &p.evaluation));
+    m.insert(
+        "binding".into(),
+        Value::Array(
+            p.binding
+                .iter()
+                .map(|b| json!({"constraint": b.constraint, "multiplier": b.multiplier, "explanation": b.explanation}))
+                .collect(),
+        ),
+    );
+    if let PlanStatus::Infeasible {
+        limit,
+        sentence,
+        nearest,
+    } = &p.status
+    {
+        m.insert(
+            "reason".into(),
+            json!({
+                "limit": limit,
+                "sentence": sentence,
+                "nearest": nearest.map(|[n, d]| json!({"n": n, "distance_mm": d})),
+            }),
+        );
+    }
+    m.insert("violations".into(), violations_json(&p.violations));
+    m.insert("iterations".into(), json!(p.iterations));
+    m.insert("solve_us".into(), json!(p.solve_us as u64));
+    Value::Object(m)
+}
+
+fn violations_json(v: &[(String, f64)]) -> Value {
+    Value::Array(
+        v.iter()
+            .map(|(c, a)| json!({"constraint": c, "amount": if a.is_finite() { json!(a) } else { json!("not evaluated: the loop does not close") }}))
+            .collect(),
+    )
+}
+
+/// Runs `plan`: exit 0 when solved, 1 when infeasible or not converged.
+pub fn run_plan(a: &PlanCmdArgs, out: &mut String) -> anyhow::Result<ExitCode> {
+    let req = a.plan.fields().request(a.plan.error_model()?)?;
+    let p = plan(&req)?;
+    if a.json {
+        say!(
+            out,
+            "{}",
+            serde_json::to_string_pretty(&plan_json(&req, &p))?
+        );
+    } else {
+        print_plan(out, &req, &p);
+    }
+    Ok(match p.status {
+        PlanStatus::Solved => ExitCode::SUCCESS,
+        _ => ExitCode::from(1),
+    })
+}
+
+fn print_setting(out: &mut String, req: &PlanRequest, e: &Evaluation) {
+    let s = &req.subject;
+    say!(
+        out,
+        "patient  {:.1} cm, {:.1} kg, thigh {:.0} mm, shank {:.0} mm, foot {:.0} mm ({}), focus {}",
+        s.height_m * 100.0,
+        s.weight_kg,
+        s.thigh_m * 1000.0,
+        s.shank_m * 1000.0,
+        s.foot_m * 1000.0,
+        s.scaling.as_str(),
+        req.params.focus.as_str()
+    );
+    say!(
+        out,
+        "setting  n = {:.2} deg, distance = {:.1} mm (objective {:.3})",
+        e.x[0],
+        e.x[1],
+        e.objective()
+    );
+    let [h, k] = e.predicted;
+    say!(
+        out,
+        "predicted error  hip {:.2} % (95 % PI {:.2} to {:.2}), knee {:.2} % (95 % PI {:.2} to {:.2})",
+        h.mean_pct, h.interval95_pct.0, h.interval95_pct.1, k.mean_pct, k.interval95_pct.0, k.interval95_pct.1
+    );
+    if let Some(r) = &e.ranges {
+        say!(
+            out,
+            "ranges [deg]     hip {:.2}-{:.2}, knee {:.2}-{:.2}, ankle {:.2}-{:.2}",
+            r.min[0].to_degrees(),
+            r.max[0].to_degrees(),
+            r.min[1].to_degrees(),
+            r.max[1].to_degrees(),
+            r.min[2].to_degrees(),
+            r.max[2].to_degrees()
+        );
+    }
+    say!(out, "limits");
+    for c in &e.constraints {
+        let (what, unit) = limit_words(c.name);
+        let mark = if c.value.is_finite() && c.g() <= 1e-6 * c.scale() {
+            "ok "
+        } else {
+            "BROKEN"
+        };
+        let bound = if c.upper { "<=" } else { ">=" };
+        say!(
+            out,
+            "  {mark:<6} {what}: {:.2} {unit} ({bound} {:.2})",
+            c.value,
+            c.limit
+        );
+    }
+    let problem = Problem::new(req);
+    for j in [Joint::Hip, Joint::Knee] {
+        let s = problem.effect_sources(j);
+        say!(
+            out,
+            "  {} error: effect of n from {}, of distance from {}",
+            j.as_str(),
+            s[0].1.as_str(),
+            s[1].1.as_str()
+        );
+    }
+}
+
+fn print_plan(out: &mut String, req: &PlanRequest, p: &Plan) {
+    say!(out, "plan     {}", p.status.as_str());
+    print_setting(out, req, &p.evaluation);
+    match &p.status {
+        PlanStatus::Infeasible { sentence, .. } => say!(out, "why      {sentence}"),
+        _ if p.binding.is_empty() => say!(out, "why      no limit binds: the plan balances the predicted errors against the target range of motion"),
+        _ => {
+            for b in &p.binding {
+                say!(out, "why      {}", b.explanation);
+            }
+        }
+    }
+    if let Some(peaks) = &p.evaluation.peaks {
+        say!(out, "peaks");
+        for (name, v) in peak_entries(peaks) {
+            say!(out, "  {name:<24} {v:>10.3}");
+        }
+    }
+    say!(out, "({} SQP iterations, {} us)", p.iterations, p.solve_us);
+}
+
+/// Runs `evaluate`: the metrics at one setting and the limits it breaks (exit 0).
+pub fn run_evaluate(a: &EvaluateArgs, out: &mut String) -> anyhow::Result<ExitCode> {
+    let req = a.plan.fields().request(a.plan.error_model()?)?;
+    for (field, v) in [("n", a.n), ("distance_mm", a.distance_mm)] {
+        if !v.is_finite() || v <= 0.0 {
+            return Err(super::BadInput(format!(
+                "{field} = {v} is not allowed: must be a finite number > 0"
+            ))
+            .into());
+        }
+    }
+    let (e, violations) = evaluate(&req, a.n, a.distance_mm);
+    if a.json {
+        let mut m = metrics_json(&req, &e);
+        m.insert("feasible".into(), json!(violations.is_empty()));
+        m.insert("violations".into(), violations_json(&violations));
+        say!(out, "{}", serde_json::to_string_pretty(&Value::Object(m))?);
+    } else {
+        say!(
+            out,
+            "what-if  {}",
+            if violations.is_empty() {
+                "feasible"
+            } else {
+                "NOT feasible"
+            }
+        );
+        print_setting(out, &req, &e);
+        for (c, amount) in &violations {
+            let (what, unit) = limit_words(c);
+            say!(out, "breaks   {what} by {amount:.3} {unit}");
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
