@@ -17,7 +17,7 @@ use crate::metrics::{disagrees, Metric};
 use crate::prior::PriorKind;
 use crate::regression::{fit_joint, univariate, Posterior, Univariate, LOO_EXACT_MAX_ROWS};
 use crate::stats::{Moments, DIM};
-use crate::stream::Splitter;
+use crate::stream::{count_byte, Splitter};
 
 /// The article's cohort (Tables IV and V) in the cohort schema: the embedded default input.
 pub const PAPER_COHORT_CSV: &str = include_str!("../data/paper_cohort.csv");
@@ -209,22 +209,36 @@ fn process_piece(ctx: &Ctx<'_>, bytes: &[u8], first_line: u64, list: usize) -> P
         .from_reader(bytes);
     let mut rec = ByteRecord::new();
     let mut cache = SimCache::new();
+    // Physical lines are counted here, not taken from the csv reader (whose count lags by one
+    // after a CRLF): the line of a record is 1 + the newlines before its first byte.
+    let (mut counted_to, mut line) = (0usize, first_line);
     loop {
-        let line_in_piece = rdr.position().line();
+        let mut at = |byte: usize| -> u64 {
+            let mut b = byte.min(bytes.len());
+            while b < bytes.len() && (bytes[b] == b'\r' || bytes[b] == b'\n') {
+                b += 1;
+            }
+            if b > counted_to {
+                line += count_byte(&bytes[counted_to..b], b'\n') as u64;
+                counted_to = b;
+            }
+            line
+        };
+        let start_byte = rdr.position().byte() as usize;
         match rdr.read_byte_record(&mut rec) {
             Ok(false) => break,
             Ok(true) => {}
             Err(e) => {
                 out.error = Some(FitsError::Csv {
                     file: ctx.source.to_string(),
-                    line: first_line + line_in_piece - 1,
+                    line: at(start_byte),
                     column: None,
                     reason: format!("cannot read the row: {e}"),
                 });
                 break;
             }
         }
-        let line = first_line + rec.position().map_or(line_in_piece, |p| p.line()) - 1;
+        let line = at(rec.position().map_or(start_byte, |p| p.byte() as usize));
         match score_row(ctx, &rec, &mut cache) {
             Ok((z, stated)) => {
                 let subject = || {
@@ -549,6 +563,29 @@ mod tests {
             run(&bad, &o).unwrap_err().to_string(),
             "c.csv: line 3, column 11: knee_sim_max = \"x\" is not allowed: must be a number"
         );
+    }
+
+    #[test]
+    fn crlf_and_blank_lines_keep_physical_line_numbers() {
+        let o = FitOptions::default();
+        let row = "1,170,65,78,112,76,110,80,100,70,109";
+        let bad = "2,170,65,78,112,76,110,80,100,70,x";
+        for (text, line) in [
+            (format!("{H}\r\n{row}\r\n{row}\r\n{bad}\r\n"), 4),
+            (format!("{H}\n{row}\n\n{row}\n{bad}\n"), 5),
+        ] {
+            for piece_bytes in [1, 30, 1000] {
+                let tiny = FitOptions {
+                    piece_bytes,
+                    ..o.clone()
+                };
+                let e = run(&text, &tiny).unwrap_err().to_string();
+                assert_eq!(
+                    e,
+                    format!("c.csv: line {line}, column 11: knee_sim_max = \"x\" is not allowed: must be a number")
+                );
+            }
+        }
     }
 
     #[test]

@@ -66,7 +66,7 @@ fn count_lines(bytes: &[u8]) -> u64 {
 }
 
 /// How many bytes of `bytes` equal `c` (eight at a time: SWAR zero-byte count).
-fn count_byte(bytes: &[u8], c: u8) -> usize {
+pub fn count_byte(bytes: &[u8], c: u8) -> usize {
     const LOW7: u64 = 0x7f7f_7f7f_7f7f_7f7f;
     let pattern = u64::from_ne_bytes([c; 8]);
     let mut words = bytes.chunks_exact(8);
