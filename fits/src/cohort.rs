@@ -22,7 +22,7 @@
 use std::collections::HashMap;
 
 use csv::ByteRecord;
-use rehabplan_model::cycle::{sampled_ranges, simulate};
+use rehabplan_model::cycle::{sampled_ranges, simulate_checked};
 use rehabplan_model::kinematics::{Linkage, HIP, KNEE};
 use rehabplan_model::{CycleParams, DeviceParams, SubjectParams};
 
@@ -526,7 +526,8 @@ fn simulate_row(
     .build()
     .map_err(fail)?;
     let link = Linkage::new(&subject, &device);
-    let r = sampled_ranges(&simulate(&link, &cycle).map_err(fail)?);
+    // `simulate_checked` also names the distances that would close the loop, if any.
+    let r = sampled_ranges(&simulate_checked(&link, &cycle, device.travel_m).map_err(fail)?);
     let out = [
         (r.min[HIP].to_degrees(), r.max[HIP].to_degrees()),
         (r.min[KNEE].to_degrees(), r.max[KNEE].to_degrees()),

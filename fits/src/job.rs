@@ -566,6 +566,50 @@ mod tests {
     }
 
     #[test]
+    fn missing_simulated_ranges_are_simulated_per_row() {
+        // The article's cohort without its sim columns: the model simulates each subject at
+        // n = 10 and the reference distance.
+        let text: String = PAPER_COHORT_CSV
+            .lines()
+            .map(|l| {
+                let f: Vec<&str> = l.split(',').collect();
+                let keep: Vec<&str> = [0, 1, 2, 3, 4, 5, 6, 7, 8, 11, 12, 13, 16, 17, 18]
+                    .iter()
+                    .map(|&i| f[i])
+                    .collect();
+                keep.join(",") + "\n"
+            })
+            .collect();
+        assert!(!text.contains("sim"));
+        struct Count(Vec<String>);
+        impl FitObserver for Count {
+            fn reject(&mut self, r: &Reject) -> Result<()> {
+                self.0.push(r.reason.clone());
+                Ok(())
+            }
+        }
+        let o = FitOptions {
+            on_bad_row: BadRowPolicy::Skip,
+            features: vec![Feature::HeightCm],
+            ..FitOptions::default()
+        };
+        let mut rejects = Count(Vec::new());
+        let fit = fit_reader(text.as_bytes(), "nosim.csv", &o, &mut rejects).unwrap();
+        // Subjects 1–4 close the loop; their simulated hip range is Table V's 80.02–99.98.
+        assert_eq!(fit.rows, 4);
+        for (s, want) in fit.subjects.iter().zip(TABLE_V_HIP) {
+            assert!(
+                (s.err_pct[0] - want).abs() < 0.015,
+                "{} vs {want}",
+                s.err_pct[0]
+            );
+        }
+        // The two tallest subjects cannot close the loop at the reference device (DESIGN §4.4).
+        assert_eq!(rejects.0.len(), 2);
+        assert!(rejects.0[0].starts_with("the simulated ranges are missing and the model cannot simulate this row: the loop cannot close"));
+    }
+
+    #[test]
     fn crlf_and_blank_lines_keep_physical_line_numbers() {
         let o = FitOptions::default();
         let row = "1,170,65,78,112,76,110,80,100,70,109";

@@ -1,4 +1,4 @@
-//! Cohort data, error metrics and error models (see issue 4).
+#![doc = include_str!("../README.md")]
 #![deny(missing_docs)]
 
 pub mod cohort;
