@@ -10,7 +10,7 @@ use rehabplan_fits::job::{PAPER_COHORT_CSV, PAPER_COHORT_NAME, UNIVARIATE_FEATUR
 use rehabplan_fits::regression::{Posterior, Univariate};
 use rehabplan_fits::{
     fit_reader, BadRowPolicy, CohortFit, ErrorModel, Feature, FitObserver, FitOptions, FitsError,
-    Joint, Metric, PriorKind, Reject,
+    Joint, Metric, PatientFeatures, PriorKind, Reject,
 };
 use serde_json::{json, Value};
 
@@ -321,7 +321,13 @@ pub fn run(a: &FitArgs, out: &mut String) -> anyhow::Result<ExitCode> {
         let doc = report_json(&fit, &model, req.out.as_deref(), rejects_file.as_deref());
         say!(out, "{}", serde_json::to_string_pretty(&doc)?);
     } else {
-        report_text(out, &fit, req.out.as_deref(), rejects_file.as_deref());
+        report_text(
+            out,
+            &fit,
+            &model,
+            req.out.as_deref(),
+            rejects_file.as_deref(),
+        );
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -427,6 +433,7 @@ fn p_text(p: Option<f64>) -> String {
 fn report_text(
     out: &mut String,
     fit: &CohortFit,
+    model: &ErrorModel,
     model_out: Option<&Path>,
     rejects: Option<&Path>,
 ) {
@@ -545,6 +552,34 @@ fn report_text(
     );
     for p in &fit.posteriors {
         posterior_text(out, p);
+    }
+    // A new patient at the cohort's mean features, as an example of the predictive interval.
+    let c = &fit.moments.mean;
+    let patient = PatientFeatures {
+        height_cm: c[Feature::HeightCm.index()],
+        weight_kg: c[Feature::WeightKg.index()],
+        n: c[Feature::N.index()],
+        distance_mm: c[Feature::DistanceMm.index()],
+    };
+    say!(
+        out,
+        "prediction for a new patient of {:.1} cm, {:.1} kg at n = {:.1} deg, d = {:.1} mm (95% interval includes the residual scatter):",
+        patient.height_cm,
+        patient.weight_kg,
+        patient.n,
+        patient.distance_mm
+    );
+    for j in Joint::ALL {
+        let p = model.predict(j, &patient);
+        say!(
+            out,
+            "  {:<5} {:.2} % (sd {:.2}, 95% {:.2} to {:.2})",
+            j.as_str(),
+            p.mean_pct,
+            p.sd_pct,
+            p.interval95_pct.0,
+            p.interval95_pct.1
+        );
     }
     match model_out {
         Some(path) => say!(out, "model written to {}", path.display()),
