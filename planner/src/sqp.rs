@@ -245,7 +245,10 @@ pub fn solve(
             converged = true;
             break;
         }
-        let trial = problem.evaluate(to_x([u[0] + z[0], u[1] + z[1]]), scratch);
+        // the interior-point QP may end a rounding error outside the box: clamp into it
+        let (lo, hi) = (to_u(bounds.0), to_u(bounds.1));
+        let next = [0, 1].map(|k| (u[k] + z[k]).clamp(lo[k], hi[k]));
+        let trial = problem.evaluate(to_x(next), scratch);
         let phi_trial = merit(&trial, mu);
         let ratio = (phi - phi_trial) / pred;
         if ratio > 0.1 {

@@ -76,9 +76,17 @@ pub fn parse() -> Result<Cli, ExitCode> {
                 }
             }
             _ => {
+                // one line: the message and its details, without the usage block
                 let text = e.render().to_string();
-                let first = text.lines().next().unwrap_or("invalid arguments");
-                eprintln!("{first}");
+                let line: Vec<&str> = text
+                    .lines()
+                    .take_while(|l| {
+                        !l.starts_with("Usage:") && !l.starts_with("For more information")
+                    })
+                    .map(str::trim)
+                    .filter(|l| !l.is_empty())
+                    .collect();
+                eprintln!("{}", line.join(" "));
                 ExitCode::from(2)
             }
         }

@@ -1,0 +1,165 @@
+//! The planner against a brute-force grid, the clinical cap, re-checks at the plan, outcomes.
+
+use proptest::prelude::*;
+use rehabplan_model::smoothness::{CycleAnalysis, CLINICAL_N_CAP_DEG};
+use rehabplan_planner::plan::{bounds_of, violations};
+use rehabplan_planner::problem::Problem;
+use rehabplan_planner::{evaluate, plan, Focus, PlanParams, PlanStatus};
+
+fn request(height_cm: f64, weight_kg: f64, focus: Focus) -> rehabplan_planner::PlanRequest {
+    let mut p = PlanParams {
+        focus,
+        ..PlanParams::default()
+    };
+    p.subject.height_cm = height_cm;
+    p.subject.weight_kg = weight_kg;
+    p.build().expect("valid request")
+}
+
+/// The best feasible objective on a grid of 0.1° × 5 mm over the request's box.
+fn grid_best(req: &rehabplan_planner::PlanRequest) -> Option<(f64, [f64; 2])> {
+    let problem = Problem::new(req);
+    let bx = bounds_of(req);
+    let mut scratch = CycleAnalysis::default();
+    let mut best: Option<(f64, [f64; 2])> = None;
+    let nn = ((bx.1[0] - bx.0[0]) / 0.1).round() as usize;
+    let nd = ((bx.1[1] - bx.0[1]) / 5.0).round() as usize;
+    for i in 0..=nn {
+        for k in 0..=nd {
+            let x = [bx.0[0] + 0.1 * i as f64, bx.0[1] + 5.0 * k as f64];
+            let e = problem.evaluate(x, &mut scratch);
+            if e.closes()
+                && violations(&e, &bx).is_empty()
+                && best.is_none_or(|(f, _)| e.objective() < f)
+            {
+                best = Some((e.objective(), x));
+            }
+        }
+    }
+    best
+}
+
+#[test]
+fn plans_are_at_least_as_good_as_a_brute_force_grid() {
+    for (h, w, focus) in [
+        (177.5, 75.0, Focus::Balanced),
+        (160.0, 52.0, Focus::Hip),
+        (190.0, 85.0, Focus::Knee),
+    ] {
+        let req = request(h, w, focus);
+        let p = plan(&req).unwrap();
+        match grid_best(&req) {
+            Some((f, x)) => {
+                assert_eq!(p.status, PlanStatus::Solved, "{h} cm");
+                let got = p.evaluation.objective();
+                assert!(
+                    got <= f + 1e-6 * (1.0 + f),
+                    "{h} cm: plan {got} at {:?}, grid {f} at {x:?}",
+                    p.evaluation.x
+                );
+            }
+            None => assert!(
+                matches!(p.status, PlanStatus::Infeasible { .. }),
+                "{h} cm: {:?}",
+                p.status
+            ),
+        }
+    }
+}
+
+#[test]
+fn evaluate_reports_the_same_objective_as_the_plan() {
+    let req = request(180.0, 78.0, Focus::Balanced);
+    let p = plan(&req).unwrap();
+    let [n, d] = p.evaluation.x;
+    let (e, v) = evaluate(&req, n, d);
+    assert!((e.objective() - p.evaluation.objective()).abs() <= 1e-12 * (1.0 + e.objective()));
+    assert!(v.is_empty(), "{v:?}");
+}
+
+#[test]
+fn evaluate_names_the_broken_limits() {
+    let req = request(177.5, 75.0, Focus::Balanced);
+    let (_, v) = evaluate(&req, 8.0, 950.0);
+    let names: Vec<&str> = v.iter().map(|(k, _)| k.as_str()).collect();
+    assert!(names.contains(&"n_max"), "{names:?}");
+    assert!(names.contains(&"distance_max_mm"), "{names:?}");
+    let n_max = v.iter().find(|(k, _)| k == "n_max").unwrap().1;
+    assert!((n_max - 1.0).abs() < 1e-12);
+}
+
+#[test]
+fn an_impossible_limit_is_an_infeasible_outcome_naming_it() {
+    let mut p = PlanParams::default();
+    p.smoothness.segment_acc_dps2[2] = Some(20.0);
+    let req = p.build().unwrap();
+    let plan = plan(&req).unwrap();
+    match &plan.status {
+        PlanStatus::Infeasible {
+            limit, sentence, ..
+        } => {
+            assert_eq!(limit, "foot_acc_dps2");
+            assert!(
+                sentence.contains("the foot's peak angular acceleration"),
+                "{sentence}"
+            );
+        }
+        other => panic!("expected infeasible, got {other:?}"),
+    }
+    assert!(!plan.violations.is_empty());
+}
+
+#[test]
+fn binding_limits_come_with_multipliers_and_explanations() {
+    // the article's subject 6 (190 cm, thigh 550, shank 480 mm): the foot's acceleration binds
+    let mut p = PlanParams::default();
+    p.subject.height_cm = 190.0;
+    p.subject.weight_kg = 77.0;
+    p.subject.thigh_mm = Some(550.0);
+    p.subject.shank_mm = Some(480.0);
+    let plan = plan(&p.build().unwrap()).unwrap();
+    assert_eq!(plan.status, PlanStatus::Solved);
+    let names: Vec<&str> = plan.binding.iter().map(|b| b.constraint.as_str()).collect();
+    assert!(names.contains(&"foot_acc_dps2"), "{names:?}");
+    for b in &plan.binding {
+        assert!(b.multiplier > 0.0, "{b:?}");
+        assert!(
+            b.explanation.contains("binds") || b.explanation.contains("clinical cap"),
+            "{b:?}"
+        );
+    }
+    let foot = plan
+        .binding
+        .iter()
+        .find(|b| b.constraint == "foot_acc_dps2")
+        .unwrap();
+    assert!(
+        foot.explanation.contains("relaxing it by 1 deg/s2 would"),
+        "{}",
+        foot.explanation
+    );
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 12, ..ProptestConfig::default() })]
+
+    #[test]
+    fn every_plan_respects_the_clinical_cap_and_is_rechecked(
+        h in 150.0..200.0f64,
+        w in 45.0..110.0f64,
+        f in 0..3usize,
+    ) {
+        let req = request(h, w, [Focus::Hip, Focus::Knee, Focus::Balanced][f]);
+        let p = plan(&req).unwrap();
+        let [n, d] = p.evaluation.x;
+        prop_assert!(n <= CLINICAL_N_CAP_DEG + 1e-12);
+        let bx = bounds_of(&req);
+        prop_assert!(n >= bx.0[0] - 1e-12 && d >= bx.0[1] - 1e-9 && d <= bx.1[1] + 1e-9);
+        if p.status == PlanStatus::Solved {
+            // re-simulate independently of the planner's own evaluation
+            let (again, v) = evaluate(&req, n, d);
+            prop_assert!(v.is_empty(), "{h} cm: {v:?}");
+            prop_assert!((again.objective() - p.evaluation.objective()).abs() < 1e-9);
+        }
+    }
+}

@@ -1,0 +1,159 @@
+//! `rehabplan plan`, `evaluate` and `batch` end to end.
+
+use rehabplan_tests::{run, run_error, run_json};
+
+#[test]
+fn plan_json_has_the_documented_keys_and_respects_the_cap() {
+    let doc = run_json(&["plan", "--height-cm", "180", "--weight-kg", "78", "--json"]);
+    for k in [
+        "status",
+        "n",
+        "distance_mm",
+        "objective",
+        "bounds",
+        "predicted_error_pct",
+        "prediction_interval_pct",
+        "ranges",
+        "peaks",
+        "binding",
+        "effects_source",
+        "iterations",
+        "solve_us",
+    ] {
+        assert!(doc.get(k).is_some(), "missing {k}");
+    }
+    assert_eq!(doc["status"], "solved");
+    let n = doc["n"].as_f64().unwrap();
+    assert!(n <= 7.0 && n >= 3.0);
+    assert_eq!(doc["bounds"]["n"][1].as_f64().unwrap(), 7.0);
+    for j in ["hip", "knee"] {
+        let m = doc["predicted_error_pct"][j].as_f64().unwrap();
+        let pi = &doc["prediction_interval_pct"][j];
+        assert!(pi[0].as_f64().unwrap() < m && m < pi[1].as_f64().unwrap());
+        // the article's cohort does not vary n or d: those effects come from the priors
+        assert_eq!(doc["effects_source"][j]["distance_mm"], "prior");
+    }
+}
+
+#[test]
+fn evaluate_at_the_plan_gives_the_plan_objective() {
+    let plan = run_json(&["plan", "--json"]);
+    let n = plan["n"].as_f64().unwrap().to_string();
+    let d = plan["distance_mm"].as_f64().unwrap().to_string();
+    let e = run_json(&["evaluate", "--n", &n, "--distance-mm", &d, "--json"]);
+    let (a, b) = (
+        plan["objective"].as_f64().unwrap(),
+        e["objective"].as_f64().unwrap(),
+    );
+    assert!((a - b).abs() <= 1e-9 * (1.0 + a), "plan {a}, evaluate {b}");
+    assert_eq!(e["feasible"], true);
+    assert_eq!(e["violations"].as_array().unwrap().len(), 0);
+}
+
+#[test]
+fn evaluate_reports_broken_limits_by_how_much() {
+    let e = run_json(&["evaluate", "--n", "8", "--distance-mm", "600", "--json"]);
+    assert_eq!(e["feasible"], false);
+    let v = e["violations"].as_array().unwrap();
+    let cap = v
+        .iter()
+        .find(|x| x["constraint"] == "n_max")
+        .expect("the cap is broken");
+    assert!((cap["amount"].as_f64().unwrap() - 1.0).abs() < 1e-9);
+}
+
+#[test]
+fn plan_refuses_n_max_above_the_clinical_cap() {
+    let err = run_error(&["plan", "--n-max", "8"], 2);
+    assert!(
+        err.contains("n_max = 8 is not allowed") && err.contains("clinical cap"),
+        "{err}"
+    );
+}
+
+#[test]
+fn an_infeasible_plan_exits_1_with_the_reason() {
+    let out = run(&["plan", "--limit", "foot_acc_dps2=20", "--json"]);
+    assert_eq!(out.status.code(), Some(1));
+    let doc: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(doc["status"], "infeasible");
+    assert_eq!(doc["reason"]["limit"], "foot_acc_dps2");
+    assert!(doc["reason"]["sentence"]
+        .as_str()
+        .unwrap()
+        .contains("foot's peak angular acceleration"));
+}
+
+#[test]
+fn bad_plan_input_gives_one_line_and_exit_code_2() {
+    for (args, want) in [
+        (
+            vec!["plan", "--focus", "sideways"],
+            "focus = \"sideways\" is not allowed",
+        ),
+        (vec!["plan", "--n-min", "0"], "n_min = 0 is not allowed"),
+        (
+            vec!["plan", "--limit", "foot_acc_dps2"],
+            "limit = \"foot_acc_dps2\" is not allowed",
+        ),
+        (
+            vec![
+                "plan",
+                "--distance-min-mm",
+                "800",
+                "--distance-max-mm",
+                "700",
+            ],
+            "distance_max_mm = 700 is not allowed",
+        ),
+        (
+            vec!["plan", "--model", "/nonexistent/model.json"],
+            "/nonexistent/model.json",
+        ),
+        (vec!["evaluate", "--n", "5"], "--distance-mm"),
+    ] {
+        let err = run_error(&args, 2);
+        assert!(err.contains(want), "{args:?}: {err}");
+    }
+}
+
+#[test]
+fn batch_plans_every_row_keeps_rejects_and_never_overwrites() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("patients.csv");
+    std::fs::write(
+        &input,
+        "patient,height_cm,weight_kg,focus,note\nA,180,78,balanced,x\nB,abc,60,,x\nC,190,77,knee,x\nD,175,64,sideways,x\n",
+    )
+    .unwrap();
+    let out = dir.path().join("plans.csv");
+    let (i, o) = (input.to_str().unwrap(), out.to_str().unwrap());
+    let res = run(&["batch", i, "--out", o]);
+    assert!(
+        res.status.success(),
+        "{}",
+        String::from_utf8_lossy(&res.stderr)
+    );
+    let plans = std::fs::read_to_string(&out).unwrap();
+    let lines: Vec<&str> = plans.lines().collect();
+    assert_eq!(lines.len(), 3, "{plans}");
+    assert!(lines[0].starts_with("patient,status,n,distance_mm,objective,"));
+    assert!(
+        lines[1].starts_with("A,solved,") && lines[2].starts_with("C,solved,"),
+        "{plans}"
+    );
+    let rejects = std::fs::read_to_string(dir.path().join("plans.rejects.csv")).unwrap();
+    assert!(
+        rejects.contains("line 3, column height_cm")
+            && rejects.contains("focus = \"\"sideways\"\""),
+        "{rejects}"
+    );
+    // nothing is overwritten: not the output, not the input
+    let err = run_error(&["batch", i, "--out", o], 2);
+    assert!(err.contains("already exists"), "{err}");
+    let err = run_error(&["batch", i, "--out", i, "--force"], 2);
+    assert!(err.contains("is the patients file"), "{err}");
+    assert!(std::fs::read_to_string(&input)
+        .unwrap()
+        .starts_with("patient,height_cm"));
+}
