@@ -45,7 +45,13 @@ fn close(a: f64, b: f64) -> bool {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(48))]
+    #![proptest_config(ProptestConfig {
+        cases: 48,
+        failure_persistence: Some(Box::new(
+            proptest::test_runner::FileFailurePersistence::Direct("tests/shards.proptest-regressions"),
+        )),
+        ..ProptestConfig::default()
+    })]
     #[test]
     fn shards_merge_to_the_whole(
         rows in prop::collection::vec(row_strategy(), 8..120),
