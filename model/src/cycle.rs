@@ -93,7 +93,7 @@ impl Cycle {
 }
 
 /// The state of the loop at one instant of the cycle.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Sample {
     /// Time [s].
     pub t_s: f64,
@@ -107,20 +107,23 @@ pub struct Sample {
 
 /// Evaluates the cycle at time `t`; the error says where it failed to close.
 pub fn sample_at(link: &Linkage, cycle: &Cycle, t: f64) -> std::result::Result<Sample, f64> {
-    sample_with(link, cycle, t, unit(link.crank_phase))
+    let mut out = Sample::default();
+    let (s, c) = (TAU / cycle.period_s * t).sin_cos();
+    fill_sample(link, cycle, t, (s, c), unit(link.crank_phase), &mut out)?;
+    Ok(out)
 }
 
-/// [`sample_at`] with e(φ₀) known: the crank direction is e(φ₀) turned by ±ωt, so one sin/cos
-/// of ωt serves both the thigh sinusoid and the crank.
+/// Evaluates the cycle at time `t` into `out`, given (sin ωt, cos ωt) and e(φ₀): the crank
+/// direction is e(φ₀) turned by ±ωt, so one sin/cos of ωt serves the thigh and the crank.
 #[inline(always)]
-fn sample_with(
+fn fill_sample(
     link: &Linkage,
     cycle: &Cycle,
     t: f64,
+    (s, c): (f64, f64),
     e_phase: Vector2<f64>,
-) -> std::result::Result<Sample, f64> {
-    let w = TAU / cycle.period_s;
-    let (s, c) = (w * t).sin_cos();
+    out: &mut Sample,
+) -> std::result::Result<(), f64> {
     let input = cycle.input_from(link, t, s, c);
     let sc = link.crank_sign * s;
     let e4 = Vector2::new(
@@ -128,16 +131,12 @@ fn sample_with(
         e_phase.y * c + e_phase.x * sc,
     );
     let thigh = input.thigh[0];
-    let pose = close_loop_with(link, thigh, unit(thigh), input.crank[0], e4)
+    out.t_s = t;
+    out.pose = close_loop_with(link, thigh, unit(thigh), input.crank[0], e4)
         .map_err(|e| e.knee_pedal_m)?;
-    let segments = segment_derivatives(link, &pose, &input);
-    let joints = joint_motion(&pose, &segments);
-    Ok(Sample {
-        t_s: t,
-        pose,
-        segments,
-        joints,
-    })
+    out.segments = segment_derivatives(link, &out.pose, &input);
+    out.joints = joint_motion(&out.pose, &out.segments);
+    Ok(())
 }
 
 fn closure_failure(link: &Linkage, cycle: &Cycle, t: f64, knee_pedal_m: f64) -> ModelError {
@@ -155,16 +154,26 @@ fn closure_failure(link: &Linkage, cycle: &Cycle, t: f64, knee_pedal_m: f64) -> 
 /// Simulates the N + 1 sample points of the cycle into `out` (cleared first).
 pub fn simulate_into(link: &Linkage, cycle: &Cycle, out: &mut Vec<Sample>) -> Result<()> {
     out.clear();
-    out.reserve(cycle.steps + 1);
+    out.resize(cycle.steps + 1, Sample::default());
     let e_phase = unit(link.crank_phase);
-    for k in 0..=cycle.steps {
+    // (sin ωtₖ, cos ωtₖ) by rotation through ωT/N, re-anchored on an exact sin/cos every
+    // RE_ANCHOR points so that rounding cannot accumulate beyond a few ulps
+    let (sd, cd) = (TAU / cycle.steps as f64).sin_cos();
+    let (mut s, mut c) = (0.0, 1.0);
+    for (k, slot) in out.iter_mut().enumerate() {
         let t = cycle.time(k);
-        let s =
-            sample_with(link, cycle, t, e_phase).map_err(|l| closure_failure(link, cycle, t, l))?;
-        out.push(s);
+        if k % RE_ANCHOR == 0 {
+            (s, c) = (TAU * k as f64 / cycle.steps as f64).sin_cos();
+        }
+        fill_sample(link, cycle, t, (s, c), e_phase, slot)
+            .map_err(|l| closure_failure(link, cycle, t, l))?;
+        (s, c) = (s * cd + c * sd, c * cd - s * sd);
     }
     Ok(())
 }
+
+/// Points between exact evaluations of sin/cos ωt in [`simulate_into`].
+const RE_ANCHOR: usize = 16;
 
 /// Simulates the N + 1 sample points of the cycle.
 pub fn simulate(link: &Linkage, cycle: &Cycle) -> Result<Vec<Sample>> {

@@ -92,7 +92,7 @@ fn cross(a: Vector2<f64>, b: Vector2<f64>) -> f64 {
 }
 
 /// A closed configuration of the loop.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Pose {
     /// Absolute angles of thigh, shank, foot and crank from +x [rad].
     pub angles: [f64; 4],
@@ -145,16 +145,18 @@ pub fn close_loop_with(
         return Err(NoClosure { knee_pedal_m: l });
     }
     // circle(K, a2) ∩ circle(P, a3): foot of the perpendicular at x along K→P, offset y across
-    let x = (l2 + a2 * a2 - a3 * a3) / (2.0 * l);
+    let inv_l = 1.0 / l;
+    let x = 0.5 * (l2 + a2 * a2 - a3 * a3) * inv_l;
     let y = (a2 * a2 - x * x).max(0.0).sqrt();
-    let u = kp / l;
+    let u = kp * inv_l;
     let side = match link.branch {
         Branch::KneeUp => -1.0,
         Branch::KneeDown => 1.0,
     };
-    let ankle = knee + x * u + side * y * perp(u);
-    let e2 = (ankle - knee) / a2;
-    let e3 = (pedal - ankle) / a3;
+    let across = side * y * perp(u);
+    let ankle = knee + x * u + across;
+    let e2 = (x * u + across) * (1.0 / a2);
+    let e3 = ((l - x) * u - across) * (1.0 / a3);
     Ok(Pose {
         angles: [thigh, e2.y.atan2(e2.x), e3.y.atan2(e3.x), crank],
         dirs: [e1, e2, e3, e4],
