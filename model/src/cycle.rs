@@ -275,16 +275,27 @@ pub fn closing_distances(link: &Linkage, cycle: &Cycle, travel: (f64, f64)) -> O
     Some((*ok.first()?, *ok.last()?))
 }
 
-/// [`simulate`], but a closure failure also names the distances in `travel` [m] that would close.
-pub fn simulate_checked(link: &Linkage, cycle: &Cycle, travel: (f64, f64)) -> Result<Vec<Sample>> {
-    simulate(link, cycle).map_err(|e| match e {
+/// Adds to a closure failure the man-machine distances within `travel` [m] that would close
+/// the whole cycle; other errors pass unchanged.
+pub fn with_closing_distances(
+    err: ModelError,
+    link: &Linkage,
+    cycle: &Cycle,
+    travel: (f64, f64),
+) -> ModelError {
+    match err {
         ModelError::Closure(mut f) => {
             f.closing_distances_mm =
                 closing_distances(link, cycle, travel).map(|(a, b)| (a * 1000.0, b * 1000.0));
             ModelError::Closure(f)
         }
         other => other,
-    })
+    }
+}
+
+/// [`simulate`], but a closure failure also names the distances in `travel` [m] that would close.
+pub fn simulate_checked(link: &Linkage, cycle: &Cycle, travel: (f64, f64)) -> Result<Vec<Sample>> {
+    simulate(link, cycle).map_err(|e| with_closing_distances(e, link, cycle, travel))
 }
 
 #[cfg(test)]

@@ -5,7 +5,7 @@ use std::time::Instant;
 use rehabplan_model::smoothness::{CycleAnalysis, CLINICAL_N_CAP_DEG};
 
 use crate::error::Result;
-use crate::explain::{binding_constraints, describe, infeasibility, Binding};
+use crate::explain::{binding_constraints, infeasibility, Binding};
 use crate::problem::{Evaluation, Problem};
 use crate::qp::QpSolver;
 use crate::request::PlanRequest;
@@ -243,9 +243,4 @@ pub fn evaluate(req: &PlanRequest, n: f64, d: f64) -> (Evaluation, Vec<(String, 
     let e = problem.evaluate([n, d], &mut CycleAnalysis::default());
     let v = violations(&e, &bounds_of(req));
     (e, v)
-}
-
-/// Human description of a limit (what, unit), for reports.
-pub fn limit_words(name: &str) -> (&'static str, &'static str) {
-    describe(name)
 }

@@ -104,6 +104,8 @@ pub struct Problem<'a> {
     pub req: &'a PlanRequest,
     /// Weights (hip, knee) of the squared predicted errors.
     pub weights: (f64, f64),
+    /// The reference setting's distance: the embedded device's [mm].
+    pub reference_distance_mm: f64,
 }
 
 impl<'a> Problem<'a> {
@@ -112,6 +114,7 @@ impl<'a> Problem<'a> {
         Problem {
             req,
             weights: req.params.focus.weights(),
+            reference_distance_mm: rehabplan_model::DeviceParams::default().distance_mm,
         }
     }
 
@@ -169,7 +172,7 @@ impl<'a> Problem<'a> {
             ROM_WEIGHT.sqrt() * (2.0 * x[0] - self.req.target_hip_rom_deg),
             knee_term,
             REGULARISER.sqrt() * (x[0] - CLINICAL_N_CAP_DEG),
-            REGULARISER.sqrt() * (x[1] - reference_distance_mm()) / REGULARISER_D_MM,
+            REGULARISER.sqrt() * (x[1] - self.reference_distance_mm) / REGULARISER_D_MM,
         ];
 
         let mut constraints = Vec::with_capacity(12);
@@ -224,11 +227,6 @@ impl<'a> Problem<'a> {
             peaks,
         }
     }
-}
-
-/// The embedded device's man-machine distance [mm]: the reference setting's d.
-pub fn reference_distance_mm() -> f64 {
-    rehabplan_model::DeviceParams::default().distance_mm
 }
 
 /// How far the knee–pedal distance stays inside [|a₂ − a₃|, a₂ + a₃] over the cycle's points

@@ -89,7 +89,7 @@ pub fn run(a: &CalibrateArgs, out: &mut String) -> anyhow::Result<ExitCode> {
         settings.starts = n;
     }
     // validate the crank before the search
-    DeviceParams { ..base }.build()?;
+    base.build()?;
     let r = calibrate(&subject, &base, &cycle, &target, &settings)?;
     let dev = &r.device;
     if a.json {

@@ -4,7 +4,8 @@ use std::process::ExitCode;
 
 use clap::Args;
 use rehabplan_fits::Joint;
-use rehabplan_planner::plan::{bounds_of, limit_words};
+use rehabplan_planner::explain::describe as limit_words;
+use rehabplan_planner::plan::bounds_of;
 use rehabplan_planner::problem::{Evaluation, Problem};
 use rehabplan_planner::{evaluate, plan, Plan, PlanRequest, PlanStatus};
 use serde_json::{json, Value};

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Args;
-use rehabplan_model::cycle::{closing_distances, continuous_ranges, sampled_ranges, Ranges};
+use rehabplan_model::cycle::{continuous_ranges, sampled_ranges, with_closing_distances, Ranges};
 use rehabplan_model::dynamics::DynamicModel;
 use rehabplan_model::kinematics::{wrap, ANKLE, CRANK, HIP, KNEE};
 use rehabplan_model::smoothness::{analyse, CycleAnalysis};
@@ -143,14 +143,8 @@ fn analyse_checked(
     cycle: &Cycle,
     device: &Device,
 ) -> rehabplan_model::Result<CycleAnalysis> {
-    analyse(model, cycle).map_err(|e| match e {
-        ModelError::Closure(mut f) => {
-            f.closing_distances_mm = closing_distances(&model.link, cycle, device.travel_m)
-                .map(|(a, b)| (a * 1000.0, b * 1000.0));
-            ModelError::Closure(f)
-        }
-        other => other,
-    })
+    analyse(model, cycle)
+        .map_err(|e| with_closing_distances(e, &model.link, cycle, device.travel_m))
 }
 
 /// Runs `simulate`.
