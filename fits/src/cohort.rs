@@ -266,10 +266,11 @@ impl Schema {
         self.index[c as usize]
     }
 
-    /// Parses and validates one data record (not yet the simulated ranges: see [`resolve_ranges`]).
+    /// Parses and validates one data record, given as its fields (not yet the simulated
+    /// ranges: see [`resolve_ranges`]).
     pub fn parse_row<'r>(
         &self,
-        rec: &'r ByteRecord,
+        rec: &[&'r [u8]],
         defaults: &Defaults,
     ) -> std::result::Result<CohortRow<'r>, RowError> {
         if rec.len() != self.fields {
@@ -292,8 +293,9 @@ impl Schema {
             let Some(i) = self.position(c) else {
                 return Ok(None);
             };
-            let cell = trim(&rec[i]);
-            if cell.is_empty() {
+            let raw = rec[i];
+            let parsed = parse_f64(raw);
+            if parsed.is_none() && trim(raw).is_empty() {
                 if c.required() {
                     return Err(RowError {
                         column: Some(i + 1),
@@ -303,13 +305,13 @@ impl Schema {
                 return Ok(None);
             }
             let r = c.range().expect("numeric column");
-            let Some(v) = parse_f64(cell) else {
+            let Some(v) = parsed else {
                 return Err(RowError {
                     column: Some(i + 1),
                     reason: format!(
                         "{} = {:?} is not allowed: must be a number",
                         c.name(),
-                        String::from_utf8_lossy(cell)
+                        String::from_utf8_lossy(trim(raw))
                     ),
                 });
             };
@@ -330,7 +332,7 @@ impl Schema {
         };
         let need = |c: Column| num(c).map(|v| v.expect("required columns are present"));
         let subject_i = self.position(Column::Subject).expect("required");
-        let subject = trim(&rec[subject_i]);
+        let subject = trim(rec[subject_i]);
         if subject.is_empty() {
             return Err(RowError {
                 column: Some(subject_i + 1),
@@ -554,7 +556,8 @@ mod tests {
     fn row_err(h: &str, r: &str) -> String {
         let s = schema(h).unwrap();
         let rec = rec(r);
-        s.parse_row(&rec, &Defaults::default())
+        let fields: Vec<&[u8]> = rec.iter().collect();
+        s.parse_row(&fields, &Defaults::default())
             .unwrap_err()
             .at("c.csv", 2)
             .to_string()
@@ -582,7 +585,10 @@ mod tests {
     fn a_valid_row_with_defaults() {
         let s = schema(HEADER).unwrap();
         let r = rec("7,170,65,72.44,110.19,56.30,113.97");
-        let row = s.parse_row(&r, &Defaults { distance_mm: 580.0 }).unwrap();
+        let fields: Vec<&[u8]> = r.iter().collect();
+        let row = s
+            .parse_row(&fields, &Defaults { distance_mm: 580.0 })
+            .unwrap();
         assert_eq!(row.subject, b"7");
         assert!((row.n - 10.0).abs() < 1e-12 && (row.distance_mm - 580.0).abs() < 1e-12);
         assert!((row.bmi - 22.49134948096886).abs() < 1e-12);
@@ -637,7 +643,8 @@ mod tests {
     fn missing_ranges_are_simulated_at_n_10_like_table_v() {
         let s = schema(&format!("{HEADER},thigh_mm,shank_mm,knee_sim_max")).unwrap();
         let r = rec("1,167,54,78.25,112.26,76.35,110.86,480,390,109.01");
-        let row = s.parse_row(&r, &Defaults::default()).unwrap();
+        let fields: Vec<&[u8]> = r.iter().collect();
+        let row = s.parse_row(&fields, &Defaults::default()).unwrap();
         let mut cache = SimCache::new();
         let sims = resolve_ranges(&row, &s, &mut cache).unwrap();
         // Table V: the simulated hip range at n = 10 is 80.02–99.98 (sampled).

@@ -10,14 +10,14 @@ use std::io::Read;
 use csv::ByteRecord;
 use rayon::prelude::*;
 
-use crate::cohort::{resolve_ranges, Defaults, RowError, Schema, SimCache};
+use crate::cohort::{resolve_ranges, Column, Defaults, RowError, Schema, SimCache};
 use crate::error::{FitsError, Result};
 use crate::features::{Feature, Joint};
 use crate::metrics::{disagrees, Metric};
 use crate::prior::PriorKind;
 use crate::regression::{fit_joint, univariate, Posterior, Univariate, LOO_EXACT_MAX_ROWS};
 use crate::stats::{Moments, DIM};
-use crate::stream::{count_byte, Splitter};
+use crate::stream::{count_byte, split_line, Piece, Splitter};
 
 /// The article's cohort (Tables IV and V) in the cohort schema: the embedded default input.
 pub const PAPER_COHORT_CSV: &str = include_str!("../data/paper_cohort.csv");
@@ -193,7 +193,8 @@ struct Ctx<'a> {
     source: &'a str,
 }
 
-fn process_piece(ctx: &Ctx<'_>, bytes: &[u8], first_line: u64, list: usize) -> PieceOut {
+fn process_piece(ctx: &Ctx<'_>, bytes: &[u8], piece: &Piece, list: usize) -> PieceOut {
+    let first_line = piece.first_line;
     let mut out = PieceOut {
         rows: Vec::with_capacity(bytes.len() / 100 + 1),
         moments: Moments::default(),
@@ -203,14 +204,44 @@ fn process_piece(ctx: &Ctx<'_>, bytes: &[u8], first_line: u64, list: usize) -> P
         disagreements: Vec::new(),
         disagreement_count: 0,
     };
+    let mut cache = SimCache::new();
+    if piece.plain {
+        // Fast path: without quotes or carriage returns, records are lines and fields are
+        // split at commas; csv skips empty lines, and so do we.
+        let mut fields: Vec<&[u8]> = Vec::with_capacity(ctx.schema.fields + 1);
+        let (mut start, mut line) = (0, first_line);
+        while start < bytes.len() {
+            fields.clear();
+            start = split_line(bytes, start, &mut fields);
+            let empty = fields.len() == 1 && fields[0].is_empty();
+            if !empty && !handle_row(ctx, &mut out, &mut cache, line, &fields, list) {
+                break;
+            }
+            line += 1;
+        }
+    } else {
+        read_with_csv(ctx, &mut out, &mut cache, bytes, first_line, list);
+    }
+    out.moments = Moments::from_rows(&out.rows);
+    out
+}
+
+/// The general path (quoted fields, CRLF): the csv reader, with physical lines counted here
+/// rather than taken from the reader (whose count lags by one after a CRLF): the line of a
+/// record is 1 + the newlines before its first byte.
+fn read_with_csv(
+    ctx: &Ctx<'_>,
+    out: &mut PieceOut,
+    cache: &mut SimCache,
+    bytes: &[u8],
+    first_line: u64,
+    list: usize,
+) {
     let mut rdr = csv::ReaderBuilder::new()
         .has_headers(false)
         .flexible(true)
         .from_reader(bytes);
     let mut rec = ByteRecord::new();
-    let mut cache = SimCache::new();
-    // Physical lines are counted here, not taken from the csv reader (whose count lags by one
-    // after a CRLF): the line of a record is 1 + the newlines before its first byte.
     let (mut counted_to, mut line) = (0usize, first_line);
     loop {
         let mut at = |byte: usize| -> u64 {
@@ -239,70 +270,82 @@ fn process_piece(ctx: &Ctx<'_>, bytes: &[u8], first_line: u64, list: usize) -> P
             }
         }
         let line = at(rec.position().map_or(start_byte, |p| p.byte() as usize));
-        match score_row(ctx, &rec, &mut cache) {
-            Ok((z, stated)) => {
-                let subject = || {
-                    String::from_utf8_lossy(crate::number::trim(
-                        &rec[ctx
-                            .schema
-                            .position(crate::cohort::Column::Subject)
-                            .expect("required")],
-                    ))
-                    .into_owned()
-                };
-                let mut agrees = true;
-                for j in Joint::ALL {
-                    if let Some(s) = stated[j.index()] {
-                        let computed = z[5 + j.index()];
-                        if disagrees(s, computed) {
-                            agrees = false;
-                            out.disagreement_count += 1;
-                            if out.disagreements.len() < ctx.opts.list_limit {
-                                out.disagreements.push(Disagreement {
-                                    line,
-                                    subject: subject(),
-                                    joint: j,
-                                    stated_pct: s,
-                                    computed_pct: computed,
-                                });
-                            }
+        let fields: Vec<&[u8]> = rec.iter().collect();
+        if !handle_row(ctx, out, cache, line, &fields, list) {
+            break;
+        }
+    }
+}
+
+/// Scores one record into `out`; false when the piece must stop (a bad row under `Fail`).
+fn handle_row(
+    ctx: &Ctx<'_>,
+    out: &mut PieceOut,
+    cache: &mut SimCache,
+    line: u64,
+    fields: &[&[u8]],
+    list: usize,
+) -> bool {
+    match score_row(ctx, fields, cache) {
+        Ok((z, stated)) => {
+            let subject = || {
+                let i = ctx.schema.position(Column::Subject).expect("required");
+                String::from_utf8_lossy(crate::number::trim(fields[i])).into_owned()
+            };
+            let mut agrees = true;
+            for j in Joint::ALL {
+                if let Some(s) = stated[j.index()] {
+                    let computed = z[5 + j.index()];
+                    if disagrees(s, computed) {
+                        agrees = false;
+                        out.disagreement_count += 1;
+                        if out.disagreements.len() < ctx.opts.list_limit {
+                            out.disagreements.push(Disagreement {
+                                line,
+                                subject: subject(),
+                                joint: j,
+                                stated_pct: s,
+                                computed_pct: computed,
+                            });
                         }
                     }
                 }
-                if out.subjects.len() < list {
-                    out.subjects.push(SubjectErrors {
-                        line,
-                        subject: subject(),
-                        err_pct: [z[5], z[6]],
-                        stated_pct: stated,
-                        agrees,
-                    });
-                }
-                out.rows.push(z);
             }
-            Err(e) => match ctx.opts.on_bad_row {
-                BadRowPolicy::Fail => {
-                    out.error = Some(e.at(ctx.source, line));
-                    break;
-                }
-                BadRowPolicy::Skip => out.rejects.push(Reject {
+            if out.subjects.len() < list {
+                out.subjects.push(SubjectErrors {
+                    line,
+                    subject: subject(),
+                    err_pct: [z[5], z[6]],
+                    stated_pct: stated,
+                    agrees,
+                });
+            }
+            out.rows.push(z);
+            true
+        }
+        Err(e) => match ctx.opts.on_bad_row {
+            BadRowPolicy::Fail => {
+                out.error = Some(e.at(ctx.source, line));
+                false
+            }
+            BadRowPolicy::Skip => {
+                out.rejects.push(Reject {
                     line,
                     column: e.column,
                     reason: e.reason,
-                    fields: rec.iter().map(<[u8]>::to_vec).collect(),
-                }),
-            },
-        }
+                    fields: fields.iter().map(|f| f.to_vec()).collect(),
+                });
+                true
+            }
+        },
     }
-    out.moments = Moments::from_rows(&out.rows);
-    out
 }
 
 type Scored = ([f64; DIM], [Option<f64>; 2]);
 
 fn score_row(
     ctx: &Ctx<'_>,
-    rec: &ByteRecord,
+    rec: &[&[u8]],
     cache: &mut SimCache,
 ) -> std::result::Result<Scored, RowError> {
     let row = ctx.schema.parse_row(rec, &ctx.defaults)?;
@@ -417,7 +460,7 @@ pub fn fit_reader<R: Read + Send>(
                 batch
                     .pieces
                     .par_iter()
-                    .map(|p| process_piece(&ctx, &batch.bytes[p.range.clone()], p.first_line, list))
+                    .map(|p| process_piece(&ctx, &batch.bytes[p.range.clone()], p, list))
                     .collect::<Vec<PieceOut>>()
             },
             || splitter.next_batch(),
@@ -617,6 +660,10 @@ mod tests {
         for (text, line) in [
             (format!("{H}\r\n{row}\r\n{row}\r\n{bad}\r\n"), 4),
             (format!("{H}\n{row}\n\n{row}\n{bad}\n"), 5),
+            (
+                format!("{H}\n\"a,\"\"b\"\"\",170,65,78,112,76,110,80,100,70,109\n{row}\n{bad}\n"),
+                4,
+            ),
         ] {
             for piece_bytes in [1, 30, 1000] {
                 let tiny = FitOptions {

@@ -19,6 +19,9 @@ pub struct Piece {
     pub range: Range<usize>,
     /// 1-based physical line of the file the piece starts on.
     pub first_line: u64,
+    /// True when the piece has no double quote and no carriage return, so that its records
+    /// are its lines and its fields are split at commas.
+    pub plain: bool,
 }
 
 /// A batch of whole records, owning its bytes (so that the next batch can be read while this
@@ -49,7 +52,13 @@ const BOM: &[u8] = b"\xEF\xBB\xBF";
 
 /// The end (exclusive) of the record starting at `start` — one past its newline outside
 /// quotes — searching from `from` ≥ `start`; `None` if `buf` ends first.
-fn record_end(buf: &[u8], start: usize, from: usize) -> Option<usize> {
+fn record_end(buf: &[u8], start: usize, from: usize, quotes: bool) -> Option<usize> {
+    if !quotes {
+        return buf[from..]
+            .iter()
+            .position(|&c| c == b'\n')
+            .map(|i| from + i + 1);
+    }
     let mut open = count_byte(&buf[start..from], b'"') % 2 == 1;
     for (i, &c) in buf[from..].iter().enumerate() {
         match c {
@@ -61,8 +70,77 @@ fn record_end(buf: &[u8], start: usize, from: usize) -> Option<usize> {
     None
 }
 
+const LOW7: u64 = 0x7f7f_7f7f_7f7f_7f7f;
+
+/// The high bit of each byte of `x` that is zero (exact: no carry crosses a byte).
+fn zero_bytes(x: u64) -> u64 {
+    !(((x & LOW7).wrapping_add(LOW7) | x) | LOW7)
+}
+
+/// Splits the line of a plain piece (no quotes, no carriage returns) that starts at `start`
+/// into its comma-separated fields, appended to `fields`; returns the index after the line's
+/// newline (or the end of `bytes`). Eight bytes are searched at a time.
+pub fn split_line<'a>(bytes: &'a [u8], start: usize, fields: &mut Vec<&'a [u8]>) -> usize {
+    let (comma, nl) = (
+        u64::from_ne_bytes([b','; 8]),
+        u64::from_ne_bytes([b'\n'; 8]),
+    );
+    let mut field = start;
+    let mut i = start;
+    while i + 8 <= bytes.len() {
+        let x = u64::from_le_bytes(bytes[i..i + 8].try_into().expect("8 bytes"));
+        let mut hits = zero_bytes(x ^ comma) | zero_bytes(x ^ nl);
+        while hits != 0 {
+            let k = i + (hits.trailing_zeros() / 8) as usize;
+            fields.push(&bytes[field..k]);
+            if bytes[k] == b'\n' {
+                return k + 1;
+            }
+            field = k + 1;
+            hits &= hits - 1;
+        }
+        i += 8;
+    }
+    while i < bytes.len() {
+        match bytes[i] {
+            b'\n' => {
+                fields.push(&bytes[field..i]);
+                return i + 1;
+            }
+            b',' => {
+                fields.push(&bytes[field..i]);
+                field = i + 1;
+            }
+            _ => {}
+        }
+        i += 1;
+    }
+    fields.push(&bytes[field..]);
+    bytes.len()
+}
+
+/// Newlines in `bytes`, and whether it holds a double quote or a carriage return (one pass).
+fn scan(bytes: &[u8]) -> (u64, bool) {
+    let (nl, quote, cr) = (
+        u64::from_ne_bytes([b'\n'; 8]),
+        u64::from_ne_bytes([b'"'; 8]),
+        u64::from_ne_bytes([b'\r'; 8]),
+    );
+    let mut words = bytes.chunks_exact(8);
+    let (mut lines, mut special) = (0u64, 0u64);
+    for w in &mut words {
+        let x = u64::from_ne_bytes(w.try_into().expect("8 bytes"));
+        lines += u64::from(zero_bytes(x ^ nl).count_ones());
+        special |= zero_bytes(x ^ quote) | zero_bytes(x ^ cr);
+    }
+    let rest = words.remainder();
+    lines += rest.iter().filter(|&&c| c == b'\n').count() as u64;
+    let plain = special == 0 && !rest.iter().any(|&c| c == b'"' || c == b'\r');
+    (lines, plain)
+}
+
 fn count_lines(bytes: &[u8]) -> u64 {
-    count_byte(bytes, b'\n') as u64
+    scan(bytes).0
 }
 
 /// How many bytes of `bytes` equal `c` (eight at a time: SWAR zero-byte count).
@@ -141,7 +219,7 @@ impl<R: Read> Splitter<R> {
         loop {
             self.fill(&mut buf, target)?;
             let skip = if buf.starts_with(BOM) { BOM.len() } else { 0 };
-            let end = match record_end(&buf, skip, skip) {
+            let end = match record_end(&buf, skip, skip, true) {
                 Some(e) => e,
                 None if self.eof => buf.len(),
                 None => {
@@ -174,6 +252,7 @@ impl<R: Read> Splitter<R> {
             }
             let mut pieces = Vec::new();
             let mut start = 0;
+            let quotes = buf.contains(&b'"');
             let mut line = self.next_line;
             while start < buf.len() {
                 let tentative = start + self.piece_bytes;
@@ -181,24 +260,26 @@ impl<R: Read> Splitter<R> {
                     if self.eof {
                         buf.len()
                     } else {
-                        match record_end(&buf, start, start) {
+                        match record_end(&buf, start, start, quotes) {
                             // Keep the tail for the next batch unless it is all we have.
                             Some(e) if pieces.is_empty() => e,
                             _ => break,
                         }
                     }
                 } else {
-                    match record_end(&buf, start, tentative) {
+                    match record_end(&buf, start, tentative, quotes) {
                         Some(e) => e,
                         None if self.eof => buf.len(),
                         None => break,
                     }
                 };
+                let (lines, plain) = scan(&buf[start..end]);
                 pieces.push(Piece {
                     range: start..end,
                     first_line: line,
+                    plain,
                 });
-                line += count_lines(&buf[start..end]);
+                line += lines;
                 start = end;
             }
             if pieces.is_empty() {
@@ -254,6 +335,44 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn scan_counts_lines_and_finds_quotes_and_carriage_returns() {
+        for n in [0usize, 5, 8, 9, 64, 100] {
+            let text: Vec<u8> = (0..n)
+                .map(|i| if i % 3 == 0 { b'\n' } else { b'7' })
+                .collect();
+            assert_eq!(
+                scan(&text),
+                (text.iter().filter(|&&c| c == b'\n').count() as u64, true)
+            );
+            for special in [b'"', b'\r'] {
+                for at in 0..n {
+                    let mut t = text.clone();
+                    t[at] = special;
+                    assert!(!scan(&t).1, "{n} {at}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn split_line_equals_split_at_commas() {
+        let text = b"a,bb,,ccc,dddddddddd,e\n\n1,22,333\nlast,x";
+        let mut start = 0;
+        let mut lines = Vec::new();
+        while start < text.len() {
+            let mut f = Vec::new();
+            start = split_line(text, start, &mut f);
+            lines.push(
+                f.iter()
+                    .map(|x| String::from_utf8(x.to_vec()).unwrap())
+                    .collect::<Vec<_>>()
+                    .join("|"),
+            );
+        }
+        assert_eq!(lines, ["a|bb||ccc|dddddddddd|e", "", "1|22|333", "last|x"]);
     }
 
     #[test]
