@@ -148,6 +148,7 @@ fn closure_failure(link: &Linkage, cycle: &Cycle, t: f64, knee_pedal_m: f64) -> 
         knee_pedal_mm: knee_pedal_m * 1000.0,
         allowed_mm: (lo * 1000.0, hi * 1000.0),
         closing_distances_mm: None,
+        searched: false,
     })
 }
 
@@ -287,6 +288,7 @@ pub fn with_closing_distances(
         ModelError::Closure(mut f) => {
             f.closing_distances_mm =
                 closing_distances(link, cycle, travel).map(|(a, b)| (a * 1000.0, b * 1000.0));
+            f.searched = true;
             ModelError::Closure(f)
         }
         other => other,

@@ -49,6 +49,8 @@ pub struct ClosureFailure {
     pub allowed_mm: (f64, f64),
     /// Man-machine distances within the device travel that close the whole cycle [mm], if any.
     pub closing_distances_mm: Option<(f64, f64)>,
+    /// Whether the travel was searched for `closing_distances_mm` (else nothing is claimed).
+    pub searched: bool,
 }
 
 impl fmt::Display for ClosureFailure {
@@ -72,7 +74,7 @@ impl fmt::Display for ClosureFailure {
 pub type Result<T> = std::result::Result<T, ModelError>;
 
 /// Checks that `value` is finite and in `[min, max]`; the error names `field`.
-pub(crate) fn check_range(field: &'static str, value: f64, min: f64, max: f64) -> Result<f64> {
+pub fn check_range(field: &'static str, value: f64, min: f64, max: f64) -> Result<f64> {
     if value.is_finite() && (min..=max).contains(&value) {
         Ok(value)
     } else {

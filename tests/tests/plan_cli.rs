@@ -24,8 +24,8 @@ fn plan_json_has_the_documented_keys_and_respects_the_cap() {
     }
     assert_eq!(doc["status"], "solved");
     let n = doc["n"].as_f64().unwrap();
-    assert!(n <= 7.0 && n >= 3.0);
-    assert_eq!(doc["bounds"]["n"][1].as_f64().unwrap(), 7.0);
+    assert!((3.0..=7.0).contains(&n));
+    assert!((doc["bounds"]["n"][1].as_f64().unwrap() - 7.0).abs() < 1e-12);
     for j in ["hip", "knee"] {
         let m = doc["predicted_error_pct"][j].as_f64().unwrap();
         let pi = &doc["prediction_interval_pct"][j];

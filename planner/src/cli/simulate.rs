@@ -184,16 +184,12 @@ pub fn run(a: &SimulateArgs, out: &mut String) -> anyhow::Result<ExitCode> {
                 )
             })
             .collect();
-        let doc = json!({
-            "subject": subject_json(&req.subject),
-            "device": device_json(&req.device),
-            "cycle": cycle_json(&req.cycle),
-            "bodies": bodies_json(&model.bodies),
-            "samples": samples_json,
-            "ranges": ranges_json(&sampled),
-            "continuous_ranges": ranges_json(&continuous),
-            "peaks": peaks_json(&analysis.peaks),
-        });
+        let mut doc = setup_json(&req, &model);
+        doc.insert("samples".into(), Value::Array(samples_json));
+        doc.insert("ranges".into(), ranges_json(&sampled));
+        doc.insert("continuous_ranges".into(), ranges_json(&continuous));
+        doc.insert("peaks".into(), peaks_json(&analysis.peaks));
+        let doc = Value::Object(doc);
         say!(out, "{}", serde_json::to_string_pretty(&doc)?);
     } else {
         print_header(out, &req);
@@ -207,8 +203,18 @@ pub fn run(a: &SimulateArgs, out: &mut String) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn cycle_json(c: &Cycle) -> Value {
-    json!({"n_deg": c.amplitude_rad.to_degrees(), "period_s": c.period_s, "steps": c.steps})
+/// What was simulated: subject, device, cycle and the bodies' mass properties.
+fn setup_json(req: &SimulationRequest, model: &DynamicModel) -> serde_json::Map<String, Value> {
+    let c = &req.cycle;
+    let mut m = serde_json::Map::new();
+    m.insert("subject".into(), subject_json(&req.subject));
+    m.insert("device".into(), device_json(&req.device));
+    m.insert(
+        "cycle".into(),
+        json!({"n_deg": c.amplitude_rad.to_degrees(), "period_s": c.period_s, "steps": c.steps}),
+    );
+    m.insert("bodies".into(), bodies_json(&model.bodies));
+    m
 }
 
 /// The peaks of every n of the sweep; an n whose loop cannot close gets its reason instead.
@@ -240,13 +246,9 @@ fn sweep(
                 Err(e) => json!({"n": n, "peaks": null, "error": e.to_string()}),
             })
             .collect();
-        let doc = json!({
-            "subject": subject_json(&req.subject),
-            "device": device_json(&req.device),
-            "cycle": cycle_json(&req.cycle),
-            "bodies": bodies_json(&model.bodies),
-            "sweep": sweep,
-        });
+        let mut doc = setup_json(req, model);
+        doc.insert("sweep".into(), Value::Array(sweep));
+        let doc = Value::Object(doc);
         say!(out, "{}", serde_json::to_string_pretty(&doc)?);
         return Ok(ExitCode::SUCCESS);
     }
