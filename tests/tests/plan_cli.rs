@@ -157,3 +157,24 @@ fn batch_plans_every_row_keeps_rejects_and_never_overwrites() {
         .unwrap()
         .starts_with("patient,height_cm"));
 }
+
+#[test]
+fn reproduce_lists_the_article_checks() {
+    let doc = run_json(&["reproduce", "--json"]);
+    let checks = doc["checks"].as_array().unwrap();
+    assert!(checks.len() >= 10);
+    let find = |claim: &str| {
+        checks
+            .iter()
+            .find(|c| c["claim"].as_str().unwrap().starts_with(claim))
+            .unwrap_or_else(|| panic!("no check {claim}"))
+    };
+    assert_eq!(find("hip range at n = 10")["agrees"], true);
+    assert_eq!(find("hip errors")["agrees"], true);
+    let knee = find("knee errors");
+    assert_eq!(knee["agrees"], false);
+    assert!(knee["ours"]
+        .as_str()
+        .unwrap()
+        .contains("subject 5: 5.98 vs 5.60"));
+}

@@ -18,6 +18,7 @@ mod fit;
 mod output;
 mod plan;
 mod report;
+mod reproduce;
 mod simulate;
 
 use std::process::ExitCode;
@@ -56,6 +57,8 @@ enum Command {
     Simulate(simulate::SimulateArgs),
     /// Fit the unknown device geometry (distance, crank height, crank phase) to joint ranges.
     Calibrate(calibrate::CalibrateArgs),
+    /// The article's checkable claims next to what the model gives.
+    Reproduce(reproduce::ReproduceArgs),
     /// Fit the error models to cohort data (batch job; default: the article's cohort).
     Fit(fit::FitArgs),
 }
@@ -104,6 +107,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Simulate(a) => simulate::run(&a, &mut out),
         Command::Calibrate(a) => calibrate::run(&a, &mut out),
         Command::Fit(a) => fit::run(&a, &mut out),
+        Command::Reproduce(a) => reproduce::run(&a, &mut out),
     }?;
     emit(&out);
     Ok(code)
