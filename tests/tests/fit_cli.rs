@@ -1,27 +1,13 @@
 //! `rehabplan fit` end to end: the article's cohort, bad files, rejects and model files.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
+
+use rehabplan_tests::binary;
 
 use rehabplan_fits::job::PAPER_COHORT_CSV;
 use rehabplan_fits::{ErrorModel, Feature, Joint};
 use serde_json::Value;
-
-/// target/<profile>/rehabplan, built by `cargo test --workspace`.
-fn binary() -> PathBuf {
-    let exe = std::env::current_exe().expect("test executable path");
-    let dir = exe
-        .parent()
-        .and_then(Path::parent)
-        .expect("target/<profile>/deps");
-    let bin = dir.join(format!("rehabplan{}", std::env::consts::EXE_SUFFIX));
-    assert!(
-        bin.exists(),
-        "the rehabplan binary is missing at {}: build it first (cargo build -p rehabplan-planner, or run cargo test --workspace)",
-        bin.display()
-    );
-    bin
-}
 
 fn fit_in(dir: &Path, args: &[&str]) -> Output {
     Command::new(binary())

@@ -14,7 +14,7 @@ use rehabplan_fits::{
 };
 use serde_json::{json, Value};
 
-use super::output::{check_new_output, write_atomic};
+use super::output::{check_new_output, temp_beside, write_atomic};
 use super::BadInput;
 
 /// Flags of `rehabplan fit`.
@@ -225,15 +225,7 @@ impl FitObserver for Observer {
             .clone()
             .expect("skip mode has a rejects path");
         if self.tmp.is_none() {
-            let dir = match path.parent() {
-                Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-                _ => PathBuf::from("."),
-            };
-            let name = path
-                .file_name()
-                .map(|n| n.to_string_lossy().into_owned())
-                .unwrap_or_default();
-            let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+            let tmp = temp_beside(&path);
             let file = File::create(&tmp).map_err(|e| FitsError::Io {
                 path: tmp.display().to_string(),
                 source: e,
