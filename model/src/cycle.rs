@@ -152,9 +152,10 @@ fn closure_failure(link: &Linkage, cycle: &Cycle, t: f64, knee_pedal_m: f64) -> 
     })
 }
 
-/// Simulates the N + 1 sample points of the cycle into `out` (cleared first).
+/// Simulates the N + 1 sample points of the cycle into `out` (resized to N + 1; on an error
+/// its contents are unspecified).
 pub fn simulate_into(link: &Linkage, cycle: &Cycle, out: &mut Vec<Sample>) -> Result<()> {
-    out.clear();
+    // every slot is overwritten below, so a reused buffer is not cleared first
     out.resize(cycle.steps + 1, Sample::default());
     let e_phase = unit(link.crank_phase);
     // (sin ωtₖ, cos ωtₖ) by rotation through ωT/N, re-anchored on an exact sin/cos every

@@ -63,12 +63,14 @@ fn perp(v: Vector2<f64>) -> Vector2<f64> {
 }
 
 /// S: segment rates per unit θ̇₁ (column 0) and per unit φ̇ (column 1).
+#[inline(always)]
 fn segment_map(model: &DynamicModel, pose: &Pose) -> [[f64; 2]; 4] {
     let g = velocity_map(&model.link, pose);
     [[1.0, 0.0], g[0], g[1], [0.0, 1.0]]
 }
 
 /// COM Jacobians Jᵢ (columns ∂vᵢ/∂θ̇₁, ∂vᵢ/∂φ̇) and the segment map S.
+#[inline(always)]
 fn jacobians(model: &DynamicModel, pose: &Pose) -> ([[Vector2<f64>; 2]; 4], [[f64; 2]; 4]) {
     let s = segment_map(model, pose);
     let r = model.arms();
@@ -101,6 +103,7 @@ pub fn mass_matrix(model: &DynamicModel, pose: &Pose) -> Matrix2<f64> {
 }
 
 /// COM velocities and accelerations of the four bodies from the segment motion [m/s, m/s²].
+#[inline(always)]
 pub fn com_motion(
     model: &DynamicModel,
     pose: &Pose,
@@ -134,31 +137,66 @@ pub struct DynamicsSample {
 
 /// Inverse dynamics and energies for a closed pose whose segment motion `d` is known
 /// (from [`segment_derivatives`] with the prescribed q̇ and q̈).
+#[inline(always)]
 pub fn inverse_dynamics(
     model: &DynamicModel,
     pose: &Pose,
     d: &SegmentDerivatives,
 ) -> DynamicsSample {
-    let (j, s) = jacobians(model, pose);
-    let (v, a) = com_motion(model, pose, d);
-    let mut out = DynamicsSample::default();
+    // Written out per body rather than through the Jacobians: each segment angle k gets the
+    // generalised force Qₖ = e⊥ₖ·Σᵢ rᵢₖ fᵢ + Iₖαₖ (fᵢ = mᵢ(aᵢ + g ŷ)), and τ = Sᵀ Q.
+    let [a1, a2, _, _] = model.link.lengths;
+    let [bt, bs, bf, bc] = model.bodies.0;
+    let e = &pose.dirs;
+    let n = e.map(perp);
+    let w = d.rate;
+    // per segment: velocity and acceleration of a unit arm along it
+    let vel: [Vector2<f64>; 4] = std::array::from_fn(|k| n[k] * w[k]);
+    let acc: [Vector2<f64>; 4] = std::array::from_fn(|k| n[k] * d.acc[k] - e[k] * (w[k] * w[k]));
+    let v = [
+        bt.com_m * vel[THIGH],
+        a1 * vel[THIGH] + bs.com_m * vel[SHANK],
+        a1 * vel[THIGH] + a2 * vel[SHANK] + bf.com_m * vel[FOOT],
+        bc.com_m * vel[CRANK],
+    ];
+    let a = [
+        bt.com_m * acc[THIGH],
+        a1 * acc[THIGH] + bs.com_m * acc[SHANK],
+        a1 * acc[THIGH] + a2 * acc[SHANK] + bf.com_m * acc[FOOT],
+        bc.com_m * acc[CRANK],
+    ];
     let g = Vector2::new(0.0, model.gravity);
-    let r = model.arms();
+    let f: [Vector2<f64>; 4] = std::array::from_fn(|i| model.bodies.0[i].mass_kg * (a[i] + g));
+    let q = [
+        n[THIGH].dot(&(bt.com_m * f[THIGH] + a1 * (f[SHANK] + f[FOOT])))
+            + bt.inertia_kgm2 * d.acc[THIGH],
+        n[SHANK].dot(&(bs.com_m * f[SHANK] + a2 * f[FOOT])) + bs.inertia_kgm2 * d.acc[SHANK],
+        n[FOOT].dot(&(bf.com_m * f[FOOT])) + bf.inertia_kgm2 * d.acc[FOOT],
+        n[CRANK].dot(&(bc.com_m * f[CRANK])) + bc.inertia_kgm2 * d.acc[CRANK],
+    ];
+    let gmap = velocity_map(&model.link, pose);
+    let torque_nm = [
+        q[THIGH] + gmap[0][0] * q[SHANK] + gmap[1][0] * q[FOOT],
+        q[CRANK] + gmap[0][1] * q[SHANK] + gmap[1][1] * q[FOOT],
+    ];
+    let mut kinetic_j = 0.0;
     for (i, body) in model.bodies.0.iter().enumerate() {
-        let f = body.mass_kg * (a[i] + g);
-        let moment = body.inertia_kgm2 * d.acc[i];
-        for q in 0..2 {
-            out.torque_nm[q] += j[i][q].dot(&f) + s[i][q] * moment;
-        }
-        out.kinetic_j +=
-            0.5 * (body.mass_kg * v[i].norm_squared() + body.inertia_kgm2 * d.rate[i] * d.rate[i]);
-        let mut y: f64 = (0..4).map(|k| r[i][k] * pose.dirs[k].y).sum();
-        if i == CRANK {
-            y += model.link.crank_axis.y;
-        }
-        out.potential_j += body.mass_kg * model.gravity * y;
+        kinetic_j += 0.5 * (body.mass_kg * v[i].norm_squared() + body.inertia_kgm2 * w[i] * w[i]);
     }
-    out
+    let y = [
+        bt.com_m * e[THIGH].y,
+        a1 * e[THIGH].y + bs.com_m * e[SHANK].y,
+        a1 * e[THIGH].y + a2 * e[SHANK].y + bf.com_m * e[FOOT].y,
+        model.link.crank_axis.y + bc.com_m * e[CRANK].y,
+    ];
+    let potential_j = (0..4)
+        .map(|i| model.bodies.0[i].mass_kg * model.gravity * y[i])
+        .sum();
+    DynamicsSample {
+        torque_nm,
+        kinetic_j,
+        potential_j,
+    }
 }
 
 /// h(q, q̇): the velocity-product and gravity terms, τ at q̈ = 0 [N·m].

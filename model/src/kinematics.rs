@@ -126,7 +126,7 @@ pub fn close_loop(link: &Linkage, thigh: f64, crank: f64) -> Result<Pose, NoClos
 }
 
 /// [`close_loop`] with the unit vectors e(θ₁) and e(φ) already known (saves two sin/cos).
-#[inline]
+#[inline(always)]
 pub fn close_loop_with(
     link: &Linkage,
     thigh: f64,
@@ -238,7 +238,7 @@ pub fn velocity_map(link: &Linkage, pose: &Pose) -> [[f64; 2]; 2] {
 }
 
 /// Rates, accelerations and jerks of all four segments from the input motion, analytically.
-#[inline]
+#[inline(always)]
 pub fn segment_derivatives(link: &Linkage, pose: &Pose, input: &InputMotion) -> SegmentDerivatives {
     let sa = signed_lengths(link);
     let e = &pose.dirs;
@@ -316,7 +316,7 @@ pub const ANKLE: usize = 2;
 ///
 /// An interior angle between segments i and j is π − |wrap(ψⱼ − ψᵢ)|; its derivatives are
 /// −sign(wrap(ψⱼ − ψᵢ))·(derivative of ψⱼ − ψᵢ), valid away from 0° and 180°.
-#[inline]
+#[inline(always)]
 pub fn joint_motion(pose: &Pose, d: &SegmentDerivatives) -> JointMotion {
     let mut j = JointMotion {
         angle: [std::f64::consts::FRAC_PI_2 + pose.angles[THIGH], 0.0, 0.0],
