@@ -21,6 +21,20 @@ pub struct Binding {
     pub explanation: String,
 }
 
+/// Cautions about a setting's numbers that a therapist should read with them.
+pub fn warnings(e: &Evaluation) -> Vec<String> {
+    let mut out = Vec::new();
+    for (joint, p) in ["hip", "knee"].iter().zip(&e.predicted) {
+        if p.mean_pct < 0.0 {
+            out.push(format!(
+                "the predicted {joint} error is below 0 % ({:.2} %): the linear error model extrapolates here; read it as 'small', not as a value",
+                p.mean_pct
+            ));
+        }
+    }
+    out
+}
+
 /// (what, unit) of a limit's name.
 pub fn describe(name: &str) -> (&'static str, &'static str) {
     match name {
@@ -155,9 +169,11 @@ pub fn binding_constraints(
                             again.evaluation.predicted[0].mean_pct - eval.predicted[0].mean_pct;
                         let dk =
                             again.evaluation.predicted[1].mean_pct - eval.predicted[1].mean_pct;
+                        let df = eval.objective() - again.evaluation.objective();
                         format!(
-                            "{what} binds at {limit} {unit}; relaxing it by 1 {unit} would {}",
-                            change_words(dh, dk)
+                            "{what} binds at {limit} {unit}; relaxing it by 1 {unit} would {} (objective {:.3} lower)",
+                            change_words(dh, dk),
+                            df
                         )
                     } else {
                         format!("{what} binds at {limit} {unit}")

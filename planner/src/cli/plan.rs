@@ -4,7 +4,7 @@ use std::process::ExitCode;
 
 use clap::Args;
 use rehabplan_fits::Joint;
-use rehabplan_planner::explain::describe as limit_words;
+use rehabplan_planner::explain::{describe as limit_words, warnings};
 use rehabplan_planner::plan::bounds_of;
 use rehabplan_planner::problem::{Evaluation, Problem};
 use rehabplan_planner::{evaluate, plan, Plan, PlanRequest, PlanStatus};
@@ -86,6 +86,7 @@ pub fn metrics_json(req: &PlanRequest, e: &Evaluation) -> serde_json::Map<String
         json!({"hip": sources(Joint::Hip), "knee": sources(Joint::Knee)}),
     );
     m.insert("subject".into(), subject_json(&req.subject));
+    m.insert("warnings".into(), json!(warnings(e)));
     m
 }
 
@@ -203,6 +204,9 @@ fn print_setting(out: &mut String, req: &PlanRequest, e: &Evaluation) {
             c.value,
             c.limit
         );
+    }
+    for w in warnings(e) {
+        say!(out, "note     {w}");
     }
     let problem = Problem::new(req);
     for j in [Joint::Hip, Joint::Knee] {
