@@ -331,6 +331,13 @@ pub fn forward_dynamics(
         let a = acceleration(model, q, qd, torque(t, q, qd))?;
         Ok([y[2], y[3], a[0], a[1]])
     };
+    debug_assert!(
+        settings.rtol > 0.0
+            && settings.atol > 0.0
+            && settings.min_step > 0.0
+            && settings.max_step > 0.0,
+        "integrator tolerances and steps must be positive"
+    );
     let mut out = vec![start];
     let (mut t, mut y) = (start.t, pack(&start));
     let mut h = settings.max_step.min(t_end - t).max(settings.min_step);
@@ -364,7 +371,13 @@ pub fn forward_dynamics(
                 .map(|i| {
                     let y5 = y[i] + h * (0..6).map(|j| DP_A[6][j] * k[j][i]).sum::<f64>();
                     let e = h * (0..7).map(|j| DP_E[j] * k[j][i]).sum::<f64>();
-                    e.abs() / (settings.atol + settings.rtol * y[i].abs().max(y5.abs()))
+                    let r = e.abs() / (settings.atol + settings.rtol * y[i].abs().max(y5.abs()));
+                    // a non-finite stage (singular M, a NaN torque) must not pass as error 0
+                    if r.is_finite() {
+                        r
+                    } else {
+                        f64::INFINITY
+                    }
                 })
                 .fold(0.0, f64::max)
         };

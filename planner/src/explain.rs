@@ -65,6 +65,15 @@ pub fn describe(name: &str) -> (&'static str, &'static str) {
     }
 }
 
+/// A number for a sentence: one decimal from 10 up, three significant figures below.
+fn short(v: f64) -> String {
+    if v.abs() >= 10.0 {
+        format!("{v:.1}")
+    } else {
+        format!("{v:.3}")
+    }
+}
+
 /// Points a change of the predicted errors, in words.
 fn change_words(dh: f64, dk: f64) -> String {
     let one = |joint: &str, v: f64| {
@@ -163,7 +172,7 @@ pub fn binding_constraints(
         } else {
             match relaxed(req, bx, &name) {
                 Some((r, b)) => {
-                    let again = plan_core(&r, &b, settings, false)?;
+                    let again = plan_core(&r, &b, settings, false, Some(eval.x))?;
                     if matches!(again.status, PlanStatus::Solved | PlanStatus::NotConverged) {
                         let dh =
                             again.evaluation.predicted[0].mean_pct - eval.predicted[0].mean_pct;
@@ -196,6 +205,7 @@ pub fn infeasibility(
     req: &PlanRequest,
     problem: &Problem,
     grid: &[Evaluation],
+    best: &Evaluation,
     bx: &Box2,
     scratch: &mut CycleAnalysis,
 ) -> PlanStatus {
@@ -210,7 +220,12 @@ pub fn infeasibility(
             "; no setting with n <= {CLINICAL_N_CAP_DEG} deg and distance in [200, 1200] mm works"
         ),
     };
-    let closing: Vec<&Evaluation> = grid.iter().filter(|e| e.closes()).collect();
+    // the scan's points and the SQP's least-violating end
+    let closing: Vec<&Evaluation> = grid
+        .iter()
+        .chain(std::iter::once(best))
+        .filter(|e| e.closes())
+        .collect();
     if closing.is_empty() {
         return PlanStatus::Infeasible {
             limit: "closure_margin_mm".to_string(),
@@ -242,8 +257,11 @@ pub fn infeasibility(
             PlanStatus::Infeasible {
                 limit: c.name.to_string(),
                 sentence: format!(
-                    "no setting with {setting} keeps {what} {bound} {:.1} {unit}: the best reaches {:.1} {unit} (n = {:.1} deg, distance {:.0} mm){nearest_words}",
-                    c.limit, c.value, e.x[0], e.x[1]
+                    "no setting with {setting} keeps {what} {bound} {} {unit}: the best reaches {} {unit} (n = {:.1} deg, distance {:.0} mm){nearest_words}",
+                    short(c.limit),
+                    short(c.value),
+                    e.x[0],
+                    e.x[1]
                 ),
                 nearest,
             }

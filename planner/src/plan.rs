@@ -9,7 +9,7 @@ use crate::explain::{binding_constraints, infeasibility, Binding};
 use crate::problem::{Evaluation, Problem};
 use crate::qp::QpSolver;
 use crate::request::PlanRequest;
-use crate::sqp::{merit, solve, Box2, SqpSettings};
+use crate::sqp::{merit, multipliers_at, solve, Box2, SqpSettings};
 
 /// Largest violation of a scaled constraint that still counts as met at the plan.
 pub const FEASIBILITY_TOL: f64 = 1e-6;
@@ -133,16 +133,65 @@ fn feasible(e: &Evaluation, bx: &Box2) -> bool {
 
 /// Plans one patient.
 pub fn plan(req: &PlanRequest) -> Result<Plan> {
-    plan_core(req, &bounds_of(req), &SqpSettings::default(), true)
+    plan_core(req, &bounds_of(req), &SqpSettings::default(), true, None)
+}
+
+/// Compass search on the feasible set from a feasible `e`: steps of (0.05°, 5 mm) in the eight
+/// axis and diagonal directions, halved down to (1e-4°, 0.01 mm); a move is taken when it stays
+/// feasible and lowers F. Returns the end point and whether it is stationary to that
+/// resolution (false if the evaluation budget ran out first).
+fn polish(
+    problem: &Problem,
+    mut e: Evaluation,
+    bx: &Box2,
+    scratch: &mut CycleAnalysis,
+) -> (Evaluation, bool) {
+    const BUDGET: usize = 600;
+    let mut step = [0.05, 5.0];
+    let mut used = 0;
+    while step[0] >= 1e-4 {
+        let mut moved = false;
+        for (dn, dd) in [
+            (1.0, 0.0),
+            (-1.0, 0.0),
+            (0.0, 1.0),
+            (0.0, -1.0),
+            (1.0, 1.0),
+            (1.0, -1.0),
+            (-1.0, 1.0),
+            (-1.0, -1.0),
+        ] {
+            if used == BUDGET {
+                return (e, false);
+            }
+            let x = [
+                (e.x[0] + dn * step[0]).clamp(bx.0[0], bx.1[0]),
+                (e.x[1] + dd * step[1]).clamp(bx.0[1], bx.1[1]),
+            ];
+            used += 1;
+            let t = problem.evaluate(x, scratch);
+            if feasible(&t, bx) && t.objective() < e.objective() - 1e-12 * (1.0 + e.objective()) {
+                e = t;
+                moved = true;
+                break;
+            }
+        }
+        if !moved {
+            step = step.map(|s| 0.5 * s);
+        }
+    }
+    (e, true)
 }
 
 /// Plans within an explicit box; `explain` also finds the binding limits and what relaxing
-/// each would do (off when planning those relaxed requests themselves).
+/// each would do (off when planning those relaxed requests themselves); `seed` is an extra
+/// start (the plan being explained, which stays feasible when a limit is relaxed).
 pub fn plan_core(
     req: &PlanRequest,
     bx: &Box2,
     settings: &SqpSettings,
     explain: bool,
+    seed: Option<[f64; 2]>,
 ) -> Result<Plan> {
     let t0 = Instant::now();
     let problem = Problem::new(req);
@@ -151,16 +200,16 @@ pub fn plan_core(
     let grid = scan(&problem, bx, &mut scratch);
     let mu = settings.penalty;
 
-    // starts: the best feasible points, else the least violating ones that close
+    // starts: the seed, then the best feasible points, else the least violating ones that close
     let mut ranked: Vec<&Evaluation> = grid.iter().filter(|e| e.closes()).collect();
     ranked.sort_by(|a, b| {
         let key = |e: &Evaluation| (!feasible(e, bx), merit(e, mu));
         let (ka, kb) = (key(a), key(b));
         ka.0.cmp(&kb.0).then(ka.1.total_cmp(&kb.1))
     });
-    let mut starts: Vec<[f64; 2]> = Vec::new();
+    let mut starts: Vec<[f64; 2]> = seed.into_iter().collect();
     for e in &ranked {
-        if starts.len() == STARTS {
+        if starts.len() == STARTS + usize::from(seed.is_some()) {
             break;
         }
         let apart = |s: &[f64; 2]| (s[0] - e.x[0]).abs() >= 1.0 || (s[1] - e.x[1]).abs() >= 50.0;
@@ -169,40 +218,41 @@ pub fn plan_core(
         }
     }
 
-    let mut best: Option<(Evaluation, usize, bool, Vec<f64>)> = None;
+    // every SQP end and the scan's best compete: feasible first, then the lower merit
+    let mut candidates: Vec<(Evaluation, usize, bool)> = Vec::new();
     for s in &starts {
         let out = solve(&problem, *s, bx, settings, &mut scratch, &mut qp)?;
-        let better = match &best {
-            None => true,
-            Some((b, ..)) => {
-                let (fo, fb) = (feasible(&out.eval, bx), feasible(b, bx));
-                (fo && !fb) || (fo == fb && merit(&out.eval, mu) < merit(b, mu))
-            }
-        };
-        if better {
-            best = Some((out.eval, out.iterations, out.converged, out.multipliers));
-        }
+        candidates.push((out.eval, out.iterations, out.converged));
     }
-    // the plan is re-simulated and checked at the setting itself
-    let (mut eval, iterations, converged, multipliers) = match best {
-        Some((e, it, c, m)) => (problem.evaluate(e.x, &mut scratch), it, c, m),
-        None => (
-            grid.first().cloned().expect("the scan has points"),
-            0,
-            false,
-            Vec::new(),
-        ),
+    if let Some(g) = ranked.first() {
+        candidates.push(((*g).clone(), 0, false));
+    }
+    let better = |a: &Evaluation, b: &Evaluation| {
+        let (fa, fb) = (feasible(a, bx), feasible(b, bx));
+        (fa && !fb) || (fa == fb && merit(a, mu) < merit(b, mu))
     };
-    // a scan point that is feasible and better wins over a worse SQP end
-    if let Some(g) = ranked.first().filter(|g| feasible(g, bx)) {
-        if !feasible(&eval, bx) || g.objective() < eval.objective() - 1e-12 {
-            eval = (*g).clone();
-        }
-    }
+    let (mut eval, iterations, sqp_converged) =
+        match candidates
+            .into_iter()
+            .reduce(|a, b| if better(&b.0, &a.0) { b } else { a })
+        {
+            Some(c) => c,
+            None => (
+                grid.first().cloned().expect("the scan has points"),
+                0,
+                false,
+            ),
+        };
+    // the plan is re-simulated and checked at the setting itself
+    eval = problem.evaluate(eval.x, &mut scratch);
     let ok = feasible(&eval, bx);
+    let mut stationary = false;
+    if ok {
+        (eval, stationary) = polish(&problem, eval, bx, &mut scratch);
+    }
     let (status, binding) = if !ok {
         let status = if explain {
-            infeasibility(req, &problem, &grid, bx, &mut scratch)
+            infeasibility(req, &problem, &grid, &eval, bx, &mut scratch)
         } else {
             PlanStatus::Infeasible {
                 limit: String::new(),
@@ -213,11 +263,12 @@ pub fn plan_core(
         (status, Vec::new())
     } else {
         let binding = if explain {
+            let multipliers = multipliers_at(&problem, &eval, bx, settings, &mut scratch, &mut qp);
             binding_constraints(req, &eval, &multipliers, bx, settings)?
         } else {
             Vec::new()
         };
-        let status = if converged {
+        let status = if stationary || sqp_converged {
             PlanStatus::Solved
         } else {
             PlanStatus::NotConverged

@@ -179,7 +179,7 @@ impl PlanParams {
         }
         let target_hip = match self.target_hip_rom_deg {
             Some(t) => check_range("target_hip_rom_deg", t, 1.0, 2.0 * CLINICAL_N_CAP_DEG)?,
-            None => 2.0 * self.n_max,
+            None => 2.0 * CLINICAL_N_CAP_DEG,
         };
         check_range("knee_min_deg", self.rom.knee_min_deg, 0.0, 179.0)?;
         check_range(

@@ -8,12 +8,13 @@
 //! min ‖r + Jp‖² + μ·Σsⱼ   s.t.  ĝ + Ĝp ≤ s,  s ≥ 0,  bounds on u + p,  |pᵢ| ≤ Δᵢ,
 //!
 //! with clarabel. A step is taken when the merit φ = F + μ·Σmax(0, ĝ) falls by at least a
-//! tenth of what the QP predicted; the trust region halves on a poor step and doubles on a
-//! good one that reached its edge. Stopping rules (converged): the predicted merit decrease
-//! falls below 1e-10·(1 + φ), the step below 1e-7, the trust region below 1e-6, or the merit
-//! fell by less than 1e-7·(1 + φ) over the last five iterations (the peaks are maxima over the
-//! cycle's samples, so near a kink the SQP creeps: that is a stationary point to tolerance);
-//! otherwise 60 iterations (not converged).
+//! tenth of what the QP predicted, after a second-order correction when the step was spoiled
+//! by a limit's curvature; the trust region halves on a poor step and doubles on a good one
+//! that reached its edge. Stopping rules (converged): the predicted merit decrease falls below
+//! 1e-10·(1 + φ), the step below 1e-7, the trust region below 1e-6, or the merit fell by less
+//! than 1e-7·(1 + φ) over the last five accepted steps (the peaks are maxima over the cycle's
+//! samples, so near a kink the SQP creeps); otherwise 60 iterations (not converged). The plan
+//! then polishes the end point by a compass search on the feasible set (see `plan`).
 
 use rehabplan_model::smoothness::CycleAnalysis;
 
@@ -76,7 +77,8 @@ pub struct SqpOutcome {
 
 /// The merit φ = F + μ·Σmax(0, ĝ); infinite where the loop does not close.
 pub fn merit(e: &Evaluation, penalty: f64) -> f64 {
-    if !e.closes() || e.constraints.iter().any(|c| !c.value.is_finite()) {
+    let finite = e.residuals.iter().all(|r| r.is_finite());
+    if !finite || !e.closes() || e.constraints.iter().any(|c| !c.value.is_finite()) {
         return f64::INFINITY;
     }
     e.objective() + penalty * e.violation()
@@ -169,8 +171,8 @@ fn step_qp(
         *v = penalty;
     }
     let (lo, hi) = (to_u(bounds.0), to_u(bounds.1));
-    let mut a = Vec::with_capacity(2 * m + 4);
-    let mut b = Vec::with_capacity(2 * m + 4);
+    let mut a = Vec::with_capacity(2 * m + 8);
+    let mut b = Vec::with_capacity(2 * m + 8);
     for j in 0..m {
         let mut row = vec![0.0; nv];
         row[0] = lin.gj[j][0];
@@ -186,14 +188,25 @@ fn step_qp(
         a.push(row);
         b.push(0.0);
     }
+    // bound rows (n_lo, n_hi, d_lo, d_hi), then trust-region rows, kept apart so that the
+    // bounds' multipliers are the bounds' own
     for k in 0..2 {
         let mut row = vec![0.0; nv];
         row[k] = -1.0;
         a.push(row.clone());
-        b.push(trust[k].min((u[k] - lo[k]).max(0.0)));
+        b.push((u[k] - lo[k]).max(0.0));
         row[k] = 1.0;
         a.push(row);
-        b.push(trust[k].min((hi[k] - u[k]).max(0.0)));
+        b.push((hi[k] - u[k]).max(0.0));
+    }
+    for k in 0..2 {
+        let mut row = vec![0.0; nv];
+        row[k] = -1.0;
+        a.push(row.clone());
+        b.push(trust[k]);
+        row[k] = 1.0;
+        a.push(row);
+        b.push(trust[k]);
     }
     let sol = qp.solve(&p, &q, &a, &b)?;
     Ok((sol.x, sol.z))
@@ -228,11 +241,13 @@ pub fn solve(
     let mut converged = false;
     let mut iterations = 0;
     let reused0 = qp.reused;
-    let mut history = vec![phi];
+    let (lo, hi) = (to_u(bounds.0), to_u(bounds.1));
+    // merit after each accepted step, for the no-progress rule
+    let mut accepted = vec![phi];
     while iterations < settings.max_iterations && phi.is_finite() {
         iterations += 1;
-        // no progress: the merit fell by less than 1e-7 relative over the last 5 iterations
-        if history.len() > 5 && history[history.len() - 6] - phi <= 1e-7 * (1.0 + phi.abs()) {
+        let n = accepted.len();
+        if n > 5 && accepted[n - 6] - phi <= 1e-7 * (1.0 + phi.abs()) {
             converged = true;
             break;
         }
@@ -246,41 +261,50 @@ pub fn solve(
             break;
         }
         // the interior-point QP may end a rounding error outside the box: clamp into it
-        let (lo, hi) = (to_u(bounds.0), to_u(bounds.1));
-        let next = [0, 1].map(|k| (u[k] + z[k]).clamp(lo[k], hi[k]));
-        let trial = problem.evaluate(to_x(next), scratch);
-        let phi_trial = merit(&trial, mu);
+        let at = |p: &[f64]| to_x([0, 1].map(|k| (u[k] + p[k]).clamp(lo[k], hi[k])));
+        let mut trial = problem.evaluate(at(&z), scratch);
+        let mut phi_trial = merit(&trial, mu);
+        if (phi - phi_trial) / pred <= 0.1 && trial.closes() {
+            // second-order correction: the constraints as they are at the trial point, so
+            // that a step along a curved limit is not rejected for its curvature (Maratos)
+            let mut soc = Linearisation {
+                r: lin.r,
+                j: lin.j,
+                g: lin.g.clone(),
+                gj: lin.gj.clone(),
+            };
+            for (j, c) in trial.constraints.iter().enumerate() {
+                if c.value.is_finite() {
+                    soc.g[j] = c.g() / c.scale() - (lin.gj[j][0] * z[0] + lin.gj[j][1] * z[1]);
+                }
+            }
+            if let Ok((z2, _)) = step_qp(&soc, u, bounds, trust, mu, qp) {
+                let t2 = problem.evaluate(at(&z2), scratch);
+                let phi2 = merit(&t2, mu);
+                if phi2 < phi_trial {
+                    (trial, phi_trial) = (t2, phi2);
+                }
+            }
+        }
         let ratio = (phi - phi_trial) / pred;
         if ratio > 0.1 {
             e = trial;
             phi = phi_trial;
+            accepted.push(phi);
             if ratio > 0.75 && step >= 0.9 * trust[0].min(trust[1]) {
                 trust = [0, 1].map(|k| (2.0 * trust[k]).min(settings.trust_max[k]));
             }
         } else {
             trust = trust.map(|t| 0.5 * t);
             if trust[0] < 1e-6 {
+                // no step the QP proposes improves the merit: a stationary point of the
+                // merit to this resolution (typically on a kink of a peak)
                 converged = true;
                 break;
             }
         }
-        history.push(phi);
     }
-    // multipliers at the end: the QP at the final point with a wide trust region
-    let lin = linearise(problem, &e, bounds, settings.fd_step, scratch);
-    let multipliers = match step_qp(&lin, to_u(e.x), bounds, settings.trust_max, mu, qp) {
-        Ok((_, zq)) => {
-            let m = e.constraints.len();
-            let mut out: Vec<f64> = (0..m).map(|j| zq[j] / e.constraints[j].scale()).collect();
-            // bound rows: [−p₀ ≤ …] n_lo, [p₀ ≤ …] n_hi, then d_lo, d_hi (per dm → per mm)
-            out.push(zq[2 * m]);
-            out.push(zq[2 * m + 1]);
-            out.push(zq[2 * m + 2] / D_SCALE_MM);
-            out.push(zq[2 * m + 3] / D_SCALE_MM);
-            out
-        }
-        Err(_) => vec![0.0; e.constraints.len() + 4],
-    };
+    let multipliers = multipliers_at(problem, &e, bounds, settings, scratch, qp);
     Ok(SqpOutcome {
         eval: e,
         iterations,
@@ -288,4 +312,40 @@ pub fn solve(
         multipliers,
         qp_reused: qp.reused - reused0,
     })
+}
+
+/// Multipliers at a point, per natural unit of each constraint (in order), then of the bounds
+/// n_lo, n_hi (per deg), d_lo, d_hi (per mm): from the QP there with a wide trust region.
+/// Where a bound's two ends coincide only the net multiplier is kept, on its side.
+pub fn multipliers_at(
+    problem: &Problem,
+    e: &Evaluation,
+    bounds: &Box2,
+    settings: &SqpSettings,
+    scratch: &mut CycleAnalysis,
+    qp: &mut QpSolver,
+) -> Vec<f64> {
+    let m = e.constraints.len();
+    let lin = linearise(problem, e, bounds, settings.fd_step, scratch);
+    let Ok((_, z)) = step_qp(
+        &lin,
+        to_u(e.x),
+        bounds,
+        settings.trust_max,
+        settings.penalty,
+        qp,
+    ) else {
+        return vec![0.0; m + 4];
+    };
+    let mut out: Vec<f64> = (0..m).map(|j| z[j] / e.constraints[j].scale()).collect();
+    for (k, unit) in [(0, 1.0), (1, D_SCALE_MM)] {
+        let (mut lo, mut hi) = (z[2 * m + 2 * k] / unit, z[2 * m + 2 * k + 1] / unit);
+        if (bounds.1[k] - bounds.0[k]).abs() <= 1e-12 {
+            let net = hi - lo;
+            (lo, hi) = (net.min(0.0).abs(), net.max(0.0));
+        }
+        out.push(lo);
+        out.push(hi);
+    }
+    out
 }

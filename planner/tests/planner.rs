@@ -68,6 +68,32 @@ fn plans_are_at_least_as_good_as_a_brute_force_grid() {
 }
 
 #[test]
+fn the_default_hip_target_is_the_swing_at_the_cap_whatever_n_max() {
+    let p = PlanParams {
+        n_max: 4.0,
+        ..PlanParams::default()
+    };
+    assert!((p.build().unwrap().target_hip_rom_deg - 14.0).abs() < 1e-12);
+}
+
+#[test]
+fn a_box_of_one_n_reports_one_net_bound_multiplier() {
+    let p = PlanParams {
+        n_min: 7.0,
+        n_max: 7.0,
+        ..PlanParams::default()
+    };
+    let plan = plan(&p.build().unwrap()).unwrap();
+    let bounds: Vec<&str> = plan
+        .binding
+        .iter()
+        .map(|b| b.constraint.as_str())
+        .filter(|c| *c == "n_min" || *c == "n_max")
+        .collect();
+    assert!(bounds.len() <= 1, "{bounds:?}");
+}
+
+#[test]
 fn evaluate_reports_the_same_objective_as_the_plan() {
     let req = request(180.0, 78.0, Focus::Balanced);
     let p = plan(&req).unwrap();

@@ -111,6 +111,18 @@ fn bad_plan_input_gives_one_line_and_exit_code_2() {
             "/nonexistent/model.json",
         ),
         (vec!["evaluate", "--n", "5"], "--distance-mm"),
+        (
+            vec!["evaluate", "--n", "50", "--distance-mm", "600"],
+            "n = 50 is not allowed",
+        ),
+        (
+            vec!["plan", "--limit", "thigh_zzz_vel_dps=3"],
+            "limit = \"thigh_zzz_vel_dps=3\" is not allowed",
+        ),
+        (
+            vec!["simulate", "--sweep-n", "6:8", "--csv", "sweep.csv"],
+            "csv is not allowed with sweep_n",
+        ),
     ] {
         let err = run_error(&args, 2);
         assert!(err.contains(want), "{args:?}: {err}");
@@ -123,7 +135,7 @@ fn batch_plans_every_row_keeps_rejects_and_never_overwrites() {
     let input = dir.path().join("patients.csv");
     std::fs::write(
         &input,
-        "patient,height_cm,weight_kg,focus,note\nA,180,78,balanced,x\nB,abc,60,,x\nC,190,77,knee,x\nD,175,64,sideways,x\n",
+        "patient,height_cm,weight_kg,focus,note\nA,180,78,balanced,x\nB,abc,60,,x\nC,190,77,knee,x\nD,175,64,sideways,x\n\nE,170\n",
     )
     .unwrap();
     let out = dir.path().join("plans.csv");
@@ -148,9 +160,16 @@ fn batch_plans_every_row_keeps_rejects_and_never_overwrites() {
             && rejects.contains("focus = \"\"sideways\"\""),
         "{rejects}"
     );
+    // a ragged row keeps its cells and its physical line (after a blank line)
+    assert!(
+        rejects.contains("7,\"line 7: the row has 2 fields, the header has 5\",E,170"),
+        "{rejects}"
+    );
     // nothing is overwritten: not the output, not the input
     let err = run_error(&["batch", i, "--out", o], 2);
     assert!(err.contains("already exists"), "{err}");
+    let err = run_error(&["batch", i, "--out", o, "--rejects", o, "--force"], 2);
+    assert!(err.contains("is the plans file"), "{err}");
     let err = run_error(&["batch", i, "--out", i, "--force"], 2);
     assert!(err.contains("is the patients file"), "{err}");
     assert!(std::fs::read_to_string(&input)

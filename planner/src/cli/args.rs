@@ -223,8 +223,9 @@ impl PlanFields {
             self.distance_min_mm.unwrap_or(p.distance_mm.0),
             self.distance_max_mm.unwrap_or(p.distance_mm.1),
         );
-        p.n_min = self.n_min.unwrap_or(p.n_min);
         p.n_max = self.n_max.unwrap_or(p.n_max);
+        // the default smallest n yields to a smaller largest n the user asked for
+        p.n_min = self.n_min.unwrap_or(p.n_min.min(p.n_max));
         p.rom.knee_min_deg = self.knee_min_deg.unwrap_or(p.rom.knee_min_deg);
         p.rom.knee_max_deg = self.knee_max_deg.unwrap_or(p.rom.knee_max_deg);
         p.rom.ankle_excursion_deg = self.ankle_rom_max_deg.or(p.rom.ankle_excursion_deg);
@@ -239,18 +240,25 @@ impl PlanFields {
             let (name, value) = spec.split_once('=').ok_or_else(bad)?;
             let v: f64 = value.trim().parse().map_err(|_| bad())?;
             let s = &mut p.smoothness;
-            let seg = ["thigh", "shank", "foot"]
-                .iter()
-                .position(|s| name.starts_with(&format!("{s}_")));
-            match (name, seg) {
-                (n, Some(i)) if n.ends_with("_vel_dps") => s.segment_vel_dps[i] = Some(v),
-                (n, Some(i)) if n.ends_with("_acc_dps2") => s.segment_acc_dps2[i] = Some(v),
-                (n, Some(i)) if n.ends_with("_jerk_dps3") => s.segment_jerk_dps3[i] = Some(v),
-                ("hip_torque_nm", _) => s.hip_torque_nm = Some(v),
-                ("crank_torque_nm", _) => s.crank_torque_nm = Some(v),
-                ("singularity_margin_deg", _) => s.singularity_margin_deg = v,
-                ("closure_margin_mm", _) => p.closure_margin_mm = v,
-                _ => return Err(bad()),
+            let segment = |unit: &str| {
+                ["thigh", "shank", "foot"]
+                    .iter()
+                    .position(|g| name == format!("{g}_{unit}"))
+            };
+            if let Some(i) = segment("vel_dps") {
+                s.segment_vel_dps[i] = Some(v);
+            } else if let Some(i) = segment("acc_dps2") {
+                s.segment_acc_dps2[i] = Some(v);
+            } else if let Some(i) = segment("jerk_dps3") {
+                s.segment_jerk_dps3[i] = Some(v);
+            } else {
+                match name {
+                    "hip_torque_nm" => s.hip_torque_nm = Some(v),
+                    "crank_torque_nm" => s.crank_torque_nm = Some(v),
+                    "singularity_margin_deg" => s.singularity_margin_deg = v,
+                    "closure_margin_mm" => p.closure_margin_mm = v,
+                    _ => return Err(bad()),
+                }
             }
         }
         p.build()

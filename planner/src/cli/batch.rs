@@ -201,6 +201,13 @@ pub fn run(a: &BatchArgs, out: &mut String) -> anyhow::Result<ExitCode> {
             .unwrap_or_default();
         a.out.with_file_name(format!("{stem}.rejects.csv"))
     });
+    if a.out == rejects_path || same_file(&a.out, &rejects_path) {
+        return Err(BadInput(format!(
+            "rejects = {} is the plans file: choose another path",
+            rejects_path.display()
+        ))
+        .into());
+    }
     for (flag, path) in [("out", &a.out), ("rejects", &rejects_path)] {
         if same_file(path, &a.patients) {
             return Err(BadInput(format!(
@@ -216,10 +223,29 @@ pub fn run(a: &BatchArgs, out: &mut String) -> anyhow::Result<ExitCode> {
         None => ErrorModel::embedded(),
     };
     let name = a.patients.display().to_string();
+    // patient files are small: read whole, so that a record's byte offset gives its physical
+    // line (the csv crate's own line counter skips blank lines and lags after CRLF)
+    let bytes =
+        std::fs::read(&a.patients).map_err(|e| BadInput(format!("patients = {name}: {e}")))?;
+    let newlines: Vec<usize> = bytes
+        .iter()
+        .enumerate()
+        .filter(|(_, &b)| b == b'\n')
+        .map(|(i, _)| i)
+        .collect();
+    let line_of = |pos: Option<&csv::Position>| {
+        pos.map_or(0, |p| {
+            // a record's position is where reading resumed, before any blank lines it skipped
+            let mut start = p.byte() as usize;
+            while bytes.get(start).is_some_and(|b| *b == b'\n' || *b == b'\r') {
+                start += 1;
+            }
+            newlines.partition_point(|&i| i < start) as u64 + 1
+        })
+    };
     let mut reader = csv::ReaderBuilder::new()
-        .flexible(false)
-        .from_path(&a.patients)
-        .map_err(|e| BadInput(format!("patients = {name}: {e}")))?;
+        .flexible(true)
+        .from_reader(bytes.as_slice());
     let header = reader
         .headers()
         .map_err(|e| BadInput(format!("patients = {name}: {e}")))?
@@ -259,15 +285,25 @@ pub fn run(a: &BatchArgs, out: &mut String) -> anyhow::Result<ExitCode> {
 
     let mut rows = Vec::new();
     let mut rejects: Vec<(u64, String, csv::StringRecord)> = Vec::new();
-    for (i, rec) in reader.records().enumerate() {
-        let line = i as u64 + 2;
+    for rec in reader.records() {
         let rec = match rec {
             Ok(r) => r,
             Err(e) => {
+                let line = line_of(e.position());
                 rejects.push((line, format!("line {line}: {e}"), csv::StringRecord::new()));
                 continue;
             }
         };
+        let line = line_of(rec.position());
+        if rec.len() != header.len() {
+            let reason = format!(
+                "line {line}: the row has {} fields, the header has {}",
+                rec.len(),
+                header.len()
+            );
+            rejects.push((line, reason, rec));
+            continue;
+        }
         let id = header
             .iter()
             .position(|h| h == "patient")

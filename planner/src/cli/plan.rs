@@ -245,10 +245,14 @@ fn print_plan(out: &mut String, req: &PlanRequest, p: &Plan) {
 /// Runs `evaluate`: the metrics at one setting and the limits it breaks (exit 0).
 pub fn run_evaluate(a: &EvaluateArgs, out: &mut String) -> anyhow::Result<ExitCode> {
     let req = a.plan.fields().request(a.plan.error_model()?)?;
-    for (field, v) in [("n", a.n), ("distance_mm", a.distance_mm)] {
-        if !v.is_finite() || v <= 0.0 {
+    // the model's own ranges (a what-if may break the plan's limits, not the model's)
+    for (field, v, max) in [
+        ("n", a.n, rehabplan_model::cycle::MAX_AMPLITUDE_DEG),
+        ("distance_mm", a.distance_mm, 2000.0),
+    ] {
+        if !(v.is_finite() && v > 0.0 && v <= max) {
             return Err(super::BadInput(format!(
-                "{field} = {v} is not allowed: must be a finite number > 0"
+                "{field} = {v} is not allowed: must be a finite number in (0, {max}]"
             ))
             .into());
         }

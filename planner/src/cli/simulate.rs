@@ -16,6 +16,7 @@ use super::output::{check_new_output, deg, write_atomic};
 use super::report::{
     bodies_json, device_json, peak_entries, peaks_json, ranges_json, subject_json,
 };
+use super::BadInput;
 
 /// Flags of `rehabplan simulate`.
 #[derive(Debug, Args)]
@@ -151,6 +152,13 @@ fn analyse_checked(
 pub fn run(a: &SimulateArgs, out: &mut String) -> anyhow::Result<ExitCode> {
     if let Some(path) = &a.csv {
         check_new_output("csv", path, a.force)?;
+    }
+    if a.sweep_n.is_some() && a.csv.is_some() {
+        return Err(BadInput(
+            "csv is not allowed with sweep_n: a sweep has one row of peaks per n (use --json)"
+                .to_string(),
+        )
+        .into());
     }
     let req = SimulationRequest::from_args(a)?;
     let model = DynamicModel::new(&req.subject, &req.device);
