@@ -202,7 +202,6 @@ pub fn binding_constraints(
 
 /// Why no setting in the box works, and the nearest one that would, in words.
 pub fn infeasibility(
-    req: &PlanRequest,
     problem: &Problem,
     grid: &[Evaluation],
     best: &Evaluation,
@@ -248,7 +247,6 @@ pub fn infeasibility(
             worst = Some((j, g, best));
         }
     }
-    let _ = req;
     match worst {
         Some((j, _, e)) => {
             let c = &e.constraints[j];

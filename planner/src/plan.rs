@@ -1,4 +1,4 @@
-//! Planning one patient: scan, SQP from the best starts, re-check at the plan, explain.
+//! Planning one patient: scan, SQP from the best starts, re-check at the plan, polish, explain.
 
 use std::time::Instant;
 
@@ -22,7 +22,8 @@ const STARTS: usize = 3;
 /// The outcome of a plan.
 #[derive(Debug, Clone, PartialEq)]
 pub enum PlanStatus {
-    /// A setting that meets every limit and minimises the objective (to the SQP's tolerance).
+    /// A setting that meets every limit and that the SQP or the polish left with no feasible
+    /// improvement to their resolution (a local minimum; the scan seeds make it the box's best).
     Solved,
     /// No setting meets every limit.
     Infeasible {
@@ -33,7 +34,8 @@ pub enum PlanStatus {
         /// The nearest setting (n [deg], d [mm]) that would work beyond the request's box, if any.
         nearest: Option<[f64; 2]>,
     },
-    /// The SQP stopped on its iteration limit; the best feasible point found is returned.
+    /// Neither the SQP's stopping rules nor the polish's resolution was reached within their
+    /// budgets; the best feasible point found is returned.
     NotConverged,
 }
 
@@ -252,7 +254,7 @@ pub fn plan_core(
     }
     let (status, binding) = if !ok {
         let status = if explain {
-            infeasibility(req, &problem, &grid, &eval, bx, &mut scratch)
+            infeasibility(&problem, &grid, &eval, bx, &mut scratch)
         } else {
             PlanStatus::Infeasible {
                 limit: String::new(),
