@@ -104,7 +104,7 @@ pub struct Problem<'a> {
     pub req: &'a PlanRequest,
     /// Weights (hip, knee) of the squared predicted errors.
     pub weights: (f64, f64),
-    /// The reference setting's distance: the embedded device's [mm].
+    /// The reference setting's distance: the request's device's [mm].
     pub reference_distance_mm: f64,
 }
 
@@ -114,7 +114,7 @@ impl<'a> Problem<'a> {
         Problem {
             req,
             weights: req.params.focus.weights(),
-            reference_distance_mm: rehabplan_model::DeviceParams::default().distance_mm,
+            reference_distance_mm: req.params.device.distance_mm,
         }
     }
 

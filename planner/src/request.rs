@@ -92,6 +92,10 @@ pub const DEFAULT_CLOSURE_MARGIN_MM: f64 = 2.0;
 pub struct PlanParams {
     /// The patient (default: the article's reference subject).
     pub subject: SubjectParams,
+    /// The device's crank geometry (default: the embedded calibrated device); its distance is
+    /// the reference setting the objective pulls towards, its travel is replaced by
+    /// `distance_mm`.
+    pub device: DeviceParams,
     /// Training focus (default balanced).
     pub focus: Focus,
     /// Target knee range of motion [deg], in (0, 135] (default none).
@@ -121,6 +125,7 @@ impl Default for PlanParams {
         let device = DeviceParams::default();
         PlanParams {
             subject: SubjectParams::default(),
+            device,
             focus: Focus::Balanced,
             target_knee_rom_deg: None,
             target_hip_rom_deg: None,
@@ -143,7 +148,7 @@ pub struct PlanRequest {
     pub subject: Subject,
     /// The inputs it was built from.
     pub params: PlanParams,
-    /// The device: the embedded calibrated geometry with the request's seat travel.
+    /// The device: the requested crank geometry with the request's seat travel.
     pub device: Device,
     /// Target hip ROM [deg] (explicit or the swing at the cap).
     pub target_hip_rom_deg: f64,
@@ -193,12 +198,11 @@ impl PlanParams {
         }
         check_range("closure_margin_mm", self.closure_margin_mm, 0.0, 100.0)?;
         self.smoothness.validate()?;
-        let reference = DeviceParams::default();
         let device = DeviceParams {
-            distance_mm: reference.distance_mm.clamp(lo, hi),
+            distance_mm: self.device.distance_mm.clamp(lo, hi),
             travel_min_mm: lo,
             travel_max_mm: hi,
-            ..reference
+            ..self.device
         }
         .build()?;
         Ok(PlanRequest {

@@ -23,6 +23,7 @@ fn plan_json_has_the_documented_keys_and_respects_the_cap() {
         assert!(doc.get(k).is_some(), "missing {k}");
     }
     assert_eq!(doc["status"], "solved");
+    assert!((doc["device"]["crank_mm"].as_f64().unwrap() - 131.0).abs() < 1e-9);
     let n = doc["n"].as_f64().unwrap();
     assert!((3.0..=7.0).contains(&n));
     assert!((doc["bounds"]["n"][1].as_f64().unwrap() - 7.0).abs() < 1e-12);
@@ -92,6 +93,14 @@ fn bad_plan_input_gives_one_line_and_exit_code_2() {
             "focus = \"sideways\" is not allowed",
         ),
         (vec!["plan", "--n-min", "0"], "n_min = 0 is not allowed"),
+        (
+            vec!["plan", "--crank-direction", "up"],
+            "crank_direction = \"up\" is not allowed",
+        ),
+        (
+            vec!["plan", "--crank-height-mm", "-2000"],
+            "crank_height_mm = -2000 is not allowed",
+        ),
         (
             vec!["plan", "--limit", "foot_acc_dps2"],
             "limit = \"foot_acc_dps2\" is not allowed",

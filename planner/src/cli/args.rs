@@ -37,16 +37,12 @@ impl SubjectArgs {
     }
 }
 
-/// The device geometry. Every flag defaults to the embedded calibrated device.
+/// The crank's geometry. Every flag defaults to the embedded calibrated device.
 #[derive(Debug, Clone, Args)]
-pub struct DeviceArgs {
+pub struct CrankArgs {
     /// Crank length [mm], 50–300 (default 131, the article's prototype).
     #[arg(long, value_name = "MM", allow_negative_numbers = true)]
     pub crank_mm: Option<f64>,
-    /// Man-machine distance: crank axis ahead of the hip [mm], within the seat travel
-    /// (default: the calibrated device).
-    #[arg(long, value_name = "MM", allow_negative_numbers = true)]
-    pub distance_mm: Option<f64>,
     /// Crank axis height relative to the hip, negative below [mm] (default: calibrated).
     #[arg(long, value_name = "MM", allow_negative_numbers = true)]
     pub crank_height_mm: Option<f64>,
@@ -58,12 +54,11 @@ pub struct DeviceArgs {
     pub crank_direction: Option<String>,
 }
 
-impl DeviceArgs {
-    /// The device parameters (not yet validated except the direction word).
+impl CrankArgs {
+    /// The device parameters with these crank flags (not yet validated except the direction).
     pub fn params(&self) -> rehabplan_model::Result<DeviceParams> {
         let d = DeviceParams::default();
         Ok(DeviceParams {
-            distance_mm: self.distance_mm.unwrap_or(d.distance_mm),
             crank_height_mm: self.crank_height_mm.unwrap_or(d.crank_height_mm),
             crank_mm: self.crank_mm.unwrap_or(d.crank_mm),
             crank_phase_deg: self.crank_phase_deg.unwrap_or(d.crank_phase_deg),
@@ -72,6 +67,28 @@ impl DeviceArgs {
                 None => d.crank_direction,
             },
             ..d
+        })
+    }
+}
+
+/// The device geometry: the crank and the man-machine distance.
+#[derive(Debug, Clone, Args)]
+pub struct DeviceArgs {
+    #[command(flatten)]
+    pub crank: CrankArgs,
+    /// Man-machine distance: crank axis ahead of the hip [mm], within the seat travel
+    /// (default: the calibrated device).
+    #[arg(long, value_name = "MM", allow_negative_numbers = true)]
+    pub distance_mm: Option<f64>,
+}
+
+impl DeviceArgs {
+    /// The device parameters (not yet validated except the direction word).
+    pub fn params(&self) -> rehabplan_model::Result<DeviceParams> {
+        let p = self.crank.params()?;
+        Ok(DeviceParams {
+            distance_mm: self.distance_mm.unwrap_or(p.distance_mm),
+            ..p
         })
     }
 }
@@ -107,6 +124,8 @@ impl CycleArgs {
 pub struct PlanArgs {
     #[command(flatten)]
     pub subject: SubjectArgs,
+    #[command(flatten)]
+    pub crank: CrankArgs,
     /// Training focus: hip, knee or balanced (default balanced; weights hip/knee 1/0.25,
     /// 0.25/1, 1/1 on the squared predicted errors).
     #[arg(long, value_name = "hip|knee|balanced")]
@@ -157,6 +176,7 @@ pub struct PlanArgs {
 #[derive(Debug, Clone, Default)]
 pub struct PlanFields {
     pub subject: SubjectParams,
+    pub device: DeviceParams,
     pub focus: Option<String>,
     pub target_knee_rom_deg: Option<f64>,
     pub target_hip_rom_deg: Option<f64>,
@@ -173,9 +193,10 @@ pub struct PlanFields {
 
 impl PlanArgs {
     /// The fields these flags set.
-    pub fn fields(&self) -> PlanFields {
-        PlanFields {
+    pub fn fields(&self) -> rehabplan_model::Result<PlanFields> {
+        Ok(PlanFields {
             subject: self.subject.params(),
+            device: self.crank.params()?,
             focus: self.focus.clone(),
             target_knee_rom_deg: self.target_knee_rom_deg,
             target_hip_rom_deg: self.target_hip_rom_deg,
@@ -188,7 +209,7 @@ impl PlanArgs {
             knee_max_deg: self.knee_max_deg,
             ankle_rom_max_deg: self.ankle_rom_max_deg,
             limits: self.limits.clone(),
-        }
+        })
     }
 
     /// The error model these flags name (or the embedded one).
@@ -210,6 +231,7 @@ impl PlanFields {
         use rehabplan_planner::PlanError;
         let mut p = rehabplan_planner::PlanParams {
             subject: self.subject,
+            device: self.device,
             model,
             ..rehabplan_planner::PlanParams::default()
         };

@@ -4,7 +4,8 @@
 //! (an id; default the line number), `height_cm`, `weight_kg` (required), `thigh_mm`,
 //! `shank_mm`, `foot_mm`, `focus`, `target_knee_rom_deg`, `target_hip_rom_deg`, `period_s`,
 //! `distance_min_mm`, `distance_max_mm`, `n_min`, `n_max`, `knee_min_deg`, `knee_max_deg`,
-//! `ankle_rom_max_deg`. Rows that cannot be used go to the rejects file with the reason.
+//! `ankle_rom_max_deg`, `crank_mm`, `crank_height_mm`, `crank_phase_deg`, `crank_direction`.
+//! Rows that cannot be used go to the rejects file with the reason.
 
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -38,7 +39,7 @@ pub struct BatchArgs {
     force: bool,
 }
 
-const NUMERIC: [&str; 15] = [
+const NUMERIC: [&str; 18] = [
     "height_cm",
     "weight_kg",
     "thigh_mm",
@@ -54,6 +55,9 @@ const NUMERIC: [&str; 15] = [
     "knee_min_deg",
     "knee_max_deg",
     "ankle_rom_max_deg",
+    "crank_mm",
+    "crank_height_mm",
+    "crank_phase_deg",
 ];
 
 /// Output columns of the plans file.
@@ -124,10 +128,17 @@ fn parse_row(
                 "n_max" => f.n_max = Some(v),
                 "knee_min_deg" => f.knee_min_deg = Some(v),
                 "knee_max_deg" => f.knee_max_deg = Some(v),
+                "crank_mm" => f.device.crank_mm = v,
+                "crank_height_mm" => f.device.crank_height_mm = v,
+                "crank_phase_deg" => f.device.crank_phase_deg = v,
                 _ => f.ankle_rom_max_deg = Some(v),
             }
         } else if name == "focus" {
             f.focus = Some(cell.to_string());
+        } else if name == "crank_direction" {
+            f.device.crank_direction = cell
+                .parse()
+                .map_err(|e| format!("line {line}, column crank_direction: {e}"))?;
         }
     }
     for (i, col) in ["height_cm", "weight_kg"].iter().enumerate() {

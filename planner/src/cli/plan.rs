@@ -11,7 +11,7 @@ use rehabplan_planner::{evaluate, plan, Plan, PlanRequest, PlanStatus};
 use serde_json::{json, Value};
 
 use super::args::PlanArgs;
-use super::report::{peak_entries, peaks_json, ranges_json, subject_json};
+use super::report::{device_json, peak_entries, peaks_json, ranges_json, subject_json};
 
 /// Flags of `rehabplan plan`.
 #[derive(Debug, Args)]
@@ -86,6 +86,10 @@ pub fn metrics_json(req: &PlanRequest, e: &Evaluation) -> serde_json::Map<String
         json!({"hip": sources(Joint::Hip), "knee": sources(Joint::Knee)}),
     );
     m.insert("subject".into(), subject_json(&req.subject));
+    m.insert(
+        "device".into(),
+        device_json(&req.device.at_distance(e.x[1] / 1000.0)),
+    );
     m.insert("warnings".into(), json!(warnings(e)));
     m
 }
@@ -134,7 +138,7 @@ fn violations_json(v: &[(String, f64)]) -> Value {
 
 /// Runs `plan`: exit 0 when solved, 1 when infeasible or not converged.
 pub fn run_plan(a: &PlanCmdArgs, out: &mut String) -> anyhow::Result<ExitCode> {
-    let req = a.plan.fields().request(a.plan.error_model()?)?;
+    let req = a.plan.fields()?.request(a.plan.error_model()?)?;
     let p = plan(&req)?;
     if a.json {
         say!(
@@ -170,6 +174,17 @@ fn print_setting(out: &mut String, req: &PlanRequest, e: &Evaluation) {
         e.x[0],
         e.x[1],
         e.objective()
+    );
+    let d = &req.device;
+    say!(
+        out,
+        "device   crank {:.0} mm, crank height {:.1} mm, phase {:.2} deg, {}, seat travel {:.0}-{:.0} mm",
+        d.crank_m * 1000.0,
+        d.crank_height_m * 1000.0,
+        d.crank_phase_rad.to_degrees(),
+        d.direction.as_str(),
+        d.travel_m.0 * 1000.0,
+        d.travel_m.1 * 1000.0
     );
     let [h, k] = e.predicted;
     say!(
@@ -244,7 +259,7 @@ fn print_plan(out: &mut String, req: &PlanRequest, p: &Plan) {
 
 /// Runs `evaluate`: the metrics at one setting and the limits it breaks (exit 0).
 pub fn run_evaluate(a: &EvaluateArgs, out: &mut String) -> anyhow::Result<ExitCode> {
-    let req = a.plan.fields().request(a.plan.error_model()?)?;
+    let req = a.plan.fields()?.request(a.plan.error_model()?)?;
     // the model's own ranges (a what-if may break the plan's limits, not the model's)
     for (field, v, max) in [
         ("n", a.n, rehabplan_model::cycle::MAX_AMPLITUDE_DEG),
