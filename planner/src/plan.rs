@@ -65,6 +65,8 @@ pub struct Plan {
     pub violations: Vec<(String, f64)>,
     /// SQP iterations of the winning start.
     pub iterations: usize,
+    /// Cautions about how the plan was found (e.g. QPs solved to reduced accuracy).
+    pub warnings: Vec<String>,
     /// Wall time of the plan (scan, SQP, checks, explanation) [µs].
     pub solve_us: u128,
 }
@@ -278,6 +280,13 @@ pub fn plan_core(
         (status, binding)
     };
     let violations = violations(&eval, bx);
+    let mut warnings = Vec::new();
+    if qp.reduced_accuracy > 0 {
+        warnings.push(format!(
+            "{} QP subproblem(s) were solved to reduced accuracy (clarabel AlmostSolved)",
+            qp.reduced_accuracy
+        ));
+    }
     Ok(Plan {
         status,
         evaluation: eval,
@@ -285,6 +294,7 @@ pub fn plan_core(
         binding,
         violations,
         iterations,
+        warnings,
         solve_us: t0.elapsed().as_micros(),
     })
 }

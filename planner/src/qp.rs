@@ -29,6 +29,8 @@ pub struct QpSolver {
     solver: Option<(DefaultSolver<f64>, usize, usize)>,
     /// How many solves reused an existing solver (for tests and reports).
     pub reused: usize,
+    /// How many solves clarabel reported as `AlmostSolved` (reduced accuracy: a warning).
+    pub reduced_accuracy: usize,
 }
 
 fn upper_csc(p: &[Vec<f64>]) -> CscMatrix<f64> {
@@ -89,6 +91,9 @@ impl QpSolver {
         let (s, _, _) = self.solver.as_mut().expect("set above");
         s.solve();
         let sol = &s.solution;
+        if sol.status == SolverStatus::AlmostSolved {
+            self.reduced_accuracy += 1;
+        }
         match sol.status {
             SolverStatus::Solved | SolverStatus::AlmostSolved => Ok(QpSolution {
                 x: sol.x.clone(),

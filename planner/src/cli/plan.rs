@@ -123,6 +123,9 @@ fn plan_json(req: &PlanRequest, p: &Plan) -> Value {
         );
     }
     m.insert("violations".into(), violations_json(&p.violations));
+    let mut all_warnings = warnings(&p.evaluation);
+    all_warnings.extend(p.warnings.iter().cloned());
+    m.insert("warnings".into(), json!(all_warnings));
     m.insert("iterations".into(), json!(p.iterations));
     m.insert("solve_us".into(), json!(p.solve_us as u64));
     Value::Object(m)
@@ -253,6 +256,9 @@ fn print_plan(out: &mut String, req: &PlanRequest, p: &Plan) {
         for (name, v) in peak_entries(peaks) {
             say!(out, "  {name:<24} {v:>10.3}");
         }
+    }
+    for w in &p.warnings {
+        say!(out, "note     {w}");
     }
     say!(out, "({} SQP iterations, {} us)", p.iterations, p.solve_us);
 }
