@@ -206,3 +206,45 @@ fn reproduce_lists_the_article_checks() {
         .unwrap()
         .contains("subject 5: 5.98 vs 5.60"));
 }
+
+#[test]
+fn a_fitted_model_file_drives_the_plan() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = dir.path().join("model.json");
+    let m = model.to_str().unwrap();
+    let out = run(&["fit", "--out", m]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // the fit of the embedded cohort with the defaults is the embedded model: same plan
+    let with_file = run_json(&["plan", "--model", m, "--json"]);
+    let embedded = run_json(&["plan", "--json"]);
+    for k in ["n", "distance_mm", "objective"] {
+        let (a, b) = (
+            with_file[k].as_f64().unwrap(),
+            embedded[k].as_f64().unwrap(),
+        );
+        assert!((a - b).abs() <= 1e-9 * (1.0 + b.abs()), "{k}: {a} vs {b}");
+    }
+    // an OLS model cannot see n or d (the cohort does not vary them): the effects are absent
+    let ols = dir.path().join("ols.json");
+    let o = ols.to_str().unwrap();
+    let out = run(&[
+        "fit",
+        "--prior",
+        "none",
+        "--features",
+        "height_cm,weight_kg",
+        "--out",
+        o,
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let doc = run_json(&["plan", "--model", o, "--json"]);
+    assert_eq!(doc["effects_source"]["knee"]["distance_mm"], "absent");
+}
