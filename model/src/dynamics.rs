@@ -174,11 +174,16 @@ pub fn inverse_dynamics(
         n[FOOT].dot(&(bf.com_m * f[FOOT])) + bf.inertia_kgm2 * d.acc[FOOT],
         n[CRANK].dot(&(bc.com_m * f[CRANK])) + bc.inertia_kgm2 * d.acc[CRANK],
     ];
-    let gmap = velocity_map(&model.link, pose);
-    let torque_nm = [
-        q[THIGH] + gmap[0][0] * q[SHANK] + gmap[1][0] * q[FOOT],
-        q[CRANK] + gmap[0][1] * q[SHANK] + gmap[1][1] * q[FOOT],
-    ];
+    // τ = [Q₁, Q₄] + Gᵀ[Q₂, Q₃] with G = −[c₂ c₃]⁻¹[c₁ c₄] (cₖ = sₖaₖe⊥ₖ, s = +,+,+,−):
+    // one transposed 2×2 solve [c₂ c₃]ᵀλ = [Q₂, Q₃], then τ = [Q₁ − c₁·λ, Q₄ − c₄·λ]
+    let [_, _, a3, a4] = model.link.lengths;
+    let (c1, c2, c3, c4) = (a1 * n[THIGH], a2 * n[SHANK], a3 * n[FOOT], -a4 * n[CRANK]);
+    let inv_det = 1.0 / (c2.x * c3.y - c2.y * c3.x);
+    let lam = Vector2::new(
+        c3.y * q[SHANK] - c2.y * q[FOOT],
+        c2.x * q[FOOT] - c3.x * q[SHANK],
+    ) * inv_det;
+    let torque_nm = [q[THIGH] - c1.dot(&lam), q[CRANK] - c4.dot(&lam)];
     let mut kinetic_j = 0.0;
     for (i, body) in model.bodies.0.iter().enumerate() {
         kinetic_j += 0.5 * (body.mass_kg * v[i].norm_squared() + body.inertia_kgm2 * w[i] * w[i]);

@@ -139,24 +139,26 @@ pub fn close_loop_with(
     let pedal = link.crank_axis + a4 * e4;
     let kp = pedal - knee;
     let l2 = kp.norm_squared();
-    let l = l2.sqrt();
     let (lo, hi) = link.closable_interval();
-    if !(lo..=hi).contains(&l) || l == 0.0 {
-        return Err(NoClosure { knee_pedal_m: l });
+    if !(lo * lo..=hi * hi).contains(&l2) || l2 == 0.0 {
+        return Err(NoClosure {
+            knee_pedal_m: l2.sqrt(),
+        });
     }
-    // circle(K, a2) ∩ circle(P, a3): foot of the perpendicular at x along K→P, offset y across
-    let inv_l = 1.0 / l;
-    let x = 0.5 * (l2 + a2 * a2 - a3 * a3) * inv_l;
-    let y = (a2 * a2 - x * x).max(0.0).sqrt();
-    let u = kp * inv_l;
+    // circle(K, a2) ∩ circle(P, a3): the ankle sits a fraction xr of the way along K→P and yr
+    // across it (both relative to |K − P|, so no square root of l² is needed)
+    let inv_l2 = 1.0 / l2;
+    let xr = 0.5 * (l2 + a2 * a2 - a3 * a3) * inv_l2;
+    let yr = (a2 * a2 * inv_l2 - xr * xr).max(0.0).sqrt();
     let side = match link.branch {
         Branch::KneeUp => -1.0,
         Branch::KneeDown => 1.0,
     };
-    let across = side * y * perp(u);
-    let ankle = knee + x * u + across;
-    let e2 = (x * u + across) * (1.0 / a2);
-    let e3 = ((l - x) * u - across) * (1.0 / a3);
+    let across = side * yr * perp(kp);
+    let to_ankle = xr * kp + across;
+    let ankle = knee + to_ankle;
+    let e2 = to_ankle * (1.0 / a2);
+    let e3 = (kp - to_ankle) * (1.0 / a3);
     Ok(Pose {
         angles: [thigh, e2.y.atan2(e2.x), e3.y.atan2(e3.x), crank],
         dirs: [e1, e2, e3, e4],
