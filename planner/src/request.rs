@@ -59,8 +59,9 @@ impl std::str::FromStr for Focus {
 /// 1965): knee flexion 0–135°. The ankle's normal arc there is dorsiflexion 20° + plantarflexion
 /// 50° = 70°, but it is not applied by default: on the calibrated device the model's ankle
 /// (shank to the ankle→pedal link of a rigid foot) sweeps more than 70° at every setting for
-/// four of the article's six subjects, who nevertheless trained on the device, so the model's
-/// ankle arc is not the anatomical one. A therapist may set it (`--ankle-rom-max-deg 70`).
+/// all six of the article's subjects (at best 70.4°–79.5°), who nevertheless trained on the
+/// device, so the model's ankle arc is not the anatomical one. A therapist may set it
+/// (`--ankle-rom-max-deg 70`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RomLimits {
     /// Smallest knee interior angle [deg] (180° − largest flexion). Default 45.
