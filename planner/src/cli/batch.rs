@@ -37,6 +37,9 @@ pub struct BatchArgs {
     /// Replace --out and --rejects if they exist.
     #[arg(long)]
     force: bool,
+    /// Print the summary as one JSON document.
+    #[arg(long)]
+    json: bool,
 }
 
 const NUMERIC: [&str; 18] = [
@@ -383,20 +386,33 @@ pub fn run(a: &BatchArgs, out: &mut String) -> anyhow::Result<ExitCode> {
         }
         write_atomic(&rejects_path, &rw.into_inner()?)?;
     }
-    say!(
-        out,
-        "{} patients: {} solved, {} infeasible, {} not converged, {} rejected -> {}{}",
-        counts.iter().sum::<usize>() + rejects.len(),
-        counts[0],
-        counts[1],
-        counts[2],
-        rejects.len(),
-        a.out.display(),
-        if rejects.is_empty() {
-            String::new()
-        } else {
-            format!(" (rejects: {})", rejects_path.display())
-        }
-    );
+    let total = counts.iter().sum::<usize>() + rejects.len();
+    if a.json {
+        let doc = serde_json::json!({
+            "rows": total,
+            "solved": counts[0],
+            "infeasible": counts[1],
+            "not_converged": counts[2],
+            "rejected": rejects.len(),
+            "out": a.out.display().to_string(),
+            "rejects": (!rejects.is_empty()).then(|| rejects_path.display().to_string()),
+        });
+        say!(out, "{}", serde_json::to_string_pretty(&doc)?);
+    } else {
+        say!(
+            out,
+            "{total} patients: {} solved, {} infeasible, {} not converged, {} rejected -> {}{}",
+            counts[0],
+            counts[1],
+            counts[2],
+            rejects.len(),
+            a.out.display(),
+            if rejects.is_empty() {
+                String::new()
+            } else {
+                format!(" (rejects: {})", rejects_path.display())
+            }
+        );
+    }
     Ok(ExitCode::SUCCESS)
 }
