@@ -195,13 +195,8 @@ fn signed_lengths(link: &Linkage) -> [f64; 4] {
     [a1, a2, a3, -a4]
 }
 
-/// Solves c₂x₂ + c₃x₃ = b for the shank and foot unknowns, cᵢ = sᵢaᵢe⊥(ψᵢ).
-#[inline]
-fn solve_dependent(sa: &[f64; 4], pose: &Pose, b: Vector2<f64>) -> (f64, f64) {
-    DependentSolver::new(sa, pose).solve(b)
-}
-
-/// Cramer's rule for the 2×2 closure matrix [c₂ c₃], factored once per pose.
+/// Solves c₂x₂ + c₃x₃ = b for the shank and foot unknowns (cᵢ = sᵢaᵢe⊥(ψᵢ)) by Cramer's
+/// rule, the 2×2 closure matrix [c₂ c₃] factored once per pose.
 struct DependentSolver {
     c2: Vector2<f64>,
     c3: Vector2<f64>,
@@ -234,8 +229,9 @@ pub fn velocity_map(link: &Linkage, pose: &Pose) -> [[f64; 2]; 2] {
     let sa = signed_lengths(link);
     let c1 = sa[THIGH] * perp(pose.dirs[THIGH]);
     let c4 = sa[CRANK] * perp(pose.dirs[CRANK]);
-    let (g11, g21) = solve_dependent(&sa, pose, -c1);
-    let (g12, g22) = solve_dependent(&sa, pose, -c4);
+    let solver = DependentSolver::new(&sa, pose);
+    let (g11, g21) = solver.solve(-c1);
+    let (g12, g22) = solver.solve(-c4);
     [[g11, g12], [g21, g22]]
 }
 

@@ -7,27 +7,7 @@ use rehabplan_model::ModelError;
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum PlanError {
-    /// A parameter outside its allowed range.
-    #[error("{field} = {value} is not allowed: {allowed}")]
-    OutOfRange {
-        /// Boundary name of the parameter, with its unit.
-        field: &'static str,
-        /// The value given.
-        value: f64,
-        /// What is allowed, in words.
-        allowed: String,
-    },
-    /// A word that is not one of the allowed ones.
-    #[error("{field} = {value:?} is not allowed: {allowed}")]
-    Invalid {
-        /// Boundary name of the parameter.
-        field: &'static str,
-        /// The value given.
-        value: String,
-        /// What is allowed.
-        allowed: String,
-    },
-    /// The subject or device is invalid.
+    /// A parameter outside its range or not an allowed word (the model's variants and messages).
     #[error(transparent)]
     Model(#[from] ModelError),
     /// The error model could not be used.

@@ -19,8 +19,6 @@ pub struct QpSolution {
     pub x: Vec<f64>,
     /// Multipliers of the inequality rows.
     pub z: Vec<f64>,
-    /// True when clarabel reported `AlmostSolved` (reduced accuracy, a warning).
-    pub reduced_accuracy: bool,
 }
 
 /// A reusable QP solver for dense data.
@@ -98,7 +96,6 @@ impl QpSolver {
             SolverStatus::Solved | SolverStatus::AlmostSolved => Ok(QpSolution {
                 x: sol.x.clone(),
                 z: sol.z.clone(),
-                reduced_accuracy: sol.status == SolverStatus::AlmostSolved,
             }),
             other => Err(PlanError::Qp(format!("clarabel status {other:?}"))),
         }

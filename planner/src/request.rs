@@ -2,7 +2,7 @@
 
 use rehabplan_fits::ErrorModel;
 use rehabplan_model::smoothness::{SmoothnessLimits, CLINICAL_N_CAP_DEG};
-use rehabplan_model::{Device, DeviceParams, Subject, SubjectParams};
+use rehabplan_model::{Device, DeviceParams, ModelError, Subject, SubjectParams};
 
 use crate::error::{check_range, PlanError, Result};
 
@@ -45,11 +45,12 @@ impl std::str::FromStr for Focus {
             "hip" => Ok(Focus::Hip),
             "knee" => Ok(Focus::Knee),
             "balanced" => Ok(Focus::Balanced),
-            _ => Err(PlanError::Invalid {
+            _ => Err(ModelError::Invalid {
                 field: "focus",
                 value: s.to_string(),
                 allowed: "must be hip, knee or balanced".to_string(),
-            }),
+            }
+            .into()),
         }
     }
 }
@@ -159,13 +160,14 @@ impl PlanParams {
     /// Validates every field. An `n_max` above the clinical cap is refused.
     pub fn build(self) -> Result<PlanRequest> {
         if !(self.n_max.is_finite() && self.n_max <= CLINICAL_N_CAP_DEG) || self.n_max <= 0.0 {
-            return Err(PlanError::OutOfRange {
+            return Err(ModelError::OutOfRange {
                 field: "n_max",
                 value: self.n_max,
                 allowed: format!(
                     "must be in (0, {CLINICAL_N_CAP_DEG}]: the clinical cap n <= {CLINICAL_N_CAP_DEG} deg (the article's limit for smooth motion) holds for every plan"
                 ),
-            });
+            }
+            .into());
         }
         check_range("n_min", self.n_min, 0.5, self.n_max)?;
         let subject = self.subject.build()?;
@@ -174,11 +176,12 @@ impl PlanParams {
         check_range("distance_min_mm", lo, 100.0, 2000.0)?;
         check_range("distance_max_mm", hi, 100.0, 2000.0)?;
         if lo >= hi {
-            return Err(PlanError::OutOfRange {
+            return Err(ModelError::OutOfRange {
                 field: "distance_max_mm",
                 value: hi,
                 allowed: format!("must be greater than distance_min_mm = {lo}"),
-            });
+            }
+            .into());
         }
         if let Some(t) = self.target_knee_rom_deg {
             check_range("target_knee_rom_deg", t, 1.0, 135.0)?;

@@ -252,12 +252,13 @@ impl PlanFields {
         p.rom.knee_max_deg = self.knee_max_deg.unwrap_or(p.rom.knee_max_deg);
         p.rom.ankle_excursion_deg = self.ankle_rom_max_deg.or(p.rom.ankle_excursion_deg);
         for spec in &self.limits {
-            let bad = || {
-                PlanError::Invalid {
+            let bad = || -> PlanError {
+                rehabplan_model::ModelError::Invalid {
                 field: "limit",
                 value: spec.clone(),
                 allowed: "must be NAME=VALUE with NAME one of {thigh,shank,foot}_{vel_dps,acc_dps2,jerk_dps3}, hip_torque_nm, crank_torque_nm, singularity_margin_deg, closure_margin_mm".to_string(),
             }
+            .into()
             };
             let (name, value) = spec.split_once('=').ok_or_else(bad)?;
             let v: f64 = value.trim().parse().map_err(|_| bad())?;

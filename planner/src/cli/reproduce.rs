@@ -147,26 +147,26 @@ fn checks() -> anyhow::Result<Vec<Check>> {
         Ok(analyse(&model, &c)?.peaks)
     };
     let p7 = peaks(7.0)?;
-    out.push(Check {
-        source: "§4.3, Fig. 9",
-        claim: "thigh/shank/foot peak angular velocity at n = 7 [deg/s]",
-        article: "52 / 130 / 150".to_string(),
-        ours: format!(
-            "{:.1} / {:.1} / {:.1}",
-            p7.segment_vel_dps[0], p7.segment_vel_dps[1], p7.segment_vel_dps[2]
+    for (claim, article, ours) in [
+        (
+            "thigh/shank/foot peak angular velocity at n = 7 [deg/s]",
+            [52.0, 130.0, 150.0],
+            p7.segment_vel_dps,
         ),
-        agrees: near(&p7.segment_vel_dps, &[52.0, 130.0, 150.0]),
-    });
-    out.push(Check {
-        source: "§4.3, Fig. 9",
-        claim: "thigh/shank/foot peak angular acceleration at n = 7 [deg/s2]",
-        article: "68 / 163 / 219".to_string(),
-        ours: format!(
-            "{:.1} / {:.1} / {:.1}",
-            p7.segment_acc_dps2[0], p7.segment_acc_dps2[1], p7.segment_acc_dps2[2]
+        (
+            "thigh/shank/foot peak angular acceleration at n = 7 [deg/s2]",
+            [68.0, 163.0, 219.0],
+            p7.segment_acc_dps2,
         ),
-        agrees: near(&p7.segment_acc_dps2, &[68.0, 163.0, 219.0]),
-    });
+    ] {
+        out.push(Check {
+            source: "§4.3, Fig. 9",
+            claim,
+            article: format!("{} / {} / {}", article[0], article[1], article[2]),
+            ours: format!("{:.1} / {:.1} / {:.1}", ours[0], ours[1], ours[2]),
+            agrees: near(&ours, &article),
+        });
+    }
     let (k6, k9, k11) = (
         peaks(6.0)?.joint_acc_dps2[1],
         peaks(9.0)?.joint_acc_dps2[1],
