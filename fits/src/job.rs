@@ -17,7 +17,7 @@ use crate::metrics::{disagrees, Metric};
 use crate::prior::PriorKind;
 use crate::regression::{fit_joint, univariate, Posterior, Univariate, LOO_EXACT_MAX_ROWS};
 use crate::stats::{Moments, DIM};
-use crate::stream::{count_byte, split_line, Piece, Splitter};
+use crate::stream::{count_byte, split_line, Piece, SplitError, Splitter};
 
 /// The article's cohort (Tables IV and V) in the cohort schema: the embedded default input.
 pub const PAPER_COHORT_CSV: &str = include_str!("../data/paper_cohort.csv");
@@ -59,7 +59,8 @@ pub struct FitOptions {
     pub prior: PriorKind,
     /// Bad rows: fail (default) or skip.
     pub on_bad_row: BadRowPolicy,
-    /// Bytes read per batch; must be ≥ 1. Default 8 MiB.
+    /// Bytes read per batch; must be ≥ 1; at most [`crate::MAX_RECORD_BYTES`] are used.
+    /// Default 8 MiB.
     pub batch_bytes: usize,
     /// Bytes per parallel piece; must be ≥ 1. Default 512 KiB.
     pub piece_bytes: usize,
@@ -381,10 +382,7 @@ pub fn fit_reader<R: Read + Send>(
             allowed: format!("must name at least one of {}", Feature::names()),
         });
     }
-    let io = |e: std::io::Error| FitsError::Io {
-        path: source.to_string(),
-        source: e,
-    };
+    let io = |e: SplitError| e.into_fits(source);
     let mut splitter = Splitter::new(reader, opts.batch_bytes, opts.piece_bytes);
     let Some((header, header_line)) = splitter.header().map_err(io)? else {
         return Err(FitsError::Csv {

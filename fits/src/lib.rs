@@ -22,3 +22,4 @@ pub use job::{
 pub use metrics::{EndRule, Metric};
 pub use model_file::{EffectSource, ErrorModel, Prediction};
 pub use prior::PriorKind;
+pub use stream::MAX_RECORD_BYTES;

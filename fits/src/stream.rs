@@ -6,11 +6,19 @@
 //! tells whether a newline ends a record). A partial record at the end of a batch is carried
 //! into the next one. Memory is bounded by the batch size, whatever the file's size. Each piece
 //! knows the physical line it starts on, so errors name the line of the file.
+//!
+//! One record may be longer than a batch: the batch then grows until it holds the record's
+//! end, but never beyond [`MAX_RECORD_BYTES`] past the record's start. A record longer than
+//! that (a binary file, a file without line ends, an unclosed quote) is refused with
+//! [`SplitError::RecordTooLong`] after reading about the limit, so memory stays bounded by
+//! max(batch, limit) whatever the input.
 
 use std::io::Read;
 use std::ops::Range;
 
 use sha2::{Digest, Sha256};
+
+use crate::error::FitsError;
 
 /// A piece of a batch: whole records only.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -34,6 +42,64 @@ pub struct Batch {
     pub pieces: Vec<Piece>,
 }
 
+/// The most bytes one record (one row, or the header) may take, its line end excluded:
+/// 16 MiB. Far above any real cohort row, low enough that a file without line ends is refused
+/// before it fills memory.
+pub const MAX_RECORD_BYTES: usize = 16 * 1024 * 1024;
+
+/// Why the splitter stopped.
+#[derive(Debug)]
+pub enum SplitError {
+    /// The reader failed.
+    Io(std::io::Error),
+    /// More than `limit` bytes from the start of the record on physical line `line` hold no
+    /// record end (a newline outside double quotes).
+    RecordTooLong {
+        /// 1-based physical line the record starts on.
+        line: u64,
+        /// The limit [bytes]: [`MAX_RECORD_BYTES`] unless set with [`Splitter::with_max_record`].
+        limit: usize,
+    },
+}
+
+impl From<std::io::Error> for SplitError {
+    fn from(e: std::io::Error) -> Self {
+        SplitError::Io(e)
+    }
+}
+
+/// `16 MiB` for whole mebibytes, else `1234 bytes`.
+fn size_words(bytes: usize) -> String {
+    if bytes >= 1 << 20 && bytes % (1 << 20) == 0 {
+        format!("{} MiB", bytes >> 20)
+    } else {
+        format!("{bytes} bytes")
+    }
+}
+
+impl SplitError {
+    /// The error as a one-line [`FitsError`] of the input named `source`: a [`FitsError::Csv`]
+    /// at the record's line for a record that is too long, a [`FitsError::Io`] otherwise.
+    pub fn into_fits(self, source: &str) -> FitsError {
+        match self {
+            SplitError::Io(e) => FitsError::Io {
+                path: source.to_string(),
+                source: e,
+            },
+            SplitError::RecordTooLong { line, limit } => FitsError::Csv {
+                file: source.to_string(),
+                line,
+                column: None,
+                reason: format!(
+                    "a record longer than {} (the limit for one row): no line end in its first {} bytes; is this a CSV file (an unclosed double quote also makes one long record)?",
+                    size_words(limit),
+                    limit + 1
+                ),
+            },
+        }
+    }
+}
+
 /// Reads a CSV stream batch by batch, hashing every byte (SHA-256) as it is read.
 pub struct Splitter<R> {
     reader: R,
@@ -42,6 +108,7 @@ pub struct Splitter<R> {
     spare: Vec<u8>,
     batch_bytes: usize,
     piece_bytes: usize,
+    max_record: usize,
     next_line: u64,
     eof: bool,
     hasher: Sha256,
@@ -68,6 +135,26 @@ fn record_end(buf: &[u8], start: usize, from: usize, quotes: bool) -> Option<usi
         }
     }
     None
+}
+
+/// The end (exclusive) of the last whole record of `buf[start..]` — one past the last newline
+/// outside quotes — or `None` if `buf[start..]` holds no record end.
+fn last_record_end(buf: &[u8], start: usize, quotes: bool) -> Option<usize> {
+    if !quotes {
+        return buf[start..]
+            .iter()
+            .rposition(|&c| c == b'\n')
+            .map(|i| start + i + 1);
+    }
+    let (mut open, mut last) = (false, None);
+    for (i, &c) in buf[start..].iter().enumerate() {
+        match c {
+            b'"' => open = !open,
+            b'\n' if !open => last = Some(start + i + 1),
+            _ => {}
+        }
+    }
+    last
 }
 
 const LOW7: u64 = 0x7f7f_7f7f_7f7f_7f7f;
@@ -159,19 +246,30 @@ pub fn count_byte(bytes: &[u8], c: u8) -> usize {
 }
 
 impl<R: Read> Splitter<R> {
-    /// A splitter reading batches of about `batch_bytes`, cut into pieces of about `piece_bytes`.
+    /// A splitter reading batches of about `batch_bytes`, cut into pieces of about `piece_bytes`
+    /// (both at least 1; a batch is at most [`MAX_RECORD_BYTES`]).
     pub fn new(reader: R, batch_bytes: usize, piece_bytes: usize) -> Splitter<R> {
         Splitter {
             reader,
             carry: Vec::new(),
             spare: Vec::new(),
-            batch_bytes: batch_bytes.max(1),
+            batch_bytes: batch_bytes.clamp(1, MAX_RECORD_BYTES),
             piece_bytes: piece_bytes.max(1),
+            max_record: MAX_RECORD_BYTES,
             next_line: 1,
             eof: false,
             hasher: Sha256::new(),
             bytes_read: 0,
         }
+    }
+
+    /// The same splitter with another record limit [bytes, line end excluded]; must be ≥ 1,
+    /// default [`MAX_RECORD_BYTES`]. Batches are cut to at most the limit, so that every
+    /// record longer than it is refused, wherever it starts.
+    pub fn with_max_record(mut self, max_record: usize) -> Splitter<R> {
+        self.max_record = max_record.max(1);
+        self.batch_bytes = self.batch_bytes.min(self.max_record);
+        self
     }
 
     /// Bytes read from the input so far.
@@ -190,8 +288,21 @@ impl<R: Read> Splitter<R> {
         self.spare = batch.bytes;
     }
 
+    /// The next read target after `target` when the record starting at `start` of the buffer
+    /// has no end yet: twice as much, but no more than is needed to tell that the record is
+    /// longer than the limit.
+    fn grow(&self, target: usize, start: usize) -> usize {
+        target
+            .saturating_mul(2)
+            .min(start.saturating_add(self.max_record).saturating_add(1))
+    }
+
     /// Reads until `buf` holds at least `target` bytes or the input ends.
     fn fill(&mut self, buf: &mut Vec<u8>, target: usize) -> std::io::Result<()> {
+        if buf.capacity() < target {
+            // Exactly what is asked for, never a doubling past it.
+            buf.reserve_exact(target - buf.len());
+        }
         while !self.eof && buf.len() < target {
             let start = buf.len();
             let want = (target - start) as u64;
@@ -211,9 +322,16 @@ impl<R: Read> Splitter<R> {
         Ok(())
     }
 
+    fn too_long(&self, line: u64) -> SplitError {
+        SplitError::RecordTooLong {
+            line,
+            limit: self.max_record,
+        }
+    }
+
     /// The header record's bytes (a leading UTF-8 BOM removed) and its line number (1);
     /// `None` if the input is empty. Must be called before [`Splitter::next_batch`].
-    pub fn header(&mut self) -> std::io::Result<Option<(Vec<u8>, u64)>> {
+    pub fn header(&mut self) -> Result<Option<(Vec<u8>, u64)>, SplitError> {
         let mut buf = std::mem::take(&mut self.carry);
         let mut target = self.batch_bytes;
         loop {
@@ -221,9 +339,10 @@ impl<R: Read> Splitter<R> {
             let skip = if buf.starts_with(BOM) { BOM.len() } else { 0 };
             let end = match record_end(&buf, skip, skip, true) {
                 Some(e) => e,
+                None if buf.len() - skip > self.max_record => return Err(self.too_long(1)),
                 None if self.eof => buf.len(),
                 None => {
-                    target *= 2;
+                    target = self.grow(target, skip);
                     continue;
                 }
             };
@@ -239,7 +358,7 @@ impl<R: Read> Splitter<R> {
     }
 
     /// The next batch of whole records; `None` at the end of the input.
-    pub fn next_batch(&mut self) -> std::io::Result<Option<Batch>> {
+    pub fn next_batch(&mut self) -> Result<Option<Batch>, SplitError> {
         let mut buf = std::mem::take(&mut self.spare);
         buf.clear();
         buf.extend_from_slice(&self.carry);
@@ -256,22 +375,31 @@ impl<R: Read> Splitter<R> {
             let mut line = self.next_line;
             while start < buf.len() {
                 let tentative = start + self.piece_bytes;
-                let end = if tentative >= buf.len() {
-                    if self.eof {
-                        buf.len()
-                    } else {
-                        match record_end(&buf, start, start, quotes) {
-                            // Keep the tail for the next batch unless it is all we have.
-                            Some(e) if pieces.is_empty() => e,
-                            _ => break,
-                        }
-                    }
+                let found = if tentative < buf.len() {
+                    record_end(&buf, start, tentative, quotes)
                 } else {
-                    match record_end(&buf, start, tentative, quotes) {
-                        Some(e) => e,
-                        None if self.eof => buf.len(),
-                        None => break,
+                    None
+                };
+                let end = match found {
+                    Some(e) => e,
+                    None if self.eof => {
+                        // The rest is the last piece; only a grown buffer can hold a last
+                        // record longer than the limit.
+                        if buf.len() - start > self.max_record {
+                            let last = last_record_end(&buf, start, quotes).unwrap_or(start);
+                            if buf.len() - last > self.max_record {
+                                return Err(self.too_long(line + count_lines(&buf[start..last])));
+                            }
+                        }
+                        buf.len()
                     }
+                    // The first piece takes the whole records there are; the tail of a
+                    // later one waits for the next batch.
+                    None if pieces.is_empty() => match last_record_end(&buf, start, quotes) {
+                        Some(e) => e,
+                        None => break,
+                    },
+                    None => break,
                 };
                 let (lines, plain) = scan(&buf[start..end]);
                 pieces.push(Piece {
@@ -283,8 +411,11 @@ impl<R: Read> Splitter<R> {
                 start = end;
             }
             if pieces.is_empty() {
-                // One record longer than the batch: read more.
-                target *= 2;
+                // Not one record end: the record starting the batch is longer than the batch.
+                if buf.len() > self.max_record {
+                    return Err(self.too_long(self.next_line));
+                }
+                target = self.grow(target, 0);
                 continue;
             }
             self.carry.extend_from_slice(&buf[start..]);
@@ -399,5 +530,97 @@ mod tests {
             s.sha256_hex(),
             "1eb7c54d52831bbfe8942af0b1c56b7409523a59ed6ca99c1174fef7eb32c1b5"
         );
+    }
+    /// The bytes handed out (header and batches) when `text` is split with the given limit,
+    /// or the line of the record that is too long.
+    fn split_limited(text: &[u8], batch: usize, piece: usize, limit: usize) -> Result<usize, u64> {
+        let mut s = Splitter::new(text, batch, piece).with_max_record(limit);
+        let check = |r: SplitError| match r {
+            SplitError::RecordTooLong { line, limit: l } => {
+                assert_eq!(l, limit);
+                line
+            }
+            SplitError::Io(e) => panic!("{e}"),
+        };
+        let Some((header, _)) = s.header().map_err(check)? else {
+            return Ok(0);
+        };
+        let mut bytes = header.len();
+        while let Some(b) = s.next_batch().map_err(check)? {
+            bytes += b.bytes.len();
+            assert!(b.bytes.len() <= limit + 1, "{}", b.bytes.len());
+            s.recycle(b);
+        }
+        Ok(bytes)
+    }
+
+    #[test]
+    fn records_up_to_the_limit_pass_and_longer_ones_name_their_line() {
+        let limit = 16;
+        let x = |n: usize| "x".repeat(n);
+        for batch in [1, 3, 8, 16, 64] {
+            for piece in [1, 5, 100] {
+                for (last, want) in [
+                    // (line 3 and what follows it, the line refused)
+                    (format!("{}\n3,4\n", x(16)), None),
+                    (format!("{}\n3,4\n", x(17)), Some(3)),
+                    (x(16), None),
+                    (x(17), Some(3)),
+                    (format!("\"{}\"\n3,4\n", x(14)), None),
+                    (format!("\"{}\nab\n3,4\n", x(12)), Some(3)),
+                ] {
+                    let text = format!("a,b\n1,2\n{last}");
+                    let got = split_limited(text.as_bytes(), batch, piece, limit);
+                    assert_eq!(
+                        got,
+                        want.map_or(Ok(text.len()), Err),
+                        "{text:?} batch {batch} piece {piece}"
+                    );
+                }
+                let header = format!("{}\n1,2\n", x(17));
+                assert_eq!(
+                    split_limited(header.as_bytes(), batch, piece, limit),
+                    Err(1)
+                );
+                let bom = format!("\u{feff}{}\n1,2\n", x(16));
+                assert_eq!(
+                    split_limited(bom.as_bytes(), batch, piece, limit),
+                    Ok(bom.len() - BOM.len())
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn the_limit_is_per_record_not_per_file() {
+        let text: String = (0..5000).map(|i| format!("{i},{}\n", i * 7)).collect();
+        for (batch, piece) in [(16, 4), (64, 16), (1000, 1000)] {
+            assert_eq!(
+                split_limited(text.as_bytes(), batch, piece, 16),
+                Ok(text.len())
+            );
+        }
+    }
+
+    #[test]
+    fn too_long_records_are_one_line_errors() {
+        let e = SplitError::RecordTooLong {
+            line: 2,
+            limit: MAX_RECORD_BYTES,
+        }
+        .into_fits("cohort.csv");
+        assert_eq!(
+            e.to_string(),
+            "cohort.csv: line 2: a record longer than 16 MiB (the limit for one row): no line end in its first 16777217 bytes; is this a CSV file (an unclosed double quote also makes one long record)?"
+        );
+        assert!(e.is_bad_input());
+        let e = SplitError::RecordTooLong {
+            line: 1,
+            limit: 100,
+        }
+        .into_fits("c.csv");
+        assert!(e
+            .to_string()
+            .starts_with("c.csv: line 1: a record longer than 100 bytes "));
     }
 }
