@@ -122,6 +122,8 @@ pub struct SubjectErrors {
     pub subject: String,
     /// Computed error [%], hip then knee.
     pub err_pct: [f64; 2],
+    /// Height [cm], weight [kg] and BMI [kg/m²] (the univariate fits' regressors).
+    pub features: [f64; 3],
     /// Stated error [%], hip then knee, if the file gives them.
     pub stated_pct: [Option<f64>; 2],
     /// False when a stated value disagrees with the computed one.
@@ -317,6 +319,7 @@ fn handle_row(
                     line,
                     subject: subject(),
                     err_pct: [z[5], z[6]],
+                    features: [z[0], z[1], z[2]],
                     stated_pct: stated,
                     agrees,
                 });

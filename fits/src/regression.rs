@@ -46,6 +46,8 @@ pub const LOO_EXACT_MAX_ROWS: usize = 100_000;
 /// One univariate least-squares fit: error % = intercept + slope · feature.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Univariate {
+    /// The joint whose error is fitted.
+    pub joint: Joint,
     /// The regressor.
     pub feature: Feature,
     /// Rows used.
@@ -66,6 +68,7 @@ pub struct Univariate {
 pub fn univariate(m: &Moments, joint: Joint, feature: Feature) -> Univariate {
     let (x, y) = (feature_column(feature), error_column(joint));
     let mut u = Univariate {
+        joint,
         feature,
         rows: m.count,
         slope: None,
@@ -96,6 +99,30 @@ pub fn univariate(m: &Moments, joint: Joint, feature: Feature) -> Univariate {
         u.ci95 = Some((slope - half, slope + half));
     }
     u
+}
+
+impl Univariate {
+    /// The fitted line at `x` (None if the feature did not vary).
+    pub fn predict(&self, x: f64) -> Option<f64> {
+        Some(self.intercept? + self.slope? * x)
+    }
+
+    /// The 95 % confidence band of the fitted line (the mean error, not one patient's) at `x`,
+    /// ŷ ± t·s·√(1/n + (x − x̄)²/Sxx), from the moments the fit was made of (needs ≥ 3 rows).
+    pub fn mean_band95(&self, m: &Moments, x: f64) -> Option<(f64, f64)> {
+        let y = self.predict(x)?;
+        if m.count < 3 {
+            return None;
+        }
+        let (xc, yc) = (feature_column(self.feature), error_column(self.joint));
+        let (cxx, cxy, cyy) = (m.comoment[xc][xc], m.comoment[xc][yc], m.comoment[yc][yc]);
+        let dof = m.count as f64 - 2.0;
+        let s2 = (cyy - cxy * cxy / cxx).max(0.0) / dof;
+        let dx = x - m.mean[xc];
+        let half =
+            two_sided_quantile(0.05, dof) * (s2 * (1.0 / m.count as f64 + dx * dx / cxx)).sqrt();
+        Some((y - half, y + half))
+    }
 }
 
 /// True when column `k` does not vary (sd ≤ 1e-9 of its magnitude).
@@ -488,6 +515,34 @@ mod tests {
                 [h, w, crate::features::bmi(h, w), 10.0, 580.0, y, 10.0 - y]
             })
             .collect()
+    }
+
+    #[test]
+    fn the_line_band_is_the_textbook_one() {
+        let rows = cohort(0.3);
+        let m = Moments::from_rows(&rows);
+        let u = univariate(&m, Joint::Hip, Feature::HeightCm);
+        // the band from plain sums over the rows, not from the moments
+        let n = rows.len() as f64;
+        let xm = rows.iter().map(|r| r[0]).sum::<f64>() / n;
+        let sxx: f64 = rows.iter().map(|r| (r[0] - xm).powi(2)).sum();
+        let rss: f64 = rows
+            .iter()
+            .map(|r| (r[5] - u.predict(r[0]).unwrap()).powi(2))
+            .sum();
+        let t = two_sided_quantile(0.05, n - 2.0);
+        for x in [150.0, xm, 200.0] {
+            let half = t * (rss / (n - 2.0) * (1.0 / n + (x - xm).powi(2) / sxx)).sqrt();
+            let (lo, hi) = u.mean_band95(&m, x).unwrap();
+            let y = u.predict(x).unwrap();
+            assert!((lo - (y - half)).abs() < 1e-9 && (hi - (y + half)).abs() < 1e-9);
+        }
+        // narrowest at the mean of x
+        let width = |x: f64| {
+            let (lo, hi) = u.mean_band95(&m, x).unwrap();
+            hi - lo
+        };
+        assert!(width(xm) < width(xm + 10.0) && width(xm) < width(xm - 10.0));
     }
 
     #[test]

@@ -4,6 +4,7 @@
 pub mod error;
 pub mod explain;
 pub mod plan;
+pub mod plane;
 pub mod problem;
 pub mod qp;
 pub mod request;

@@ -131,7 +131,8 @@ pub fn scan(problem: &Problem, bx: &Box2, scratch: &mut CycleAnalysis) -> Vec<Ev
     out
 }
 
-fn feasible(e: &Evaluation, bx: &Box2) -> bool {
+/// Whether the loop closes and every limit and bound of `bx` holds at `e`.
+pub fn is_feasible(e: &Evaluation, bx: &Box2) -> bool {
     e.closes() && violations(e, bx).is_empty()
 }
 
@@ -174,7 +175,8 @@ fn polish(
             ];
             used += 1;
             let t = problem.evaluate(x, scratch);
-            if feasible(&t, bx) && t.objective() < e.objective() - 1e-12 * (1.0 + e.objective()) {
+            if is_feasible(&t, bx) && t.objective() < e.objective() - 1e-12 * (1.0 + e.objective())
+            {
                 e = t;
                 moved = true;
                 break;
@@ -207,7 +209,7 @@ pub fn plan_core(
     // starts: the seed, then the best feasible points, else the least violating ones that close
     let mut ranked: Vec<&Evaluation> = grid.iter().filter(|e| e.closes()).collect();
     ranked.sort_by(|a, b| {
-        let key = |e: &Evaluation| (!feasible(e, bx), merit(e, mu));
+        let key = |e: &Evaluation| (!is_feasible(e, bx), merit(e, mu));
         let (ka, kb) = (key(a), key(b));
         ka.0.cmp(&kb.0).then(ka.1.total_cmp(&kb.1))
     });
@@ -232,7 +234,7 @@ pub fn plan_core(
         candidates.push(((*g).clone(), 0, false));
     }
     let better = |a: &Evaluation, b: &Evaluation| {
-        let (fa, fb) = (feasible(a, bx), feasible(b, bx));
+        let (fa, fb) = (is_feasible(a, bx), is_feasible(b, bx));
         (fa && !fb) || (fa == fb && merit(a, mu) < merit(b, mu))
     };
     let (mut eval, iterations, sqp_converged) =
@@ -249,7 +251,7 @@ pub fn plan_core(
         };
     // the plan is re-simulated and checked at the setting itself
     eval = problem.evaluate(eval.x, &mut scratch);
-    let ok = feasible(&eval, bx);
+    let ok = is_feasible(&eval, bx);
     let mut stationary = false;
     if ok {
         (eval, stationary) = polish(&problem, eval, bx, &mut scratch);

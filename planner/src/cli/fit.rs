@@ -15,6 +15,7 @@ use rehabplan_fits::{
 use serde_json::{json, Value};
 
 use super::output::{check_new_output, temp_beside, write_atomic};
+use super::plots::draw_fit;
 use super::BadInput;
 
 /// Flags of `rehabplan fit`.
@@ -49,7 +50,11 @@ pub struct FitArgs {
     /// Write the fitted model to this JSON file (refused if it exists, unless --force).
     #[arg(long, value_name = "FILE")]
     out: Option<PathBuf>,
-    /// Replace the --out and --rejects files if they exist.
+    /// Also draw each joint's error against height, weight and BMI, with the fit line and its
+    /// 95 % band, to this SVG file (refused if it exists, unless --force).
+    #[arg(long, value_name = "FILE")]
+    svg: Option<PathBuf>,
+    /// Replace the --out, --rejects and --svg files if they exist.
     #[arg(long)]
     force: bool,
     /// Print one JSON document instead of the report.
@@ -63,6 +68,7 @@ struct FitRequest {
     options: FitOptions,
     out: Option<PathBuf>,
     rejects: Option<PathBuf>,
+    svg: Option<PathBuf>,
 }
 
 fn bad(e: FitsError) -> anyhow::Error {
@@ -104,7 +110,7 @@ impl FitRequest {
                 }
             })
         });
-        for (flag, path) in [("out", &a.out), ("rejects", &rejects)] {
+        for (flag, path) in [("out", &a.out), ("rejects", &rejects), ("svg", &a.svg)] {
             let Some(path) = path else { continue };
             if let Some(input) = &a.file {
                 if same_file(path, input) {
@@ -117,11 +123,13 @@ impl FitRequest {
             }
             check_new_output(flag, path, a.force)?;
         }
-        if let (Some(o), Some(r)) = (&a.out, &rejects) {
-            if o == r {
+        let outputs = [("out", &a.out), ("rejects", &rejects), ("svg", &a.svg)];
+        for (i, (flag, path)) in outputs.iter().enumerate() {
+            let Some(path) = path else { continue };
+            if let Some((other, _)) = outputs[..i].iter().find(|(_, p)| p.as_ref() == Some(path)) {
                 return Err(BadInput(format!(
-                    "rejects = {} is also the --out file: choose another path",
-                    r.display()
+                    "{flag} = {} is also the --{other} file: choose another path",
+                    path.display()
                 ))
                 .into());
             }
@@ -131,6 +139,7 @@ impl FitRequest {
             options,
             out: a.out.clone(),
             rejects,
+            svg: a.svg.clone(),
         })
     }
 }
@@ -308,6 +317,10 @@ pub fn run(a: &FitArgs, out: &mut String) -> anyhow::Result<ExitCode> {
     let model = ErrorModel::from_fit(&fit);
     if let Some(path) = &req.out {
         write_atomic(path, model.to_json().as_bytes())?;
+    }
+    if let Some(path) = &req.svg {
+        let title = format!("error models of {} ({} rows)", fit.source, fit.rows);
+        draw_fit(path, &fit, &title)?;
     }
     if a.json {
         let doc = report_json(&fit, &model, req.out.as_deref(), rejects_file.as_deref());

@@ -17,6 +17,7 @@ mod calibrate;
 mod fit;
 mod output;
 mod plan;
+mod plots;
 mod report;
 mod reproduce;
 mod simulate;

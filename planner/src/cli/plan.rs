@@ -1,5 +1,6 @@
 //! `rehabplan plan` and `rehabplan evaluate`: one patient's plan, or a what-if at one setting.
 
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Args;
@@ -11,6 +12,8 @@ use rehabplan_planner::{evaluate, plan, Plan, PlanRequest, PlanStatus};
 use serde_json::{json, Value};
 
 use super::args::PlanArgs;
+use super::output::check_new_output;
+use super::plots::{draw_plane, PlaneGrid};
 use super::report::{device_json, peak_entries, peaks_json, ranges_json, subject_json};
 
 /// Flags of `rehabplan plan`.
@@ -21,7 +24,17 @@ pub struct PlanCmdArgs {
     /// Print one JSON document instead of the report.
     #[arg(long)]
     json: bool,
+    /// Also draw the (n, d) plane to this SVG file: feasible region, objective contours, the
+    /// binding limits and the plan (refused if it exists, unless --force).
+    #[arg(long, value_name = "FILE")]
+    svg: Option<PathBuf>,
+    /// Replace the --svg file if it exists.
+    #[arg(long)]
+    force: bool,
 }
+
+/// Grid of the --svg figure (n values × distances).
+const PLANE_POINTS: (usize, usize) = (33, 51);
 
 /// Flags of `rehabplan evaluate`.
 #[derive(Debug, Args)]
@@ -141,8 +154,22 @@ fn violations_json(v: &[(String, f64)]) -> Value {
 
 /// Runs `plan`: exit 0 when solved, 1 when infeasible or not converged.
 pub fn run_plan(a: &PlanCmdArgs, out: &mut String) -> anyhow::Result<ExitCode> {
+    if let Some(path) = &a.svg {
+        check_new_output("svg", path, a.force)?;
+    }
     let req = a.plan.fields()?.request(a.plan.error_model()?)?;
     let p = plan(&req)?;
+    if let Some(path) = &a.svg {
+        let grid = PlaneGrid::sample(&req, &p.bounds, PLANE_POINTS);
+        let s = &req.subject;
+        let title = format!(
+            "plan for {:.0} cm, {:.0} kg (focus {})",
+            s.height_m * 100.0,
+            s.weight_kg,
+            req.params.focus.as_str()
+        );
+        draw_plane(path, &grid, &p, &title)?;
+    }
     if a.json {
         say!(
             out,

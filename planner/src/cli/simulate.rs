@@ -13,6 +13,7 @@ use serde_json::{json, Value};
 
 use super::args::{CycleArgs, DeviceArgs, SubjectArgs};
 use super::output::{check_new_output, deg, write_atomic};
+use super::plots::draw_cycle;
 use super::report::{
     bodies_json, device_json, peak_entries, peaks_json, ranges_json, subject_json,
 };
@@ -37,7 +38,11 @@ pub struct SimulateArgs {
     /// Also write the samples to this CSV file (refused if it exists, unless --force).
     #[arg(long, value_name = "FILE")]
     csv: Option<PathBuf>,
-    /// Replace the --csv file if it exists.
+    /// Also draw the cycle to this SVG file: joint angles, velocities, accelerations and the
+    /// linkage at 8 poses (refused if it exists, unless --force).
+    #[arg(long, value_name = "FILE")]
+    svg: Option<PathBuf>,
+    /// Replace the --csv and --svg files if they exist.
     #[arg(long)]
     force: bool,
 }
@@ -150,15 +155,16 @@ fn analyse_checked(
 
 /// Runs `simulate`.
 pub fn run(a: &SimulateArgs, out: &mut String) -> anyhow::Result<ExitCode> {
-    if let Some(path) = &a.csv {
-        check_new_output("csv", path, a.force)?;
-    }
-    if a.sweep_n.is_some() && a.csv.is_some() {
-        return Err(BadInput(
-            "csv is not allowed with sweep_n: a sweep has one row of peaks per n (use --json)"
-                .to_string(),
-        )
-        .into());
+    for (flag, path) in [("csv", &a.csv), ("svg", &a.svg)] {
+        if let Some(path) = path {
+            check_new_output(flag, path, a.force)?;
+            if a.sweep_n.is_some() {
+                return Err(BadInput(format!(
+                    "{flag} is not allowed with sweep_n: a sweep has one row of peaks per n (use --json)"
+                ))
+                .into());
+            }
+        }
     }
     let req = SimulationRequest::from_args(a)?;
     let model = DynamicModel::new(&req.subject, &req.device);
@@ -177,6 +183,18 @@ pub fn run(a: &SimulateArgs, out: &mut String) -> anyhow::Result<ExitCode> {
             w.write_record(r.iter().map(|v| format!("{v:.9}")))?;
         }
         write_atomic(path, &w.into_inner()?)?;
+    }
+    if let Some(path) = &a.svg {
+        let s = &req.subject;
+        let title = format!(
+            "{:.0} cm, {:.0} kg; n = {} deg, T = {} s; d = {:.0} mm",
+            s.height_m * 100.0,
+            s.weight_kg,
+            req.cycle.amplitude_rad.to_degrees(),
+            req.cycle.period_s,
+            req.device.distance_m * 1000.0
+        );
+        draw_cycle(path, &model.link, &analysis.samples, &title)?;
     }
 
     if a.json {

@@ -1,0 +1,242 @@
+//! `plan --svg`: the (n, d) plane of one request — the feasible region shaded by the objective,
+//! objective contours, the binding limits' boundaries and the plan.
+
+use std::path::Path;
+
+use plotters::prelude::*;
+use rehabplan_planner::Plan;
+
+pub use rehabplan_planner::plane::PlaneGrid;
+
+use super::contour::level_segments;
+use super::{blend, legend, plot_error, write_svg, FONT, SERIES};
+
+/// Number of objective contour levels drawn.
+const CONTOURS: usize = 6;
+
+/// Writes the figure of the planning plane to `path`.
+pub fn draw_plane(path: &Path, grid: &PlaneGrid, plan: &Plan, title: &str) -> anyhow::Result<()> {
+    let objective = grid.map(|e| e.objective());
+    let (ds, ns) = (&grid.ds, &grid.ns);
+    // shade on a log scale over the feasible points (the region the plan chooses from)
+    let feasible_f: Vec<f64> = objective
+        .iter()
+        .flatten()
+        .zip(grid.feasible.iter().flatten())
+        .filter(|(f, ok)| **ok && f.is_finite())
+        .map(|(f, _)| f.max(1e-12).ln())
+        .collect();
+    let (lo, hi) = feasible_f
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+            (a.min(x), b.max(x))
+        });
+    let shade = move |f: f64| {
+        let s = if hi > lo {
+            (f.max(1e-12).ln() - lo) / (hi - lo)
+        } else {
+            0.0
+        };
+        // low objective = saturated blue, high = pale
+        blend(RGBColor(66, 133, 244), RGBColor(232, 240, 250), s)
+    };
+    let half = |v: &[f64], k: usize| {
+        let step = if v.len() > 1 {
+            (v[v.len() - 1] - v[0]) / (v.len() - 1) as f64
+        } else {
+            1.0
+        };
+        (v[k] - step / 2.0, v[k] + step / 2.0)
+    };
+
+    write_svg(path, (1000, 700), |root| {
+        let (d0, d1) = (half(ds, 0).0, half(ds, ds.len() - 1).1);
+        let (n0, n1) = (half(ns, 0).0, half(ns, ns.len() - 1).1);
+        let mut chart = ChartBuilder::on(root)
+            .caption(title, (FONT, 18))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(55)
+            .build_cartesian_2d(d0..d1, n0..n1)
+            .map_err(plot_error)?;
+        chart
+            .configure_mesh()
+            .x_desc("man-machine distance d [mm]")
+            .y_desc("hip swing amplitude n [deg]")
+            .disable_mesh()
+            .draw()
+            .map_err(plot_error)?;
+
+        let infeasible = RGBColor(205, 205, 205);
+        let cells = |want: bool| {
+            let objective = &objective;
+            (0..ns.len()).flat_map(move |i| {
+                (0..ds.len()).filter_map(move |j| {
+                    (grid.feasible[i][j] == want).then(|| {
+                        let (x0, x1) = half(ds, j);
+                        let (y0, y1) = half(ns, i);
+                        let colour = if want {
+                            shade(objective[i][j])
+                        } else {
+                            infeasible
+                        };
+                        Rectangle::new([(x0, y0), (x1, y1)], colour.filled())
+                    })
+                })
+            })
+        };
+        chart
+            .draw_series(cells(true))
+            .map_err(plot_error)?
+            .label("feasible (darker: lower objective)")
+            .legend(move |(x, y)| {
+                Rectangle::new(
+                    [(x, y - 5), (x + 18, y + 5)],
+                    shade(f64::MIN_POSITIVE).filled(),
+                )
+            });
+        chart
+            .draw_series(cells(false))
+            .map_err(plot_error)?
+            .label("infeasible (a limit broken or the loop open)")
+            .legend(move |(x, y)| {
+                Rectangle::new([(x, y - 5), (x + 18, y + 5)], infeasible.filled())
+            });
+
+        // objective contours at quantiles of the feasible values (all values if none is)
+        let mut levels: Vec<f64> = objective
+            .iter()
+            .flatten()
+            .zip(grid.feasible.iter().flatten())
+            .filter(|(f, ok)| **ok && f.is_finite())
+            .map(|(f, _)| *f)
+            .collect();
+        if levels.is_empty() {
+            levels = objective
+                .iter()
+                .flatten()
+                .copied()
+                .filter(|f| f.is_finite())
+                .collect();
+        }
+        levels.sort_by(f64::total_cmp);
+        let ink = BLACK.mix(0.55);
+        let mut labelled = false;
+        for k in 1..=CONTOURS {
+            let Some(&level) = levels.get(k * levels.len() / (CONTOURS + 1)) else {
+                continue;
+            };
+            let segs = level_segments(ds, ns, &transpose(&objective), level);
+            let series = chart
+                .draw_series(
+                    segs.into_iter()
+                        .map(|s| PathElement::new(s.to_vec(), ink.stroke_width(1))),
+                )
+                .map_err(plot_error)?;
+            if !labelled {
+                series.label("objective contours").legend(move |(x, y)| {
+                    PathElement::new([(x, y), (x + 18, y)], ink.stroke_width(1))
+                });
+                labelled = true;
+            }
+        }
+
+        // every limit's boundary that crosses the box; the binding ones thick
+        let names: Vec<&str> = plan.evaluation.constraints.iter().map(|c| c.name).collect();
+        let mut colours = LIMIT_COLOURS.iter().cycle();
+        for name in names {
+            let binding = plan.binding.iter().any(|b| b.constraint == name);
+            let segs = level_segments(ds, ns, &transpose(&grid.margin(name)), 0.0);
+            if segs.is_empty() {
+                continue;
+            }
+            let (colour, width) = (
+                *colours.next().unwrap_or(&SERIES[1]),
+                if binding { 4 } else { 2 },
+            );
+            chart
+                .draw_series(
+                    segs.into_iter()
+                        .map(|s| PathElement::new(s.to_vec(), colour.stroke_width(width))),
+                )
+                .map_err(plot_error)?
+                .label(format!(
+                    "{}: {name}",
+                    if binding { "binding limit" } else { "limit" }
+                ))
+                .legend(move |(x, y)| {
+                    PathElement::new([(x, y), (x + 18, y)], colour.stroke_width(width))
+                });
+        }
+        for b in &plan.binding {
+            let segs = bound_line(&b.constraint, plan);
+            if segs.is_empty() {
+                continue;
+            }
+            let colour = SERIES[1];
+            chart
+                .draw_series(
+                    segs.into_iter()
+                        .map(|s| PathElement::new(s.to_vec(), colour.stroke_width(4))),
+                )
+                .map_err(plot_error)?
+                .label(format!("binding limit: {}", b.constraint))
+                .legend(move |(x, y)| {
+                    PathElement::new([(x, y), (x + 18, y)], colour.stroke_width(4))
+                });
+        }
+
+        let [n, d] = plan.evaluation.x;
+        let mark = SERIES[0];
+        chart
+            .draw_series([
+                Cross::new((d, n), 8, BLACK.stroke_width(3)),
+                Cross::new((d, n), 7, mark.stroke_width(2)),
+            ])
+            .map_err(plot_error)?
+            .label(format!(
+                "plan ({}): n = {n:.2} deg, d = {d:.1} mm",
+                plan.status.as_str()
+            ))
+            .legend(move |(x, y)| Cross::new((x + 9, y), 5, mark.stroke_width(2)));
+        legend(&mut chart)
+    })
+}
+
+/// Colours of the limits' boundaries.
+const LIMIT_COLOURS: [RGBColor; 6] = [
+    RGBColor(214, 39, 40),
+    RGBColor(255, 127, 14),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(23, 190, 207),
+];
+
+/// `m[i][j]` as `[j][i]`: the grid is indexed [n][d] and the figure's x is d.
+fn transpose(m: &[Vec<f64>]) -> Vec<Vec<f64>> {
+    let cols = m.first().map_or(0, Vec::len);
+    (0..cols)
+        .map(|j| m.iter().map(|row| row[j]).collect())
+        .collect()
+}
+
+/// A bound of the box that binds (n_max, distance_min_mm…) as a line through the plan.
+fn bound_line(name: &str, plan: &Plan) -> Vec<[(f64, f64); 2]> {
+    let (lo, hi) = plan.bounds;
+    match name {
+        "n_max" | "n_min" => {
+            let n = if name == "n_max" { hi[0] } else { lo[0] };
+            vec![[(lo[1], n), (hi[1], n)]]
+        }
+        "distance_max_mm" | "distance_min_mm" => {
+            let d = if name == "distance_max_mm" {
+                hi[1]
+            } else {
+                lo[1]
+            };
+            vec![[(d, lo[0]), (d, hi[0])]]
+        }
+        _ => Vec::new(),
+    }
+}
