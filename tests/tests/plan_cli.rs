@@ -190,21 +190,128 @@ fn batch_plans_every_row_keeps_rejects_and_never_overwrites() {
 fn reproduce_lists_the_article_checks() {
     let doc = run_json(&["reproduce", "--json"]);
     let checks = doc["checks"].as_array().unwrap();
-    assert!(checks.len() >= 10);
+    assert!(checks.len() >= 20, "{} checks", checks.len());
+    for c in checks {
+        for key in [
+            "section",
+            "claim",
+            "article",
+            "model",
+            "difference",
+            "reason",
+        ] {
+            assert!(!c[key].as_str().unwrap().is_empty(), "{key} empty in {c}");
+        }
+    }
+    let agree = checks.iter().filter(|c| c["agrees"] == true).count();
+    assert_eq!(doc["agree"].as_u64().unwrap() as usize, agree);
+    assert_eq!(
+        doc["differ"].as_u64().unwrap() as usize,
+        checks.len() - agree
+    );
     let find = |claim: &str| {
         checks
             .iter()
             .find(|c| c["claim"].as_str().unwrap().starts_with(claim))
             .unwrap_or_else(|| panic!("no check {claim}"))
     };
+    // every group the issue names
+    for section in [
+        "Fig. 6",
+        "Table V",
+        "Figs 14-15",
+        "Fig. 7",
+        "Fig. 8",
+        "Fig. 9",
+        "Fig. 12",
+        "Fig. 16",
+    ] {
+        assert!(
+            checks
+                .iter()
+                .any(|c| c["section"].as_str().unwrap().contains(section)),
+            "no {section} row"
+        );
+    }
     assert_eq!(find("hip range at n = 10")["agrees"], true);
     assert_eq!(find("hip errors")["agrees"], true);
     let knee = find("knee errors");
     assert_eq!(knee["agrees"], false);
-    assert!(knee["ours"]
+    assert!(knee["model"]
         .as_str()
         .unwrap()
         .contains("subject 5: 5.98 vs 5.60"));
+    // the model's own verdict on n <= 7, computed from the sweep
+    let smooth = find("the amplitudes n whose motion is smooth");
+    assert_eq!(smooth["article"], "n <= 7");
+    assert!(smooth["model"]
+        .as_str()
+        .unwrap()
+        .starts_with("every limit holds for n = "));
+    // the Fig. 16 effect comes from the prior, and the row says so
+    let hip16 = find("hip error change when the seat moves 50 mm");
+    assert!(hip16["model"].as_str().unwrap().contains("from the prior"));
+}
+
+#[test]
+fn reproduce_reads_the_article_numbers_from_the_embedded_claims_file() {
+    let claims: serde_json::Value =
+        serde_json::from_str(include_str!("../../planner/data/article_claims.json")).unwrap();
+    let doc = run_json(&["reproduce", "--json"]);
+    let checks = doc["checks"].as_array().unwrap();
+    let article_of = |claim: &str| {
+        checks
+            .iter()
+            .find(|c| c["claim"].as_str().unwrap().starts_with(claim))
+            .unwrap_or_else(|| panic!("no check {claim}"))["article"]
+            .as_str()
+            .unwrap()
+            .to_string()
+    };
+    let knee = &claims["fig6"]["knee_deg"];
+    assert_eq!(
+        article_of("knee range"),
+        format!(
+            "{:.2}-{:.2}",
+            knee[0].as_f64().unwrap(),
+            knee[1].as_f64().unwrap()
+        )
+    );
+    let ring = &claims["fig12"]["ring_mm"];
+    assert_eq!(
+        article_of("workspace ring"),
+        format!(
+            "{:.0} / {:.0}",
+            ring[0].as_f64().unwrap(),
+            ring[1].as_f64().unwrap()
+        )
+    );
+    let v = &claims["fig9"]["max_velocity"];
+    assert_eq!(
+        article_of("thigh / shank / foot peak angular velocity"),
+        format!(
+            "{:.1} / {:.1} / {:.1}",
+            v[0].as_f64().unwrap(),
+            v[1].as_f64().unwrap(),
+            v[2].as_f64().unwrap()
+        )
+    );
+}
+
+#[test]
+fn reproduce_prints_markdown_by_default() {
+    let out = run(&["reproduce"]);
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.starts_with("# The article next to the model"));
+    assert!(text.contains("| claim | article | model | difference | verdict | reason |"));
+    // every table row has the header's six cells
+    for line in text
+        .lines()
+        .filter(|l| l.starts_with("| ") && !l.starts_with("| claim"))
+    {
+        assert_eq!(line.matches(" | ").count(), 5, "{line}");
+    }
 }
 
 #[test]
