@@ -13,11 +13,12 @@ use std::process::ExitCode;
 
 use clap::Args;
 use rayon::prelude::*;
+use rehabplan_fits::stream::{SplitError, Splitter};
 use rehabplan_fits::ErrorModel;
 use rehabplan_planner::{plan, Plan, PlanStatus};
 
 use super::args::PlanFields;
-use super::output::{check_new_output, write_atomic};
+use super::output::{check_new_output, PendingCsv};
 use super::BadInput;
 
 /// Flags of `rehabplan batch`.
@@ -86,9 +87,12 @@ const OUT_COLUMNS: [&str; 19] = [
     "reason",
 ];
 
-struct Row {
-    line: u64,
-    id: String,
+/// A usable row of the patients file.
+pub struct Row {
+    /// Its physical line.
+    pub line: u64,
+    /// The patient id (or "line N").
+    pub id: String,
     raw: csv::StringRecord,
     fields: PlanFields,
 }
@@ -150,6 +154,126 @@ fn parse_row(
         }
     }
     Ok(f)
+}
+
+/// Bytes read per batch of the patients file.
+const BATCH_BYTES: usize = 1 << 20;
+
+/// The header's column names (BOM and spaces trimmed), checked: no duplicate, the required
+/// columns present; unknown columns are noted on stderr.
+pub fn parse_header(bytes: &[u8], name: &str) -> anyhow::Result<csv::StringRecord> {
+    let mut reader = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .from_reader(bytes);
+    let raw = match reader.records().next() {
+        Some(Ok(r)) => r,
+        Some(Err(e)) => return Err(BadInput(format!("patients = {name}: line 1: {e}")).into()),
+        None => return Err(BadInput(format!("patients = {name}: the file is empty")).into()),
+    };
+    let header = csv::StringRecord::from(
+        raw.iter()
+            .map(|h| h.trim_start_matches('\u{feff}').trim())
+            .collect::<Vec<_>>(),
+    );
+    let mut seen = std::collections::HashSet::new();
+    for h in header.iter() {
+        if !seen.insert(h) {
+            return Err(BadInput(format!(
+                "patients = {name}: line 1, column {h}: the column appears twice"
+            ))
+            .into());
+        }
+    }
+    for col in ["height_cm", "weight_kg"] {
+        if !header.iter().any(|h| h == col) {
+            return Err(BadInput(format!(
+                "patients = {name}: line 1: the required column {col} is missing"
+            ))
+            .into());
+        }
+    }
+    let known: Vec<&str> = NUMERIC
+        .iter()
+        .copied()
+        .chain(["patient", "focus", "crank_direction"])
+        .collect();
+    let unknown: Vec<&str> = header.iter().filter(|h| !known.contains(h)).collect();
+    if !unknown.is_empty() {
+        eprintln!("note: ignoring unknown columns {}", unknown.join(", "));
+    }
+    Ok(header)
+}
+
+/// Parses the records of one piece (whole records starting on physical line `first_line`):
+/// usable rows to `rows`, the others to `bad` with the reason.
+pub fn read_piece(
+    bytes: &[u8],
+    first_line: u64,
+    header: &csv::StringRecord,
+    rows: &mut Vec<Row>,
+    bad: &mut Vec<(u64, String, csv::StringRecord)>,
+) {
+    let mut reader = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .from_reader(bytes);
+    // a record's physical line: the newlines before its first byte (the csv crate's own line
+    // counter skips blank lines and lags after CRLF)
+    let line_of = |pos: Option<&csv::Position>| {
+        let mut start = pos.map_or(0, |p| p.byte() as usize);
+        while bytes.get(start).is_some_and(|b| *b == b'\n' || *b == b'\r') {
+            start += 1;
+        }
+        first_line
+            + rehabplan_fits::stream::count_byte(&bytes[..start.min(bytes.len())], b'\n') as u64
+    };
+    let mut record = csv::StringRecord::new();
+    loop {
+        let pos = reader.position().clone();
+        match reader.read_record(&mut record) {
+            Ok(false) => break,
+            Ok(true) => {}
+            Err(e) => {
+                let line = line_of(Some(&pos));
+                let why = match e.kind() {
+                    csv::ErrorKind::Utf8 { .. } => "the row is not valid UTF-8 text".to_string(),
+                    _ => e.to_string(),
+                };
+                bad.push((
+                    line,
+                    format!("line {line}: {why}"),
+                    csv::StringRecord::new(),
+                ));
+                continue;
+            }
+        }
+        let line = line_of(Some(&pos));
+        let rec = std::mem::take(&mut record);
+        if rec.len() != header.len() {
+            let reason = format!(
+                "line {line}: the row has {} fields, the header has {}",
+                rec.len(),
+                header.len()
+            );
+            bad.push((line, reason, rec));
+            continue;
+        }
+        let id = header
+            .iter()
+            .position(|h| h == "patient")
+            .and_then(|p| rec.get(p))
+            .filter(|s| !s.trim().is_empty())
+            .map_or_else(|| format!("line {line}"), |s| s.trim().to_string());
+        match parse_row(header, &rec, line) {
+            Ok(fields) => rows.push(Row {
+                line,
+                id,
+                raw: rec,
+                fields,
+            }),
+            Err(reason) => bad.push((line, reason, rec)),
+        }
+    }
 }
 
 /// One plans-file record for a plan.
@@ -237,165 +361,97 @@ pub fn run(a: &BatchArgs, out: &mut String) -> anyhow::Result<ExitCode> {
         None => ErrorModel::embedded(),
     };
     let name = a.patients.display().to_string();
-    // patient files are small: read whole, so that a record's byte offset gives its physical
-    // line (the csv crate's own line counter skips blank lines and lags after CRLF)
-    let bytes =
-        std::fs::read(&a.patients).map_err(|e| BadInput(format!("patients = {name}: {e}")))?;
-    let newlines: Vec<usize> = bytes
-        .iter()
-        .enumerate()
-        .filter(|(_, &b)| b == b'\n')
-        .map(|(i, _)| i)
-        .collect();
-    let line_of = |pos: Option<&csv::Position>| {
-        pos.map_or(0, |p| {
-            // a record's position is where reading resumed, before any blank lines it skipped
-            let mut start = p.byte() as usize;
-            while bytes.get(start).is_some_and(|b| *b == b'\n' || *b == b'\r') {
-                start += 1;
-            }
-            newlines.partition_point(|&i| i < start) as u64 + 1
-        })
+    let file = std::fs::File::open(&a.patients)
+        .map_err(|e| BadInput(format!("patients = {name}: {e}")))?;
+    let size = file.metadata().map(|m| m.len()).unwrap_or(0);
+    // streamed in batches of whole records: memory stays bounded whatever the file's size, and
+    // a record without an end (a binary file, an unclosed quote) is refused at the limit
+    let mut split = Splitter::new(file, BATCH_BYTES, BATCH_BYTES);
+    let split_error = |e: SplitError| BadInput(format!("patients = {}", e.into_fits(&name)));
+    let header = match split.header().map_err(split_error)? {
+        Some((bytes, _)) => parse_header(&bytes, &name)?,
+        None => return Err(BadInput(format!("patients = {name}: the file is empty")).into()),
     };
-    let mut reader = csv::ReaderBuilder::new()
-        .flexible(true)
-        .from_reader(bytes.as_slice());
-    let header = reader
-        .headers()
-        .map_err(|e| BadInput(format!("patients = {name}: {e}")))?
-        .clone();
-    let header = csv::StringRecord::from(
-        header
-            .iter()
-            .map(|h| h.trim_start_matches('\u{feff}').trim())
-            .collect::<Vec<_>>(),
-    );
-    let mut seen = std::collections::HashSet::new();
-    for h in header.iter() {
-        if !seen.insert(h) {
-            return Err(BadInput(format!(
-                "patients = {name}: line 1, column {h}: the column appears twice"
-            ))
-            .into());
-        }
-    }
-    for col in ["height_cm", "weight_kg"] {
-        if !header.iter().any(|h| h == col) {
-            return Err(BadInput(format!(
-                "patients = {name}: line 1: the required column {col} is missing"
-            ))
-            .into());
-        }
-    }
-    let known: Vec<&str> = NUMERIC
-        .iter()
-        .copied()
-        .chain(["patient", "focus"])
-        .collect();
-    let unknown: Vec<&str> = header.iter().filter(|h| !known.contains(h)).collect();
-    if !unknown.is_empty() {
-        eprintln!("note: ignoring unknown columns {}", unknown.join(", "));
-    }
-
-    let mut rows = Vec::new();
-    let mut rejects: Vec<(u64, String, csv::StringRecord)> = Vec::new();
-    for rec in reader.records() {
-        let rec = match rec {
-            Ok(r) => r,
-            Err(e) => {
-                let line = line_of(e.position());
-                rejects.push((line, format!("line {line}: {e}"), csv::StringRecord::new()));
-                continue;
-            }
-        };
-        let line = line_of(rec.position());
-        if rec.len() != header.len() {
-            let reason = format!(
-                "line {line}: the row has {} fields, the header has {}",
-                rec.len(),
-                header.len()
-            );
-            rejects.push((line, reason, rec));
-            continue;
-        }
-        let id = header
-            .iter()
-            .position(|h| h == "patient")
-            .and_then(|p| rec.get(p))
-            .filter(|s| !s.trim().is_empty())
-            .map_or_else(|| format!("line {line}"), |s| s.trim().to_string());
-        match parse_row(&header, &rec, line) {
-            Ok(fields) => rows.push(Row {
-                line,
-                id,
-                raw: rec,
-                fields,
-            }),
-            Err(reason) => rejects.push((line, reason, rec)),
-        }
-    }
 
     let bar = if std::io::stderr().is_terminal() {
-        indicatif::ProgressBar::new(rows.len() as u64)
+        indicatif::ProgressBar::new(size)
     } else {
         indicatif::ProgressBar::hidden()
     };
-    let results: Vec<Result<Plan, String>> = rows
-        .par_iter()
-        .map(|row| {
-            let r = row
-                .fields
-                .request(model.clone())
-                .map_err(|e| format!("line {}: {e}", row.line))
-                .and_then(|req| plan(&req).map_err(|e| format!("line {}: {e}", row.line)));
-            bar.inc(1);
-            r
-        })
-        .collect();
-    bar.finish_and_clear();
-
-    let mut w = csv::Writer::from_writer(Vec::new());
-    w.write_record(OUT_COLUMNS)?;
-    let mut counts = [0usize; 3];
-    for (row, r) in rows.iter().zip(results) {
-        match r {
-            Ok(p) => {
-                counts[match p.status {
-                    PlanStatus::Solved => 0,
-                    PlanStatus::Infeasible { .. } => 1,
-                    PlanStatus::NotConverged => 2,
-                }] += 1;
-                w.write_record(plan_record(&row.id, &p))?;
+    let mut plans = PendingCsv::create(&a.out)?;
+    plans.write(OUT_COLUMNS)?;
+    let mut rejects: Option<PendingCsv> = None;
+    let mut counts = [0usize; 4];
+    while let Some(batch) = split.next_batch().map_err(split_error)? {
+        let mut rows = Vec::new();
+        let mut bad: Vec<(u64, String, csv::StringRecord)> = Vec::new();
+        for piece in &batch.pieces {
+            read_piece(
+                &batch.bytes[piece.range.clone()],
+                piece.first_line,
+                &header,
+                &mut rows,
+                &mut bad,
+            );
+        }
+        split.recycle(batch);
+        let results: Vec<Result<Plan, String>> = rows
+            .par_iter()
+            .map(|row| {
+                row.fields
+                    .request(model.clone())
+                    .map_err(|e| format!("line {}: {e}", row.line))
+                    .and_then(|req| plan(&req).map_err(|e| format!("line {}: {e}", row.line)))
+            })
+            .collect();
+        for (row, r) in rows.into_iter().zip(results) {
+            match r {
+                Ok(p) => {
+                    counts[match p.status {
+                        PlanStatus::Solved => 0,
+                        PlanStatus::Infeasible { .. } => 1,
+                        PlanStatus::NotConverged => 2,
+                    }] += 1;
+                    plans.write(plan_record(&row.id, &p))?;
+                }
+                Err(reason) => bad.push((row.line, reason, row.raw)),
             }
-            Err(reason) => rejects.push((row.line, reason, row.raw.clone())),
         }
-    }
-    write_atomic(&a.out, &w.into_inner()?)?;
-    if !rejects.is_empty() {
-        rejects.sort_by_key(|r| r.0);
-        let mut rw = csv::WriterBuilder::new()
-            .flexible(true)
-            .from_writer(Vec::new());
-        let mut head = vec!["line", "reason"];
-        head.extend(header.iter());
-        rw.write_record(&head)?;
-        for (line, reason, rec) in &rejects {
-            let mut r = vec![line.to_string(), reason.clone()];
+        bad.sort_by_key(|r| r.0);
+        for (line, reason, rec) in bad {
+            let w = match &mut rejects {
+                Some(w) => w,
+                None => {
+                    let mut w = PendingCsv::create(&rejects_path)?;
+                    let mut head = vec!["line", "reason"];
+                    head.extend(header.iter());
+                    w.write(&head)?;
+                    rejects.insert(w)
+                }
+            };
+            let mut r = vec![line.to_string(), reason];
             r.extend(rec.iter().map(str::to_string));
-            rw.write_record(&r)?;
+            w.write(&r)?;
+            counts[3] += 1;
         }
-        write_atomic(&rejects_path, &rw.into_inner()?)?;
+        bar.set_position(split.bytes_read());
     }
-    let total = counts.iter().sum::<usize>() + rejects.len();
+    bar.finish_and_clear();
+    plans.commit()?;
+    let rejected = counts[3];
+    if let Some(w) = rejects {
+        w.commit()?;
+    }
+    let total = counts.iter().sum::<usize>();
     if a.json {
         let doc = serde_json::json!({
             "rows": total,
             "solved": counts[0],
             "infeasible": counts[1],
             "not_converged": counts[2],
-            "rejected": rejects.len(),
+            "rejected": rejected,
             "out": a.out.display().to_string(),
-            "rejects": (!rejects.is_empty()).then(|| rejects_path.display().to_string()),
+            "rejects": (rejected > 0).then(|| rejects_path.display().to_string()),
         });
         say!(out, "{}", serde_json::to_string_pretty(&doc)?);
     } else {
@@ -405,9 +461,9 @@ pub fn run(a: &BatchArgs, out: &mut String) -> anyhow::Result<ExitCode> {
             counts[0],
             counts[1],
             counts[2],
-            rejects.len(),
+            rejected,
             a.out.display(),
-            if rejects.is_empty() {
+            if rejected == 0 {
                 String::new()
             } else {
                 format!(" (rejects: {})", rejects_path.display())

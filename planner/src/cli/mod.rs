@@ -15,6 +15,8 @@ mod args;
 mod batch;
 mod calibrate;
 mod fit;
+#[cfg(test)]
+mod input_fuzz;
 mod output;
 mod plan;
 mod plots;

@@ -51,3 +51,68 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
 pub fn deg(x: f64) -> String {
     format!("{:.2}", x.to_degrees())
 }
+
+/// A CSV file being written: rows go to a temporary file beside `path`, which replaces `path`
+/// only on [`PendingCsv::commit`]; dropped uncommitted, the temporary file is removed.
+pub struct PendingCsv {
+    path: PathBuf,
+    tmp: PathBuf,
+    writer: Option<csv::Writer<std::io::BufWriter<std::fs::File>>>,
+}
+
+impl PendingCsv {
+    /// Starts writing `path` (flexible: rows may differ in length).
+    pub fn create(path: &Path) -> anyhow::Result<PendingCsv> {
+        let tmp = temp_beside(path);
+        let file = std::fs::File::create(&tmp)
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        let writer = csv::WriterBuilder::new()
+            .flexible(true)
+            .from_writer(std::io::BufWriter::new(file));
+        Ok(PendingCsv {
+            path: path.to_path_buf(),
+            tmp,
+            writer: Some(writer),
+        })
+    }
+
+    /// Writes one record.
+    pub fn write<I, T>(&mut self, record: I) -> anyhow::Result<()>
+    where
+        I: IntoIterator<Item = T>,
+        T: AsRef<[u8]>,
+    {
+        let w = self
+            .writer
+            .as_mut()
+            .expect("a pending file is written until committed");
+        w.write_record(record)
+            .with_context(|| format!("cannot write {}", self.path.display()))
+    }
+
+    /// Flushes, syncs and renames the temporary file over the final path.
+    pub fn commit(mut self) -> anyhow::Result<()> {
+        let w = self.writer.take().expect("committed once");
+        let result = (|| -> std::io::Result<()> {
+            let file = w
+                .into_inner()
+                .map_err(|e| e.into_error())?
+                .into_inner()
+                .map_err(|e| e.into_error())?;
+            file.sync_all()?;
+            std::fs::rename(&self.tmp, &self.path)
+        })();
+        if result.is_err() {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+        result.with_context(|| format!("cannot write {}", self.path.display()))
+    }
+}
+
+impl Drop for PendingCsv {
+    fn drop(&mut self) {
+        if self.writer.is_some() {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}

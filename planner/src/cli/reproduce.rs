@@ -496,7 +496,7 @@ fn sweep(c7: &Fig7, c8: &Fig8, c9: &Fig9, period_s: f64) -> anyhow::Result<Vec<R
         }
     }
     let span = |lo: f64, hi: f64| {
-        if lo == hi {
+        if (hi - lo).abs() < 1e-9 {
             format!("{lo}")
         } else {
             format!("{lo}-{hi}")

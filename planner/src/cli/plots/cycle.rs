@@ -12,6 +12,9 @@ use super::{legend, line_panel, plot_error, write_svg, Area, Line, FONT, SERIES}
 /// Poses of the linkage drawn, evenly spaced over the cycle.
 pub const POSES: usize = 8;
 
+/// One line of points per joint.
+type Series = Vec<Vec<(f64, f64)>>;
+
 const JOINTS: [(usize, &str); 3] = [(HIP, "hip"), (KNEE, "knee"), (ANKLE, "ankle")];
 
 /// Writes the figure of one simulated cycle to `path`.
@@ -24,13 +27,13 @@ pub fn draw_cycle(
     write_svg(path, (1200, 900), |root| {
         let root = root.titled(title, (FONT, 20)).map_err(plot_error)?;
         let panels = root.split_evenly((2, 2));
-        let series = |f: &dyn Fn(&Sample, usize) -> f64| -> Vec<Vec<(f64, f64)>> {
+        let series = |f: &dyn Fn(&Sample, usize) -> f64| -> Series {
             JOINTS
                 .iter()
                 .map(|&(j, _)| samples.iter().map(|s| (s.t_s, f(s, j))).collect())
                 .collect()
         };
-        let quantities: [(&str, &str, Vec<Vec<(f64, f64)>>); 3] = [
+        let quantities: [(&str, &str, Series); 3] = [
             (
                 "Joint angles",
                 "angle [deg]",

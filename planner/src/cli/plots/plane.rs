@@ -71,8 +71,9 @@ pub fn draw_plane(path: &Path, grid: &PlaneGrid, plan: &Plan, title: &str) -> an
         let cells = |want: bool| {
             let objective = &objective;
             (0..ns.len()).flat_map(move |i| {
-                (0..ds.len()).filter_map(move |j| {
-                    (grid.feasible[i][j] == want).then(|| {
+                (0..ds.len())
+                    .filter(move |&j| grid.feasible[i][j] == want)
+                    .map(move |j| {
                         let (x0, x1) = half(ds, j);
                         let (y0, y1) = half(ns, i);
                         let colour = if want {
@@ -82,7 +83,6 @@ pub fn draw_plane(path: &Path, grid: &PlaneGrid, plan: &Plan, title: &str) -> an
                         };
                         Rectangle::new([(x0, y0), (x1, y1)], colour.filled())
                     })
-                })
             })
         };
         chart
