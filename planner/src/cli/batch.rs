@@ -13,7 +13,7 @@ use std::process::ExitCode;
 
 use clap::Args;
 use rayon::prelude::*;
-use rehabplan_fits::stream::{SplitError, Splitter};
+use rehabplan_fits::stream::{Batch, SplitError, Splitter};
 use rehabplan_fits::ErrorModel;
 use rehabplan_planner::{plan, Plan, PlanStatus};
 
@@ -204,14 +204,32 @@ pub fn parse_header(bytes: &[u8], name: &str) -> anyhow::Result<csv::StringRecor
     Ok(header)
 }
 
+/// A reading error of the patients file `name` as bad input.
+pub fn split_error(name: &str, e: SplitError) -> BadInput {
+    BadInput(format!("patients = {}", e.into_fits(name)))
+}
+
+/// A row that cannot be used: its physical line, the reason and its cells.
+pub type Rejected = (u64, String, csv::StringRecord);
+
+/// Parses the records of a batch: the usable rows, and the others with the reason.
+pub fn read_batch(batch: &Batch, header: &csv::StringRecord) -> (Vec<Row>, Vec<Rejected>) {
+    let (mut rows, mut bad) = (Vec::new(), Vec::new());
+    for piece in &batch.pieces {
+        let bytes = &batch.bytes[piece.range.clone()];
+        read_piece(bytes, piece.first_line, header, &mut rows, &mut bad);
+    }
+    (rows, bad)
+}
+
 /// Parses the records of one piece (whole records starting on physical line `first_line`):
 /// usable rows to `rows`, the others to `bad` with the reason.
-pub fn read_piece(
+fn read_piece(
     bytes: &[u8],
     first_line: u64,
     header: &csv::StringRecord,
     rows: &mut Vec<Row>,
-    bad: &mut Vec<(u64, String, csv::StringRecord)>,
+    bad: &mut Vec<Rejected>,
 ) {
     let mut reader = csv::ReaderBuilder::new()
         .has_headers(false)
@@ -367,7 +385,7 @@ pub fn run(a: &BatchArgs, out: &mut String) -> anyhow::Result<ExitCode> {
     // streamed in batches of whole records: memory stays bounded whatever the file's size, and
     // a record without an end (a binary file, an unclosed quote) is refused at the limit
     let mut split = Splitter::new(file, BATCH_BYTES, BATCH_BYTES);
-    let split_error = |e: SplitError| BadInput(format!("patients = {}", e.into_fits(&name)));
+    let split_error = |e: SplitError| split_error(&name, e);
     let header = match split.header().map_err(split_error)? {
         Some((bytes, _)) => parse_header(&bytes, &name)?,
         None => return Err(BadInput(format!("patients = {name}: the file is empty")).into()),
@@ -383,17 +401,7 @@ pub fn run(a: &BatchArgs, out: &mut String) -> anyhow::Result<ExitCode> {
     let mut rejects: Option<PendingCsv> = None;
     let mut counts = [0usize; 4];
     while let Some(batch) = split.next_batch().map_err(split_error)? {
-        let mut rows = Vec::new();
-        let mut bad: Vec<(u64, String, csv::StringRecord)> = Vec::new();
-        for piece in &batch.pieces {
-            read_piece(
-                &batch.bytes[piece.range.clone()],
-                piece.first_line,
-                &header,
-                &mut rows,
-                &mut bad,
-            );
-        }
+        let (rows, mut bad) = read_batch(&batch, &header);
         split.recycle(batch);
         let results: Vec<Result<Plan, String>> = rows
             .par_iter()

@@ -9,7 +9,7 @@ use rehabplan_fits::stream::Splitter;
 use rehabplan_model::smoothness::CLINICAL_N_CAP_DEG;
 
 use super::args::{CycleArgs, DeviceArgs, PlanArgs, SubjectArgs};
-use super::batch::{parse_header, read_piece};
+use super::batch::{parse_header, read_batch, split_error};
 use super::exit_code_of;
 
 #[derive(Debug, Parser)]
@@ -234,30 +234,15 @@ fn read_all(bytes: &[u8]) -> Result<(), TestCaseError> {
             Err(e) => return one_line_bad_input(e),
         },
         Ok(None) => return Ok(()),
-        Err(e) => {
-            return one_line_bad_input(super::BadInput(e.into_fits("fuzz.csv").to_string()).into())
-        }
+        Err(e) => return one_line_bad_input(split_error("fuzz.csv", e).into()),
     };
     loop {
         let batch = match split.next_batch() {
             Ok(Some(b)) => b,
             Ok(None) => return Ok(()),
-            Err(e) => {
-                return one_line_bad_input(
-                    super::BadInput(e.into_fits("fuzz.csv").to_string()).into(),
-                )
-            }
+            Err(e) => return one_line_bad_input(split_error("fuzz.csv", e).into()),
         };
-        let (mut rows, mut bad) = (Vec::new(), Vec::new());
-        for piece in &batch.pieces {
-            read_piece(
-                &batch.bytes[piece.range.clone()],
-                piece.first_line,
-                &header,
-                &mut rows,
-                &mut bad,
-            );
-        }
+        let (rows, bad) = read_batch(&batch, &header);
         for (line, reason, _) in &bad {
             prop_assert!(
                 (2..=lines).contains(line),
@@ -283,15 +268,9 @@ fn patients_lines_are_physical_lines_across_batches_crlf_and_quotes() {
     let header = parse_header(&h, "t.csv").unwrap();
     let (mut rows, mut bad) = (Vec::new(), Vec::new());
     while let Some(batch) = split.next_batch().unwrap() {
-        for piece in &batch.pieces {
-            read_piece(
-                &batch.bytes[piece.range.clone()],
-                piece.first_line,
-                &header,
-                &mut rows,
-                &mut bad,
-            );
-        }
+        let (r, b) = read_batch(&batch, &header);
+        rows.extend(r);
+        bad.extend(b);
         split.recycle(batch);
     }
     let ids: Vec<(&str, u64)> = rows.iter().map(|r| (r.id.as_str(), r.line)).collect();
