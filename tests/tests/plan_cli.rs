@@ -355,3 +355,44 @@ fn a_fitted_model_file_drives_the_plan() {
     let doc = run_json(&["plan", "--model", o, "--json"]);
     assert_eq!(doc["effects_source"]["knee"]["distance_mm"], "absent");
 }
+
+#[test]
+fn a_broken_model_file_is_one_line_of_bad_input_for_plan_and_batch() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = include_str!("../../fits/data/paper_model.json");
+    let patients = dir.path().join("patients.csv");
+    std::fs::write(&patients, "height_cm,weight_kg\n180,78\n").unwrap();
+    let cases = [
+        ("missing.json", None),
+        ("empty.json", Some(String::new())),
+        ("not_json.json", Some("height_cm,weight_kg\n".to_string())),
+        ("cut.json", Some(good[..good.len() / 2].to_string())),
+        (
+            "version.json",
+            Some(good.replacen("\"version\": 1", "\"version\": 99", 1)),
+        ),
+    ];
+    for (name, text) in cases {
+        let path = dir.path().join(name);
+        if let Some(t) = &text {
+            std::fs::write(&path, t).unwrap();
+        }
+        let m = path.to_str().unwrap();
+        let line = run_error(&["plan", "--model", m], 2);
+        assert!(line.contains(name), "{line}");
+        let plans = dir.path().join("plans.csv");
+        let line = run_error(
+            &[
+                "batch",
+                patients.to_str().unwrap(),
+                "--out",
+                plans.to_str().unwrap(),
+                "--model",
+                m,
+            ],
+            2,
+        );
+        assert!(line.contains(name), "{line}");
+        assert!(!plans.exists());
+    }
+}
