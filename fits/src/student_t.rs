@@ -93,6 +93,10 @@ fn beta_fraction(a: f64, b: f64, x: f64) -> f64 {
 
 /// Two-sided p-value P(|T| ≥ |t|) of Student's t with `dof` > 0 degrees of freedom.
 pub fn two_sided_p(t: f64, dof: f64) -> f64 {
+    // Beyond MAX_DOF, dof / (dof + t²) is so close to 1 that the incomplete beta function
+    // loses its accuracy (the 97.5 % quantile was 2e-7 off at 1e9, 1.75 at 1e15, 0 at
+    // infinity), while the t distribution there is its normal limit to 1.3e-7.
+    let dof = dof.min(MAX_DOF);
     if t.is_nan() {
         return f64::NAN;
     }
@@ -101,6 +105,10 @@ pub fn two_sided_p(t: f64, dof: f64) -> f64 {
     }
     incomplete_beta(0.5 * dof, 0.5, dof / (dof + t * t))
 }
+
+/// Degrees of freedom above which the t distribution is taken at this value: its 97.5 %
+/// quantile is then within 1.3e-7 (relative) of the normal one, 1.959964.
+pub const MAX_DOF: f64 = 1e7;
 
 /// The t with P(|T| ≥ t) = `alpha` (e.g. alpha = 0.05 gives the 97.5 % quantile), `dof` > 0.
 pub fn two_sided_quantile(alpha: f64, dof: f64) -> f64 {
@@ -145,6 +153,15 @@ mod tests {
                 (got - want).abs() < 1e-9 * want,
                 "dof {dof}: {got} vs {want}"
             );
+        }
+    }
+
+    #[test]
+    fn huge_degrees_of_freedom_give_the_normal_quantile() {
+        // 1.959963984540054 = scipy.stats.norm.ppf(0.975)
+        for dof in [1e7, 1e9, 1e15, 1e300, f64::INFINITY] {
+            let got = two_sided_quantile(0.05, dof);
+            assert!((got - 1.959963984540054).abs() < 3e-7, "dof {dof}: {got}");
         }
     }
 
