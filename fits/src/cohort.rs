@@ -18,6 +18,10 @@
 //!
 //! A given `bmi` is only checked: the fits use weight / (height/100)², the same formula the
 //! planner's predictions use.
+//!
+//! A row whose error, computed from its ranges, exceeds [`crate::metrics::MAX_ERROR_PCT`]
+//! (1000 %: a simulated end near 0, or radians for degrees) is refused as well (see
+//! [`crate::metrics::bounded_error_pct`]).
 
 use std::collections::HashMap;
 
@@ -28,7 +32,7 @@ use rehabplan_model::{CycleParams, DeviceParams, SubjectParams};
 
 use crate::error::{FitsError, Result};
 use crate::features::bmi;
-use crate::number::{parse_f64, trim};
+use crate::number::{parse_f64, show, trim};
 
 /// A BMI cell may differ from weight / height² by at most this [kg/m²] (Table IV rounds to 0.1).
 pub const BMI_TOLERANCE: f64 = 0.15;
@@ -321,8 +325,9 @@ impl Schema {
                 return Err(RowError {
                     column: Some(i + 1),
                     reason: format!(
-                        "{} = {v} is not allowed: must be a finite number in {open}{}, {}]",
+                        "{} = {} is not allowed: must be a finite number in {open}{}, {}]",
                         c.name(),
+                        show(v),
                         r.min,
                         r.max
                     ),
@@ -347,7 +352,8 @@ impl Schema {
                 return Err(RowError {
                     column: self.position(Column::Bmi).map(|i| i + 1),
                     reason: format!(
-                        "bmi = {b} is not allowed: must be within {BMI_TOLERANCE} of weight_kg / (height_cm/100)^2 = {derived_bmi:.2}"
+                        "bmi = {} is not allowed: must be within {BMI_TOLERANCE} of weight_kg / (height_cm/100)^2 = {derived_bmi:.2}",
+                        show(b)
                     ),
                 });
             }
@@ -400,9 +406,11 @@ impl Schema {
             Err(RowError {
                 column: self.position(hi_c).map(|i| i + 1),
                 reason: format!(
-                    "{} = {hi} is not allowed: must be greater than {} = {lo}",
+                    "{} = {} is not allowed: must be greater than {} = {}",
                     hi_c.name(),
-                    lo_c.name()
+                    show(hi),
+                    lo_c.name(),
+                    show(lo)
                 ),
             })
         }

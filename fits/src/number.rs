@@ -19,6 +19,17 @@ pub fn parse_f64(cell: &[u8]) -> Option<f64> {
     })
 }
 
+/// A number as messages write it: plain decimals at ordinary magnitudes, scientific notation
+/// below 1e-6 and from 1e15 (so that 1e308 is not written out in 309 digits).
+pub fn show(v: f64) -> String {
+    let a = v.abs();
+    if a.is_finite() && a != 0.0 && !(1e-6..1e15).contains(&a) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
 /// The cell without leading and trailing spaces and tabs.
 pub fn trim(cell: &[u8]) -> &[u8] {
     let start = cell
@@ -100,6 +111,17 @@ mod tests {
                 .ok()
                 .map(f64::to_bits)
         );
+    }
+
+    #[test]
+    fn messages_show_huge_and_tiny_numbers_briefly() {
+        assert_eq!(show(170.5), "170.5");
+        assert_eq!(show(-0.25), "-0.25");
+        assert_eq!(show(0.0), "0");
+        assert_eq!(show(1e308), "1e308");
+        assert_eq!(show(-2.5e-300), "-2.5e-300");
+        assert_eq!(show(f64::NAN), "NaN");
+        assert_eq!(show(f64::INFINITY), "inf");
     }
 
     proptest! {

@@ -57,7 +57,7 @@ pub enum SplitError {
     RecordTooLong {
         /// 1-based physical line the record starts on.
         line: u64,
-        /// The limit [bytes]: [`MAX_RECORD_BYTES`] unless set with [`Splitter::with_max_record`].
+        /// The limit, in bytes: [`MAX_RECORD_BYTES`] unless set with [`Splitter::with_max_record`].
         limit: usize,
     },
 }
