@@ -13,7 +13,7 @@ use rayon::prelude::*;
 use crate::cohort::{resolve_ranges, Column, Defaults, RowError, Schema, SimCache};
 use crate::error::{FitsError, Result};
 use crate::features::{Feature, Joint};
-use crate::metrics::{disagrees, Metric};
+use crate::metrics::{bounded_error_pct, disagrees, Metric};
 use crate::prior::PriorKind;
 use crate::regression::{fit_joint, univariate, Posterior, Univariate, LOO_EXACT_MAX_ROWS};
 use crate::stats::{Moments, DIM};
@@ -355,8 +355,14 @@ fn score_row(
     let row = ctx.schema.parse_row(rec, &ctx.defaults)?;
     let sims = resolve_ranges(&row, ctx.schema, cache)?;
     let m = &ctx.opts.metric;
-    let hip = m.hip.error_pct(sims[0], row.exp[0]);
-    let knee = m.knee.error_pct(sims[1], row.exp[1]);
+    let error = |rule, j: Joint| {
+        bounded_error_pct(rule, j, sims[j.index()], row.exp[j.index()]).map_err(|reason| RowError {
+            column: None,
+            reason,
+        })
+    };
+    let hip = error(m.hip, Joint::Hip)?;
+    let knee = error(m.knee, Joint::Knee)?;
     Ok((
         [
             row.height_cm,
@@ -723,5 +729,21 @@ mod tests {
                 assert!((a - b).abs() <= 1e-9 * a.abs().max(1.0));
             }
         }
+    }
+    #[test]
+    fn a_row_whose_error_is_beyond_the_limit_is_refused_at_its_line() {
+        let o = FitOptions::default();
+        let text = format!(
+            "{H}\n1,170,65,78,112,76,110,80,100,70,109\n2,170,65,78,112,76,110,1e-300,100,70,109\n"
+        );
+        assert_eq!(
+            run(&text, &o).unwrap_err().to_string(),
+            "c.csv: line 3: the hip error (mean) of simulated hip range 1e-300..100 deg against measured 78..112 deg is 3.900e303 %, which is not allowed: must be at most 1000 % (is a range end near 0, or in radians?)"
+        );
+        let text = format!("{H}\n1,1e308,65,78,112,76,110,80,100,70,109\n");
+        assert_eq!(
+            run(&text, &o).unwrap_err().to_string(),
+            "c.csv: line 2, column 2: height_cm = 1e308 is not allowed: must be a finite number in [100, 230]"
+        );
     }
 }

@@ -16,6 +16,7 @@
 
 use crate::error::{FitsError, Result};
 use crate::features::Joint;
+use crate::number::show;
 
 /// A stated error that differs from the computed one by more than this is reported [%-points].
 /// Table V states its errors to 0.01, so a correct value rounds to within 0.005.
@@ -167,6 +168,40 @@ impl Metric {
     }
 }
 
+/// Largest joint error a row may have [%], the bound of the stated errors (`hip_err_pct`,
+/// `knee_err_pct`): a larger one means a range end is wrong (a simulated end near 0, radians
+/// for degrees), and it would dominate any fit.
+pub const MAX_ERROR_PCT: f64 = 1000.0;
+
+/// The error [%] of `joint` by `rule`, refused (with the reason) when it is not a finite number
+/// in [0, [`MAX_ERROR_PCT`]]; `sim` and `exp` are the (min, max) ranges in degrees.
+pub fn bounded_error_pct(
+    rule: EndRule,
+    joint: Joint,
+    sim: (f64, f64),
+    exp: (f64, f64),
+) -> std::result::Result<f64, String> {
+    let e = rule.error_pct(sim, exp);
+    if (0.0..=MAX_ERROR_PCT).contains(&e) {
+        Ok(e)
+    } else {
+        Err(format!(
+            "the {j} error ({rule}) of simulated {j} range {}..{} deg against measured {}..{} deg is {} %, which is not allowed: must be at most {MAX_ERROR_PCT} % (is a range end near 0, or in radians?)",
+            show(sim.0),
+            show(sim.1),
+            show(exp.0),
+            show(exp.1),
+            if e.abs() < 1e15 {
+                format!("{e:.2}")
+            } else {
+                format!("{e:.3e}")
+            },
+            j = joint.as_str(),
+            rule = rule.as_str(),
+        ))
+    }
+}
+
 /// True when a stated error [%] disagrees with the computed one by more than
 /// [`STATED_TOLERANCE_PCT`] (a small allowance for the binary representation of decimals).
 pub fn disagrees(stated_pct: f64, computed_pct: f64) -> bool {
@@ -271,5 +306,18 @@ mod tests {
         );
         assert!(Metric::parse("hip=mean,hip=worst").is_err());
         assert!(Metric::parse("ankle=mean").is_err());
+    }
+    #[test]
+    fn errors_beyond_the_limit_are_refused_with_the_ranges() {
+        let ok = bounded_error_pct(EndRule::Mean, Joint::Hip, (80.02, 99.98), (78.25, 112.26));
+        assert!((ok.unwrap() - 7.25).abs() < 0.01);
+        assert_eq!(
+            bounded_error_pct(EndRule::Mean, Joint::Hip, (1e-300, 99.98), (78.25, 112.26))
+                .unwrap_err(),
+            "the hip error (mean) of simulated hip range 1e-300..99.98 deg against measured 78.25..112.26 deg is 3.913e303 %, which is not allowed: must be at most 1000 % (is a range end near 0, or in radians?)"
+        );
+        assert!(
+            bounded_error_pct(EndRule::MaxEnd, Joint::Knee, (1.0, 1.9), (50.0, 110.0)).is_err()
+        );
     }
 }
