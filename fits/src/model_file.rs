@@ -10,12 +10,14 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
+use faer::{Mat, Side};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{FitsError, Result};
 use crate::features::{Feature, Joint, PatientFeatures};
 use crate::job::CohortFit;
 use crate::metrics::{EndRule, Metric};
+use crate::number::show;
 use crate::prior::{PriorKind, PriorTerm};
 use crate::regression::Posterior;
 use crate::student_t::two_sided_quantile;
@@ -26,6 +28,15 @@ pub const MODEL_FORMAT: &str = "rehabplan-error-model";
 pub const MODEL_VERSION: u64 = 1;
 /// The embedded default model: the fit of the article's cohort with the default settings.
 pub const EMBEDDED_MODEL_JSON: &str = include_str!("../data/paper_model.json");
+
+/// Largest magnitude of any number in a model file: far beyond any fitted value (errors are in
+/// percent, features in clinical units), small enough that a prediction for any patient stays
+/// finite.
+pub const MAX_MODEL_MAGNITUDE: f64 = 1e100;
+
+/// Relative tolerance of the consistency checks of a model file (symmetric covariances, the
+/// same slopes raw and centred): far above rounding, far below any real edit.
+const CONSISTENCY_TOLERANCE: f64 = 1e-6;
 
 /// A slope's posterior variance above this fraction of its prior variance means the data
 /// added less information than the prior: the effect is reported as coming from the prior.
@@ -212,6 +223,329 @@ fn joint_json(p: &Posterior) -> JointJson {
     }
 }
 
+/// What [`validate`] finds in a model file.
+type Validated = (Vec<Feature>, Metric, PriorKind, [JointModel; 2]);
+
+/// Checks a model file's content and builds the model; the error names the field (as a path
+/// into the JSON: `joints.hip.sigma_pct`), its value and what is allowed.
+fn validate(file: &ModelFile) -> std::result::Result<Validated, String> {
+    if file.features.is_empty() {
+        return Err("features = [] is not allowed: the model needs at least one feature".into());
+    }
+    let mut features = Vec::with_capacity(file.features.len());
+    for (i, s) in file.features.iter().enumerate() {
+        let f = s.parse::<Feature>().map_err(|_| {
+            format!(
+                "features[{i}] = {s:?} is not allowed: must be one of {}",
+                Feature::names()
+            )
+        })?;
+        if features.contains(&f) {
+            return Err(format!(
+                "features[{i}] = {s:?} is not allowed: each feature may be listed once"
+            ));
+        }
+        features.push(f);
+    }
+    let rule = |which: &str, s: &str| {
+        s.parse::<EndRule>().map_err(|_| {
+            format!(
+                "metric.{which} = {s:?} is not allowed: must be one of {}",
+                EndRule::ALL.map(EndRule::as_str).join(", ")
+            )
+        })
+    };
+    let metric = Metric {
+        hip: rule("hip", &file.metric.hip)?,
+        knee: rule("knee", &file.metric.knee)?,
+    };
+    if file.metric.name != metric.name() {
+        return Err(format!(
+            "metric.name = {:?} is not allowed: the rules hip {}, knee {} are named {:?}",
+            file.metric.name,
+            metric.hip.as_str(),
+            metric.knee.as_str(),
+            metric.name()
+        ));
+    }
+    let prior = PriorKind::parse(&file.prior).map_err(|e| e.to_string())?;
+    if file.rows == 0 {
+        return Err("rows = 0 is not allowed: a model is fitted on at least 1 row".into());
+    }
+    let sha = &file.input.sha256;
+    if !(sha.len() == 64 && sha.bytes().all(|c| matches!(c, b'0'..=b'9' | b'a'..=b'f'))) {
+        return Err(format!(
+            "input.sha256 = {sha:?} is not allowed: must be 64 lowercase hexadecimal digits"
+        ));
+    }
+    let names = term_names(&features);
+    let joints = [
+        validate_joint(&file.joints.hip, "joints.hip", &features, &names, file.rows)?,
+        validate_joint(
+            &file.joints.knee,
+            "joints.knee",
+            &features,
+            &names,
+            file.rows,
+        )?,
+    ];
+    Ok((features, metric, prior, joints))
+}
+
+/// `v` if it is finite and at most [`MAX_MODEL_MAGNITUDE`] in magnitude.
+fn number(path: &str, v: f64) -> std::result::Result<f64, String> {
+    if v.is_finite() && v.abs() <= MAX_MODEL_MAGNITUDE {
+        Ok(v)
+    } else {
+        Err(format!(
+            "{path} = {} is not allowed: must be a finite number of magnitude at most {MAX_MODEL_MAGNITUDE:e}",
+            show(v)
+        ))
+    }
+}
+
+/// The values of `map` in the order of `names`, which must be exactly its keys.
+fn keyed<T: Clone>(
+    map: &BTreeMap<String, T>,
+    path: &str,
+    names: &[String],
+) -> std::result::Result<Vec<T>, String> {
+    if let Some(extra) = map.keys().find(|k| !names.contains(k)) {
+        return Err(format!(
+            "{path}.{extra} is not allowed: the keys of {path} must be {}",
+            names.join(", ")
+        ));
+    }
+    names
+        .iter()
+        .map(|n| {
+            map.get(n)
+                .cloned()
+                .ok_or_else(|| format!("{path}.{n} is missing"))
+        })
+        .collect()
+}
+
+/// A k × k covariance matrix: finite, symmetric, variances ≥ 0, correlations in [−1, 1], and
+/// when `psd`, positive semi-definite (the smallest eigenvalue of its correlation matrix ≥ −1e-6).
+fn covariance(path: &str, m: &[Vec<f64>], k: usize, psd: bool) -> std::result::Result<(), String> {
+    if let Some(i) = (0..m.len()).find(|&i| m[i].len() != k) {
+        return Err(format!(
+            "{path}[{i}] has {} entries, which is not allowed: {path} must be {k} × {k} (a row and a column per coefficient)",
+            m[i].len()
+        ));
+    }
+    if m.len() != k {
+        return Err(format!(
+            "{path} has {} rows, which is not allowed: it must be {k} × {k} (a row and a column per coefficient)",
+            m.len()
+        ));
+    }
+    for (i, row) in m.iter().enumerate() {
+        for (j, &v) in row.iter().enumerate() {
+            number(&format!("{path}[{i}][{j}]"), v)?;
+        }
+        if row[i] < 0.0 {
+            return Err(format!(
+                "{path}[{i}][{i}] = {} is not allowed: a variance must be at least 0",
+                show(row[i])
+            ));
+        }
+    }
+    for i in 0..k {
+        for j in i + 1..k {
+            let scale = (m[i][i] * m[j][j]).sqrt();
+            if (m[i][j] - m[j][i]).abs() > CONSISTENCY_TOLERANCE * scale {
+                return Err(format!(
+                    "{path}[{i}][{j}] = {} is not allowed: must equal {path}[{j}][{i}] = {} (a covariance matrix is symmetric)",
+                    show(m[i][j]),
+                    show(m[j][i])
+                ));
+            }
+            if m[i][j].abs() > (1.0 + CONSISTENCY_TOLERANCE) * scale {
+                return Err(format!(
+                    "{path}[{i}][{j}] = {} is not allowed: a covariance must be at most the square root of the product of the two variances, {}, in magnitude",
+                    show(m[i][j]),
+                    show(scale)
+                ));
+            }
+        }
+    }
+    if psd {
+        let s: Vec<f64> = (0..k)
+            .map(|i| {
+                if m[i][i] > 0.0 {
+                    1.0 / m[i][i].sqrt()
+                } else {
+                    1.0
+                }
+            })
+            .collect();
+        let corr = Mat::from_fn(k, k, |i, j| 0.5 * (m[i][j] + m[j][i]) * s[i] * s[j]);
+        let lowest = corr
+            .self_adjoint_eigenvalues(Side::Lower)
+            .ok()
+            .and_then(|e| e.first().copied());
+        if !lowest.is_some_and(|l| l >= -CONSISTENCY_TOLERANCE) {
+            return Err(format!(
+                "{path} is not allowed: a covariance matrix must be positive semi-definite, and the smallest eigenvalue of its correlation matrix is {}",
+                show(lowest.unwrap_or(f64::NAN))
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// One joint's model: every number finite and of bounded magnitude, shapes and keys that match
+/// the features, covariances that are covariances, σ > 0, 1 ≤ dof ≤ rows, and the centred
+/// coefficients consistent with the raw ones.
+fn validate_joint(
+    j: &JointJson,
+    path: &str,
+    features: &[Feature],
+    names: &[String],
+    rows: u64,
+) -> std::result::Result<JointModel, String> {
+    let k = names.len();
+    if j.covariance_order != names {
+        return Err(format!(
+            "{path}.covariance_order = {:?} is not allowed: must be {names:?} (the intercept, then the features)",
+            j.covariance_order
+        ));
+    }
+    let coefficients = keyed(&j.coefficients, &format!("{path}.coefficients"), names)?;
+    for (n, &c) in names.iter().zip(&coefficients) {
+        number(&format!("{path}.coefficients.{n}"), c)?;
+    }
+    let feature_names: Vec<String> = features.iter().map(|f| f.as_str().to_string()).collect();
+    let centre = keyed(&j.centre, &format!("{path}.centre"), &feature_names)?;
+    for (n, &c) in feature_names.iter().zip(&centre) {
+        number(&format!("{path}.centre.{n}"), c)?;
+    }
+    if j.centred_coefficients.len() != k {
+        return Err(format!(
+            "{path}.centred_coefficients has {} entries, which is not allowed: it must have {k} (one per coefficient)",
+            j.centred_coefficients.len()
+        ));
+    }
+    for (i, &c) in j.centred_coefficients.iter().enumerate() {
+        number(&format!("{path}.centred_coefficients[{i}]"), c)?;
+    }
+    // The slopes are the same in both coordinates; the centred intercept is the raw model at x̄.
+    let close = |a: f64, b: f64, scale: f64| (a - b).abs() <= CONSISTENCY_TOLERANCE * scale;
+    for i in 1..k {
+        let (c, r) = (j.centred_coefficients[i], coefficients[i]);
+        if !close(c, r, c.abs().max(r.abs())) {
+            return Err(format!(
+                "{path}.centred_coefficients[{i}] = {} is not allowed: must equal {path}.coefficients.{} = {} (a slope does not depend on the centring)",
+                show(c),
+                names[i],
+                show(r)
+            ));
+        }
+    }
+    let at_centre = coefficients[0] + (1..k).map(|i| coefficients[i] * centre[i - 1]).sum::<f64>();
+    let scale = coefficients[0].abs()
+        + (1..k)
+            .map(|i| (coefficients[i] * centre[i - 1]).abs())
+            .sum::<f64>();
+    let c0 = j.centred_coefficients[0];
+    if !close(c0, at_centre, scale.max(c0.abs()).max(f64::MIN_POSITIVE)) {
+        return Err(format!(
+            "{path}.centred_coefficients[0] = {} is not allowed: must equal the raw model at the centre, {}",
+            show(c0),
+            show(at_centre)
+        ));
+    }
+    covariance(&format!("{path}.covariance"), &j.covariance, k, false)?;
+    covariance(
+        &format!("{path}.centred_covariance"),
+        &j.centred_covariance,
+        k,
+        true,
+    )?;
+    let sigma = number(&format!("{path}.sigma_pct"), j.sigma_pct)?;
+    if sigma <= 0.0 {
+        return Err(format!(
+            "{path}.sigma_pct = {} is not allowed: the residual sd must be positive",
+            show(sigma)
+        ));
+    }
+    let dof = number(&format!("{path}.dof"), j.dof)?;
+    let max_dof = rows.max(1) as f64;
+    if !(1.0..=max_dof * (1.0 + CONSISTENCY_TOLERANCE)).contains(&dof) {
+        return Err(format!(
+            "{path}.dof = {} is not allowed: must be in [1, {}] (at most the rows the model was fitted on)",
+            show(dof),
+            show(max_dof)
+        ));
+    }
+    let p_eff = number(&format!("{path}.p_eff"), j.p_eff)?;
+    if !(-CONSISTENCY_TOLERANCE..=k as f64 + CONSISTENCY_TOLERANCE).contains(&p_eff) {
+        return Err(format!(
+            "{path}.p_eff = {} is not allowed: must be in [0, {k}] (at most the number of coefficients)",
+            show(p_eff)
+        ));
+    }
+    let prior = keyed(&j.prior, &format!("{path}.prior"), names)?;
+    for (n, p) in names.iter().zip(&prior) {
+        number(&format!("{path}.prior.{n}.mean"), p.mean)?;
+        if let Some(sd) = p.sd {
+            let sd = number(&format!("{path}.prior.{n}.sd"), sd)?;
+            if sd <= 0.0 {
+                return Err(format!(
+                    "{path}.prior.{n}.sd = {} is not allowed: must be positive, or null for a flat prior",
+                    show(sd)
+                ));
+            }
+        }
+    }
+    for (f, s) in keyed(
+        &j.effect_source,
+        &format!("{path}.effect_source"),
+        &feature_names,
+    )?
+    .iter()
+    .zip(&feature_names)
+    {
+        if f != "data" && f != "prior" {
+            return Err(format!(
+                "{path}.effect_source.{s} = {f:?} is not allowed: must be data or prior"
+            ));
+        }
+    }
+    let d = &j.diagnostics;
+    let d_path = format!("{path}.diagnostics");
+    number(&format!("{d_path}.rmse_pct"), d.rmse_pct)?;
+    for (what, v) in [
+        ("condition_number", d.condition_number),
+        ("loo_rmse_pct", d.loo_rmse_pct),
+    ] {
+        if let Some(v) = v {
+            number(&format!("{d_path}.{what}"), v)?;
+        }
+    }
+    for (f, v) in &d.vif {
+        if let Some(v) = v {
+            number(&format!("{d_path}.vif.{f}"), *v)?;
+        }
+    }
+    let t975 = two_sided_quantile(0.05, dof);
+    debug_assert!(
+        t975.is_finite() && t975 > 1.9,
+        "t quantile {t975} at dof {dof}"
+    );
+    Ok(JointModel {
+        centre,
+        centred: j.centred_coefficients.clone(),
+        centred_cov: j.centred_covariance.clone(),
+        coefficients,
+        sigma_pct: sigma,
+        t975,
+        prior_sd: prior.iter().map(|p| p.sd).collect(),
+    })
+}
+
 impl ErrorModel {
     /// The model of a finished job.
     pub fn from_fit(fit: &CohortFit) -> ErrorModel {
@@ -280,102 +614,19 @@ impl ErrorModel {
             }
             None => return Err(bad("the \"version\" field is missing or not a whole number".to_string())),
         }
-        let file: ModelFile = serde_json::from_value(value)
+        // Read from the text rather than the value, so that an error names its line and column.
+        drop(value);
+        let file: ModelFile = serde_json::from_str(text)
             .map_err(|e| bad(format!("not a valid version {MODEL_VERSION} model: {e}")))?;
         ErrorModel::from_file(file, name)
     }
 
     fn from_file(file: ModelFile, name: &str) -> Result<ErrorModel> {
-        let bad = |reason: String| FitsError::ModelFile {
-            path: name.to_string(),
-            reason,
-        };
-        let features = file
-            .features
-            .iter()
-            .map(|s| s.parse::<Feature>().map_err(|e| bad(e.to_string())))
-            .collect::<Result<Vec<_>>>()?;
-        if features.is_empty() {
-            return Err(bad("the model has no features".to_string()));
-        }
-        let rule = |s: &str| {
-            s.parse::<EndRule>()
-                .map_err(|_| bad(format!("unknown metric rule {s:?}")))
-        };
-        let metric = Metric {
-            hip: rule(&file.metric.hip)?,
-            knee: rule(&file.metric.knee)?,
-        };
-        let prior = PriorKind::parse(&file.prior).map_err(|e| bad(e.to_string()))?;
-        let names = term_names(&features);
-        let k = names.len();
-        let joint = |j: &JointJson, which: &str| -> Result<JointModel> {
-            let bad = |what: &str| bad(format!("{which}: {what}"));
-            let square = |m: &Vec<Vec<f64>>| m.len() == k && m.iter().all(|r| r.len() == k);
-            if j.covariance_order != names {
-                return Err(bad("covariance_order does not match the features"));
-            }
-            if !square(&j.covariance)
-                || !square(&j.centred_covariance)
-                || j.centred_coefficients.len() != k
-            {
-                return Err(bad(&format!(
-                    "the coefficients and covariances must have {k} entries per side"
-                )));
-            }
-            let coefficients = names
-                .iter()
-                .map(|n| {
-                    j.coefficients
-                        .get(n)
-                        .copied()
-                        .ok_or_else(|| bad(&format!("coefficient {n} is missing")))
-                })
-                .collect::<Result<Vec<f64>>>()?;
-            let centre = features
-                .iter()
-                .map(|f| {
-                    j.centre
-                        .get(f.as_str())
-                        .copied()
-                        .ok_or_else(|| bad(&format!("centre of {} is missing", f.as_str())))
-                })
-                .collect::<Result<Vec<f64>>>()?;
-            let prior_sd = names
-                .iter()
-                .map(|n| {
-                    j.prior
-                        .get(n)
-                        .map(|p| p.sd)
-                        .ok_or_else(|| bad(&format!("prior of {n} is missing")))
-                })
-                .collect::<Result<Vec<_>>>()?;
-            let finite = coefficients
-                .iter()
-                .chain(&centre)
-                .chain(&j.centred_coefficients)
-                .all(|v| v.is_finite())
-                && j.centred_covariance.iter().flatten().all(|v| v.is_finite());
-            if !finite {
-                return Err(bad("a coefficient or covariance is not a finite number"));
-            }
-            if !(j.sigma_pct.is_finite() && j.sigma_pct > 0.0 && j.dof >= 1.0) {
-                return Err(bad("sigma_pct must be positive and dof at least 1"));
-            }
-            Ok(JointModel {
-                centre,
-                centred: j.centred_coefficients.clone(),
-                centred_cov: j.centred_covariance.clone(),
-                coefficients,
-                sigma_pct: j.sigma_pct,
-                t975: two_sided_quantile(0.05, j.dof),
-                prior_sd,
-            })
-        };
-        let joints = [
-            joint(&file.joints.hip, "hip")?,
-            joint(&file.joints.knee, "knee")?,
-        ];
+        let (features, metric, prior, joints) =
+            validate(&file).map_err(|reason| FitsError::ModelFile {
+                path: name.to_string(),
+                reason,
+            })?;
         Ok(ErrorModel {
             file,
             features,
@@ -440,13 +691,14 @@ impl ErrorModel {
                 .map(|(f, c)| x.value(*f) - c),
         );
         let mean: f64 = v.iter().zip(&m.centred).map(|(a, b)| a * b).sum();
-        let mut var = m.sigma_pct * m.sigma_pct;
+        let mut coef_var = 0.0;
         for a in 0..k {
             for b in 0..k {
-                var += v[a] * m.centred_cov[a][b] * v[b];
+                coef_var += v[a] * m.centred_cov[a][b] * v[b];
             }
         }
-        let sd = var.max(0.0).sqrt();
+        // Rounding must not take the coefficients' share below 0 (Σ is semi-definite).
+        let sd = (m.sigma_pct * m.sigma_pct + coef_var.max(0.0)).sqrt();
         Prediction {
             mean_pct: mean,
             sd_pct: sd,
@@ -588,5 +840,127 @@ mod tests {
             ErrorModel::load(&dir.path().join("none.json")),
             Err(FitsError::Io { .. })
         ));
+    }
+    /// The embedded model with one edit, loaded: the error message.
+    fn refused(edit: impl FnOnce(&mut serde_json::Value)) -> String {
+        let mut v = ErrorModel::embedded().to_value();
+        edit(&mut v);
+        ErrorModel::from_json(&v.to_string(), "m.json")
+            .unwrap_err()
+            .to_string()
+    }
+
+    #[test]
+    fn inconsistent_content_is_refused_naming_the_field_the_value_and_what_is_allowed() {
+        use serde_json::json;
+        type Edit = Box<dyn FnOnce(&mut serde_json::Value)>;
+        let cases: [(&str, Edit); 12] = [
+            (
+                "m.json: joints.hip.sigma_pct = 0 is not allowed: the residual sd must be positive",
+                Box::new(|v| v["joints"]["hip"]["sigma_pct"] = json!(0.0)),
+            ),
+            (
+                "m.json: joints.knee.sigma_pct = 1e300 is not allowed: must be a finite number of magnitude at most 1e100",
+                Box::new(|v| v["joints"]["knee"]["sigma_pct"] = json!(1e300)),
+            ),
+            (
+                "m.json: joints.hip.centred_covariance[2][2] = -1 is not allowed: a variance must be at least 0",
+                Box::new(|v| v["joints"]["hip"]["centred_covariance"][2][2] = json!(-1.0)),
+            ),
+            (
+                "m.json: joints.hip.covariance[0][1] = 2 is not allowed: must equal joints.hip.covariance[1][0] = -6.671064386216047 (a covariance matrix is symmetric)",
+                Box::new(|v| v["joints"]["hip"]["covariance"][0][1] = json!(2.0)),
+            ),
+            (
+                "m.json: joints.knee.covariance has 4 rows, which is not allowed: it must be 5 × 5 (a row and a column per coefficient)",
+                Box::new(|v| {
+                    v["joints"]["knee"]["covariance"].as_array_mut().unwrap().pop();
+                }),
+            ),
+            (
+                "m.json: joints.hip.centred_covariance[3] has 6 entries, which is not allowed: joints.hip.centred_covariance must be 5 × 5 (a row and a column per coefficient)",
+                Box::new(|v| {
+                    v["joints"]["hip"]["centred_covariance"][3]
+                        .as_array_mut()
+                        .unwrap()
+                        .push(json!(0.0))
+                }),
+            ),
+            (
+                "m.json: joints.hip.dof = 7 is not allowed: must be in [1, 6] (at most the rows the model was fitted on)",
+                Box::new(|v| v["joints"]["hip"]["dof"] = json!(7.0)),
+            ),
+            (
+                "m.json: joints.knee.prior.n.sd = -0.5 is not allowed: must be positive, or null for a flat prior",
+                Box::new(|v| v["joints"]["knee"]["prior"]["n"]["sd"] = json!(-0.5)),
+            ),
+            (
+                "m.json: joints.hip.centred_coefficients[1] = 1 is not allowed: must equal joints.hip.coefficients.height_cm = -0.526646578832779 (a slope does not depend on the centring)",
+                Box::new(|v| v["joints"]["hip"]["centred_coefficients"][1] = json!(1.0)),
+            ),
+            (
+                "m.json: joints.hip.coefficients.bmi is not allowed: the keys of joints.hip.coefficients must be intercept, height_cm, weight_kg, n, distance_mm",
+                Box::new(|v| v["joints"]["hip"]["coefficients"]["bmi"] = json!(1.0)),
+            ),
+            (
+                "m.json: features[1] = \"height_cm\" is not allowed: each feature may be listed once",
+                Box::new(|v| v["features"][1] = json!("height_cm")),
+            ),
+            (
+                "m.json: rows = 0 is not allowed: a model is fitted on at least 1 row",
+                Box::new(|v| v["rows"] = json!(0)),
+            ),
+        ];
+        for (want, edit) in cases {
+            assert_eq!(refused(edit), want);
+        }
+        // Symmetric, variances ≥ 0 and correlations in [−1, 1], yet not a covariance matrix.
+        let e = refused(|v| {
+            let c = &mut v["joints"]["knee"]["centred_covariance"];
+            let (a, b) = (c[1][1].as_f64().unwrap(), c[2][2].as_f64().unwrap());
+            let r = 0.99 * (a * b).sqrt();
+            for (i, j, x) in [(1, 2, r), (2, 1, r), (1, 3, 0.0), (3, 1, 0.0)] {
+                c[i][j] = json!(x);
+            }
+            let (n, h) = (
+                c[3][3].as_f64().unwrap(),
+                (a * c[3][3].as_f64().unwrap()).sqrt(),
+            );
+            let w = (b * n).sqrt();
+            for (i, j, x) in [
+                (1, 3, 0.99 * h),
+                (3, 1, 0.99 * h),
+                (2, 3, -0.99 * w),
+                (3, 2, -0.99 * w),
+            ] {
+                c[i][j] = json!(x);
+            }
+        });
+        assert!(
+            e.starts_with("m.json: joints.knee.centred_covariance is not allowed: a covariance matrix must be positive semi-definite, and the smallest eigenvalue of its correlation matrix is -"),
+            "{e}"
+        );
+        // A type error names its place in the file.
+        let e = refused(|v| v["joints"]["hip"]["sigma_pct"] = json!("big"));
+        assert!(
+            e.starts_with("m.json: not a valid version 1 model: invalid type: string \"big\", expected f64 at line 1 column "),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn predictions_never_fall_below_the_residual_scatter() {
+        let m = ErrorModel::embedded();
+        for j in Joint::ALL {
+            for h in [100.0, 175.0, 230.0] {
+                let x = PatientFeatures {
+                    height_cm: h,
+                    weight_kg: 64.0,
+                    n: 7.0,
+                    distance_mm: 600.0,
+                };
+                assert!(m.predict(j, &x).sd_pct >= m.sigma_pct(j));
+            }
+        }
     }
 }
