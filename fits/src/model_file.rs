@@ -3,8 +3,9 @@
 //! A model file holds, per joint, the posterior mean and covariance of the coefficients (raw
 //! and centred at the cohort's feature means, the latter for accurate predictions), the
 //! residual σ and its degrees of freedom, the prior of every coefficient, the diagnostics, and
-//! for the whole file the feature names, the metric, the prior profile, the row counts and the
-//! input's SHA-256. The embedded default model is the fit of the article's cohort with the
+//! for the whole file the feature names, the metric, the prior profile, the row counts, the
+//! range of every feature over the cohort (so that a prediction can tell it extrapolates) and
+//! the input's SHA-256. The embedded default model is the fit of the article's cohort with the
 //! default settings (`data/paper_model.json`; a unit test checks it against a fresh fit).
 
 use std::collections::BTreeMap;
@@ -20,12 +21,14 @@ use crate::metrics::{EndRule, Metric};
 use crate::number::show;
 use crate::prior::{PriorKind, PriorTerm};
 use crate::regression::Posterior;
+use crate::stats::feature_column;
 use crate::student_t::two_sided_quantile;
 
 /// The `format` field of every model file.
 pub const MODEL_FORMAT: &str = "rehabplan-error-model";
 /// The schema version this crate writes and reads.
-pub const MODEL_VERSION: u64 = 1;
+/// Version 2 added `cohort_ranges`.
+pub const MODEL_VERSION: u64 = 2;
 /// The embedded default model: the fit of the article's cohort with the default settings.
 pub const EMBEDDED_MODEL_JSON: &str = include_str!("../data/paper_model.json");
 
@@ -132,6 +135,8 @@ struct ModelFile {
     rows: u64,
     rejected: u64,
     input: InputJson,
+    /// [min, max] of each feature over the rows fitted.
+    cohort_ranges: BTreeMap<String, [f64; 2]>,
     joints: JointsJson,
 }
 
@@ -153,6 +158,8 @@ pub struct ErrorModel {
     features: Vec<Feature>,
     metric: Metric,
     prior: PriorKind,
+    /// (min, max) of each feature over the cohort, in `features` order.
+    ranges: Vec<(f64, f64)>,
     joints: [JointModel; 2],
 }
 
@@ -223,8 +230,15 @@ fn joint_json(p: &Posterior) -> JointJson {
     }
 }
 
-/// What [`validate`] finds in a model file.
-type Validated = (Vec<Feature>, Metric, PriorKind, [JointModel; 2]);
+/// What [`validate`] finds in a model file: features, metric, prior, the features' cohort
+/// ranges and both joints.
+type Validated = (
+    Vec<Feature>,
+    Metric,
+    PriorKind,
+    Vec<(f64, f64)>,
+    [JointModel; 2],
+);
 
 /// Checks a model file's content and builds the model; the error names the field (as a path
 /// into the JSON: `joints.hip.sigma_pct`), its value and what is allowed.
@@ -278,6 +292,23 @@ fn validate(file: &ModelFile) -> std::result::Result<Validated, String> {
             "input.sha256 = {sha:?} is not allowed: must be 64 lowercase hexadecimal digits"
         ));
     }
+    let feature_names: Vec<String> = features.iter().map(|f| f.as_str().to_string()).collect();
+    let ranges = keyed(&file.cohort_ranges, "cohort_ranges", &feature_names)?
+        .into_iter()
+        .zip(&feature_names)
+        .map(|([lo, hi], name)| {
+            let path = format!("cohort_ranges.{name}");
+            let (lo, hi) = (number(&path, lo)?, number(&path, hi)?);
+            if lo > hi {
+                return Err(format!(
+                    "{path} = [{}, {}] is not allowed: the smallest value must not exceed the largest",
+                    show(lo),
+                    show(hi)
+                ));
+            }
+            Ok((lo, hi))
+        })
+        .collect::<std::result::Result<Vec<_>, String>>()?;
     let names = term_names(&features);
     let joints = [
         validate_joint(&file.joints.hip, "joints.hip", &features, &names, file.rows)?,
@@ -289,7 +320,7 @@ fn validate(file: &ModelFile) -> std::result::Result<Validated, String> {
             file.rows,
         )?,
     ];
-    Ok((features, metric, prior, joints))
+    Ok((features, metric, prior, ranges, joints))
 }
 
 /// `v` if it is finite and at most [`MAX_MODEL_MAGNITUDE`] in magnitude.
@@ -568,6 +599,17 @@ impl ErrorModel {
                 sha256: fit.sha256.clone(),
                 bytes: fit.bytes,
             },
+            cohort_ranges: o
+                .features
+                .iter()
+                .map(|&f| {
+                    let k = feature_column(f);
+                    (
+                        f.as_str().to_string(),
+                        [fit.moments.min[k], fit.moments.max[k]],
+                    )
+                })
+                .collect(),
             joints: JointsJson {
                 hip: joint_json(&fit.posteriors[0]),
                 knee: joint_json(&fit.posteriors[1]),
@@ -622,7 +664,7 @@ impl ErrorModel {
     }
 
     fn from_file(file: ModelFile, name: &str) -> Result<ErrorModel> {
-        let (features, metric, prior, joints) =
+        let (features, metric, prior, ranges, joints) =
             validate(&file).map_err(|reason| FitsError::ModelFile {
                 path: name.to_string(),
                 reason,
@@ -632,6 +674,7 @@ impl ErrorModel {
             features,
             metric,
             prior,
+            ranges,
             joints,
         })
     }
@@ -661,6 +704,13 @@ impl ErrorModel {
     /// The prior profile.
     pub fn prior(&self) -> PriorKind {
         self.prior
+    }
+
+    /// The smallest and largest value of feature `f` over the cohort the model was fitted on
+    /// (None if the model does not use it).
+    pub fn cohort_range(&self, f: Feature) -> Option<(f64, f64)> {
+        let i = self.features.iter().position(|&g| g == f)?;
+        Some(self.ranges[i])
     }
 
     /// Rows the model was fitted on.
@@ -803,11 +853,11 @@ mod tests {
             "m.json: not a rehabplan error model (expected \"format\": \"rehabplan-error-model\")"
         );
         let mut v = ErrorModel::embedded().to_value();
-        v["version"] = serde_json::json!(2);
+        v["version"] = serde_json::json!(1);
         let e = ErrorModel::from_json(&v.to_string(), "m.json").unwrap_err();
         assert_eq!(
             e.to_string(),
-            "m.json: model version 2 is not supported: this rehabplan reads version 1; refit with `rehabplan fit --out`"
+            "m.json: model version 1 is not supported: this rehabplan reads version 2; refit with `rehabplan fit --out`"
         );
         let mut v = ErrorModel::embedded().to_value();
         v["joints"]["knee"]
@@ -817,7 +867,7 @@ mod tests {
         let e = ErrorModel::from_json(&v.to_string(), "m.json").unwrap_err();
         assert!(
             e.to_string()
-                .starts_with("m.json: not a valid version 1 model: missing field `covariance`"),
+                .starts_with("m.json: not a valid version 2 model: missing field `covariance`"),
             "{e}"
         );
         let e = ErrorModel::from_json("{", "m.json").unwrap_err();
@@ -940,10 +990,23 @@ mod tests {
             e.starts_with("m.json: joints.knee.centred_covariance is not allowed: a covariance matrix must be positive semi-definite, and the smallest eigenvalue of its correlation matrix is -"),
             "{e}"
         );
+        // The cohort ranges: one per feature, smallest first.
+        let e = refused(|v| v["cohort_ranges"]["height_cm"] = json!([190.0, 167.0]));
+        assert_eq!(
+            e,
+            "m.json: cohort_ranges.height_cm = [190, 167] is not allowed: the smallest value must not exceed the largest"
+        );
+        let e = refused(|v| {
+            v["cohort_ranges"]
+                .as_object_mut()
+                .unwrap()
+                .remove("weight_kg");
+        });
+        assert_eq!(e, "m.json: cohort_ranges.weight_kg is missing");
         // A type error names its place in the file.
         let e = refused(|v| v["joints"]["hip"]["sigma_pct"] = json!("big"));
         assert!(
-            e.starts_with("m.json: not a valid version 1 model: invalid type: string \"big\", expected f64 at line 1 column "),
+            e.starts_with("m.json: not a valid version 2 model: invalid type: string \"big\", expected f64 at line 1 column "),
             "{e}"
         );
     }

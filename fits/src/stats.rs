@@ -35,6 +35,10 @@ pub struct Moments {
     pub mean: [f64; DIM],
     /// Co-moment matrix Σ (z − z̄)(z − z̄)ᵀ (symmetric, stored in full).
     pub comoment: [[f64; DIM]; DIM],
+    /// Smallest value of each column (+∞ with no rows).
+    pub min: [f64; DIM],
+    /// Largest value of each column (−∞ with no rows).
+    pub max: [f64; DIM],
 }
 
 impl Default for Moments {
@@ -43,6 +47,8 @@ impl Default for Moments {
             count: 0,
             mean: [0.0; DIM],
             comoment: [[0.0; DIM]; DIM],
+            min: [f64::INFINITY; DIM],
+            max: [f64::NEG_INFINITY; DIM],
         }
     }
 }
@@ -56,8 +62,10 @@ impl Moments {
         }
         let n = rows.len() as f64;
         for r in rows {
-            for (s, v) in m.mean.iter_mut().zip(r) {
-                *s += v;
+            for k in 0..DIM {
+                m.mean[k] += r[k];
+                m.min[k] = m.min[k].min(r[k]);
+                m.max[k] = m.max[k].max(r[k]);
             }
         }
         for s in &mut m.mean {
@@ -115,6 +123,10 @@ impl Moments {
                 self.comoment[a][b] += other.comoment[a][b] + delta[a] * delta[b] * w;
             }
         }
+        for k in 0..DIM {
+            self.min[k] = self.min[k].min(other.min[k]);
+            self.max[k] = self.max[k].max(other.max[k]);
+        }
         self.count += other.count;
     }
 
@@ -154,6 +166,8 @@ mod tests {
         assert!((m.mean[0] - 2.0).abs() < 1e-15);
         assert!((m.comoment[0][6] - 2.0).abs() < 1e-15);
         assert!((m.variance(3) - 1.0).abs() < 1e-15);
+        assert!(m.min.iter().all(|&v| v.to_bits() == 1.0f64.to_bits()));
+        assert!(m.max.iter().all(|&v| v.to_bits() == 3.0f64.to_bits()));
         assert_eq!(Moments::from_rows(&[]).count, 0);
     }
 
@@ -171,6 +185,9 @@ mod tests {
                 merged.merge(&Moments::from_rows(&rows[w[0]..w[1]]));
             }
             prop_assert_eq!(merged.count, whole.count);
+            // min and max merge exactly
+            prop_assert_eq!(merged.min.map(f64::to_bits), whole.min.map(f64::to_bits));
+            prop_assert_eq!(merged.max.map(f64::to_bits), whole.max.map(f64::to_bits));
             for a in 0..DIM {
                 prop_assert!((merged.mean[a] - whole.mean[a]).abs() <= 1e-12 * whole.mean[a].abs());
                 for b in 0..DIM {

@@ -3,6 +3,8 @@
 
 use rehabplan_model::smoothness::{CycleAnalysis, CLINICAL_N_CAP_DEG};
 
+use rehabplan_fits::{EffectSource, Feature, Joint, PatientFeatures};
+
 use crate::error::Result;
 use crate::plan::{plan_core, violations, PlanStatus};
 use crate::problem::{Evaluation, Problem};
@@ -21,9 +23,38 @@ pub struct Binding {
     pub explanation: String,
 }
 
-/// Cautions about a setting's numbers that a therapist should read with them.
-pub fn warnings(e: &Evaluation) -> Vec<String> {
+/// Cautions about a setting's numbers that a therapist should read with them: a patient
+/// outside the cohort the error model learnt from, a predicted error below 0.
+pub fn warnings(req: &PlanRequest, e: &Evaluation) -> Vec<String> {
     let mut out = Vec::new();
+    let model = &req.params.model;
+    let s = &req.subject;
+    let patient = PatientFeatures {
+        height_cm: s.height_m * 100.0,
+        weight_kg: s.weight_kg,
+        n: e.x[0],
+        distance_mm: e.x[1],
+    };
+    // only the features whose effect the data taught: the others are the prior's anyway
+    for (f, name, unit) in [
+        (Feature::HeightCm, "height", "cm"),
+        (Feature::WeightKg, "weight", "kg"),
+        (Feature::Bmi, "BMI", "kg/m2"),
+    ] {
+        let learnt = [Joint::Hip, Joint::Knee]
+            .iter()
+            .any(|&j| model.effect_source(j, f) == EffectSource::Data);
+        let (Some((lo, hi)), true) = (model.cohort_range(f), learnt) else {
+            continue;
+        };
+        let v = patient.value(f);
+        if v < lo || v > hi {
+            out.push(format!(
+                "{name} {v:.1} {unit} is outside the cohort's {lo:.1}-{hi:.1} {unit} ({} rows): the predicted errors extrapolate the fit",
+                model.rows()
+            ));
+        }
+    }
     for (joint, p) in ["hip", "knee"].iter().zip(&e.predicted) {
         if p.mean_pct < 0.0 {
             out.push(format!(
@@ -32,6 +63,13 @@ pub fn warnings(e: &Evaluation) -> Vec<String> {
             ));
         }
     }
+    out
+}
+
+/// Every caution about a plan: [`warnings`] at its setting and the planner's own.
+pub fn plan_warnings(req: &PlanRequest, p: &crate::Plan) -> Vec<String> {
+    let mut out = warnings(req, &p.evaluation);
+    out.extend(p.warnings.iter().cloned());
     out
 }
 

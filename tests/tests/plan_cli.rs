@@ -367,10 +367,7 @@ fn a_broken_model_file_is_one_line_of_bad_input_for_plan_and_batch() {
         ("empty.json", Some(String::new())),
         ("not_json.json", Some("height_cm,weight_kg\n".to_string())),
         ("cut.json", Some(good[..good.len() / 2].to_string())),
-        (
-            "version.json",
-            Some(good.replacen("\"version\": 1", "\"version\": 99", 1)),
-        ),
+        ("version.json", Some(with_version(good, 99))),
     ];
     for (name, text) in cases {
         let path = dir.path().join(name);
@@ -395,4 +392,76 @@ fn a_broken_model_file_is_one_line_of_bad_input_for_plan_and_batch() {
         assert!(line.contains(name), "{line}");
         assert!(!plans.exists());
     }
+}
+
+#[test]
+fn a_patient_outside_the_cohort_is_warned_that_the_errors_extrapolate() {
+    // the article's cohort spans 167-190 cm and 54-77 kg
+    let inside = run_json(&["plan", "--height-cm", "175", "--weight-kg", "65", "--json"]);
+    let warned = |doc: &serde_json::Value, what: &str| {
+        doc["warnings"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|w| w.as_str().unwrap().starts_with(what))
+    };
+    assert!(
+        !warned(&inside, "height") && !warned(&inside, "weight"),
+        "{inside}"
+    );
+    let short = run_json(&["plan", "--height-cm", "158", "--weight-kg", "60", "--json"]);
+    assert!(
+        warned(
+            &short,
+            "height 158.0 cm is outside the cohort's 167.0-190.0 cm (6 rows)"
+        ),
+        "{short}"
+    );
+    assert!(!warned(&short, "weight"), "{short}");
+    // batch carries the same warnings in its last column
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("p.csv");
+    std::fs::write(&input, "patient,height_cm,weight_kg\nX,192,90\n").unwrap();
+    let out = dir.path().join("plans.csv");
+    let res = run(&[
+        "batch",
+        input.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        res.status.success(),
+        "{}",
+        String::from_utf8_lossy(&res.stderr)
+    );
+    let mut r = csv_rows(&out);
+    let row = r.pop().unwrap();
+    let w = &row["warnings"];
+    assert!(
+        w.contains("height 192.0 cm is outside") && w.contains("weight 90.0 kg is outside"),
+        "{w}"
+    );
+}
+
+/// A model file's text with another version number.
+fn with_version(text: &str, version: u64) -> String {
+    let mut v: serde_json::Value = serde_json::from_str(text).unwrap();
+    v["version"] = serde_json::json!(version);
+    v.to_string()
+}
+
+/// The rows of a CSV file as column → cell maps.
+fn csv_rows(path: &std::path::Path) -> Vec<std::collections::HashMap<String, String>> {
+    let mut r = csv::Reader::from_path(path).unwrap();
+    let header = r.headers().unwrap().clone();
+    r.records()
+        .map(|rec| {
+            let rec = rec.unwrap();
+            header
+                .iter()
+                .zip(rec.iter())
+                .map(|(h, c)| (h.to_string(), c.to_string()))
+                .collect()
+        })
+        .collect()
 }

@@ -15,6 +15,7 @@ use clap::Args;
 use rayon::prelude::*;
 use rehabplan_fits::stream::{Batch, SplitError, Splitter};
 use rehabplan_fits::ErrorModel;
+use rehabplan_planner::explain::plan_warnings;
 use rehabplan_planner::{plan, Plan, PlanStatus};
 
 use super::args::PlanFields;
@@ -65,7 +66,7 @@ const NUMERIC: [&str; 18] = [
 ];
 
 /// Output columns of the plans file.
-const OUT_COLUMNS: [&str; 19] = [
+const OUT_COLUMNS: [&str; 20] = [
     "patient",
     "status",
     "n",
@@ -85,6 +86,7 @@ const OUT_COLUMNS: [&str; 19] = [
     "ankle_max_deg",
     "binding",
     "reason",
+    "warnings",
 ];
 
 /// A usable row of the patients file.
@@ -295,7 +297,7 @@ fn read_piece(
 }
 
 /// One plans-file record for a plan.
-fn plan_record(id: &str, p: &Plan) -> Vec<String> {
+fn plan_record(id: &str, p: &Plan, cautions: &[String]) -> Vec<String> {
     let e = &p.evaluation;
     let [h, k] = e.predicted;
     let num = |v: f64| format!("{v:.6}");
@@ -337,6 +339,7 @@ fn plan_record(id: &str, p: &Plan) -> Vec<String> {
             .collect::<Vec<_>>()
             .join("; "),
     });
+    r.push(cautions.join("; "));
     r
 }
 
@@ -403,24 +406,25 @@ pub fn run(a: &BatchArgs, out: &mut String) -> anyhow::Result<ExitCode> {
     while let Some(batch) = split.next_batch().map_err(split_error)? {
         let (rows, mut bad) = read_batch(&batch, &header);
         split.recycle(batch);
-        let results: Vec<Result<Plan, String>> = rows
+        let results: Vec<Result<(Plan, Vec<String>), String>> = rows
             .par_iter()
             .map(|row| {
-                row.fields
-                    .request(model.clone())
-                    .map_err(|e| format!("line {}: {e}", row.line))
-                    .and_then(|req| plan(&req).map_err(|e| format!("line {}: {e}", row.line)))
+                let at = |e: &dyn std::fmt::Display| format!("line {}: {e}", row.line);
+                let req = row.fields.request(model.clone()).map_err(|e| at(&e))?;
+                let p = plan(&req).map_err(|e| at(&e))?;
+                let cautions = plan_warnings(&req, &p);
+                Ok((p, cautions))
             })
             .collect();
         for (row, r) in rows.into_iter().zip(results) {
             match r {
-                Ok(p) => {
+                Ok((p, cautions)) => {
                     counts[match p.status {
                         PlanStatus::Solved => 0,
                         PlanStatus::Infeasible { .. } => 1,
                         PlanStatus::NotConverged => 2,
                     }] += 1;
-                    plans.write(plan_record(&row.id, &p))?;
+                    plans.write(plan_record(&row.id, &p, &cautions))?;
                 }
                 Err(reason) => bad.push((row.line, reason, row.raw)),
             }

@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use clap::Args;
 use rehabplan_fits::Joint;
-use rehabplan_planner::explain::{describe as limit_words, warnings};
+use rehabplan_planner::explain::{describe as limit_words, plan_warnings, warnings};
 use rehabplan_planner::plan::bounds_of;
 use rehabplan_planner::problem::{Evaluation, Problem};
 use rehabplan_planner::{evaluate, plan, Plan, PlanRequest, PlanStatus};
@@ -103,7 +103,7 @@ pub fn metrics_json(req: &PlanRequest, e: &Evaluation) -> serde_json::Map<String
         "device".into(),
         device_json(&req.device.at_distance(e.x[1] / 1000.0)),
     );
-    m.insert("warnings".into(), json!(warnings(e)));
+    m.insert("warnings".into(), json!(warnings(req, e)));
     m
 }
 
@@ -136,9 +136,7 @@ fn plan_json(req: &PlanRequest, p: &Plan) -> Value {
         );
     }
     m.insert("violations".into(), violations_json(&p.violations));
-    let mut all_warnings = warnings(&p.evaluation);
-    all_warnings.extend(p.warnings.iter().cloned());
-    m.insert("warnings".into(), json!(all_warnings));
+    m.insert("warnings".into(), json!(plan_warnings(req, p)));
     m.insert("iterations".into(), json!(p.iterations));
     m.insert("solve_us".into(), json!(p.solve_us as u64));
     Value::Object(m)
@@ -250,7 +248,7 @@ fn print_setting(out: &mut String, req: &PlanRequest, e: &Evaluation) {
             c.limit
         );
     }
-    for w in warnings(e) {
+    for w in warnings(req, e) {
         say!(out, "note     {w}");
     }
     let problem = Problem::new(req);
