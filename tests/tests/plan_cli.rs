@@ -465,3 +465,30 @@ fn csv_rows(path: &std::path::Path) -> Vec<std::collections::HashMap<String, Str
         })
         .collect()
 }
+
+#[test]
+fn outputs_spelled_two_ways_are_one_file_and_stale_rejects_go_with_force() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("p.csv");
+    std::fs::write(&input, "patient,height_cm,weight_kg\nA,180,78\nB,x,60\n").unwrap();
+    let out = dir.path().join("x.csv");
+    let same = dir.path().join(".").join("x.csv");
+    let (i, o, s) = (
+        input.to_str().unwrap(),
+        out.to_str().unwrap(),
+        same.to_str().unwrap(),
+    );
+    let line = run_error(&["batch", i, "--out", o, "--rejects", s], 2);
+    assert!(line.contains("is the plans file"), "{line}");
+    assert!(!out.exists());
+    let line = run_error(&["fit", "--out", o, "--svg", s], 2);
+    assert!(line.contains("is also the --out file"), "{line}");
+    assert!(!out.exists());
+    // a run with a reject, then a clean one with --force: the old rejects must not stay
+    assert!(run(&["batch", i, "--out", o]).status.success());
+    let rejects = dir.path().join("x.rejects.csv");
+    assert!(rejects.exists());
+    std::fs::write(&input, "patient,height_cm,weight_kg\nA,180,78\n").unwrap();
+    assert!(run(&["batch", i, "--out", o, "--force"]).status.success());
+    assert!(!rejects.exists());
+}

@@ -8,7 +8,7 @@
 //! Rows that cannot be used go to the rejects file with the reason.
 
 use std::io::IsTerminal;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Args;
@@ -19,7 +19,7 @@ use rehabplan_planner::explain::plan_warnings;
 use rehabplan_planner::{plan, Plan, PlanStatus};
 
 use super::args::PlanFields;
-use super::output::{check_new_output, PendingCsv};
+use super::output::{check_new_output, remove_stale, same_file, PendingCsv};
 use super::BadInput;
 
 /// Flags of `rehabplan batch`.
@@ -343,13 +343,6 @@ fn plan_record(id: &str, p: &Plan, cautions: &[String]) -> Vec<String> {
     r
 }
 
-fn same_file(a: &Path, b: &Path) -> bool {
-    match (a.canonicalize(), b.canonicalize()) {
-        (Ok(x), Ok(y)) => x == y,
-        _ => false,
-    }
-}
-
 /// Runs `batch`.
 pub fn run(a: &BatchArgs, out: &mut String) -> anyhow::Result<ExitCode> {
     let rejects_path = a.rejects.clone().unwrap_or_else(|| {
@@ -360,7 +353,7 @@ pub fn run(a: &BatchArgs, out: &mut String) -> anyhow::Result<ExitCode> {
             .unwrap_or_default();
         a.out.with_file_name(format!("{stem}.rejects.csv"))
     });
-    if a.out == rejects_path || same_file(&a.out, &rejects_path) {
+    if same_file(&a.out, &rejects_path) {
         return Err(BadInput(format!(
             "rejects = {} is the plans file: choose another path",
             rejects_path.display()
@@ -451,8 +444,10 @@ pub fn run(a: &BatchArgs, out: &mut String) -> anyhow::Result<ExitCode> {
     bar.finish_and_clear();
     plans.commit()?;
     let rejected = counts[3];
-    if let Some(w) = rejects {
-        w.commit()?;
+    match rejects {
+        Some(w) => w.commit()?,
+        // --force replaced the plans: a rejects file of an earlier run would now mislead
+        None => remove_stale(&rejects_path, a.force)?,
     }
     let total = counts.iter().sum::<usize>();
     if a.json {

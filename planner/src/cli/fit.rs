@@ -14,7 +14,7 @@ use rehabplan_fits::{
 };
 use serde_json::{json, Value};
 
-use super::output::{check_new_output, temp_beside, write_atomic};
+use super::output::{check_new_output, remove_stale, same_file, temp_beside, write_atomic};
 use super::plots::draw_fit;
 use super::BadInput;
 
@@ -79,13 +79,6 @@ fn bad(e: FitsError) -> anyhow::Error {
     }
 }
 
-fn same_file(a: &Path, b: &Path) -> bool {
-    match (a.canonicalize(), b.canonicalize()) {
-        (Ok(x), Ok(y)) => x == y,
-        _ => false,
-    }
-}
-
 impl FitRequest {
     fn from_args(a: &FitArgs) -> anyhow::Result<FitRequest> {
         let options = FitOptions {
@@ -126,7 +119,10 @@ impl FitRequest {
         let outputs = [("out", &a.out), ("rejects", &rejects), ("svg", &a.svg)];
         for (i, (flag, path)) in outputs.iter().enumerate() {
             let Some(path) = path else { continue };
-            if let Some((other, _)) = outputs[..i].iter().find(|(_, p)| p.as_ref() == Some(path)) {
+            let earlier = outputs[..i]
+                .iter()
+                .find(|(_, p)| p.as_ref().is_some_and(|p| same_file(p, path)));
+            if let Some((other, _)) = earlier {
                 return Err(BadInput(format!(
                     "{flag} = {} is also the --{other} file: choose another path",
                     path.display()
@@ -314,6 +310,9 @@ pub fn run(a: &FitArgs, out: &mut String) -> anyhow::Result<ExitCode> {
         }
     };
     let rejects_file = observer.finish()?;
+    if let (None, Some(path)) = (&rejects_file, &req.rejects) {
+        remove_stale(path, a.force)?;
+    }
     let model = ErrorModel::from_fit(&fit);
     if let Some(path) = &req.out {
         write_atomic(path, model.to_json().as_bytes())?;

@@ -34,14 +34,17 @@ pub fn level_segments(xs: &[f64], ys: &[f64], f: &[Vec<f64>], level: f64) -> Vec
             match hits.as_slice() {
                 [(_, a), (_, b)] => out.push([*a, *b]),
                 [(k0, a), (_, b), (_, c2), (_, d)] => {
-                    // a saddle: pair the crossings so that the centre's side stays connected
+                    // a saddle: crossings on edges 0-1, 1-2, 2-3, 3-0. If the centre is on the
+                    // side of corners 0 and 2, they connect through it and corners 1 and 3 are
+                    // cut off alone (segments around them); otherwise the reverse.
+                    debug_assert_eq!(*k0, 0);
                     let centre = v.iter().sum::<f64>() / 4.0;
-                    if (centre > 0.0) == (v[*k0] > 0.0) {
-                        out.push([*a, *d]);
-                        out.push([*b, *c2]);
-                    } else {
+                    if (centre > 0.0) == (v[0] > 0.0) {
                         out.push([*a, *b]);
                         out.push([*c2, *d]);
+                    } else {
+                        out.push([*a, *d]);
+                        out.push([*b, *c2]);
                     }
                 }
                 _ => {}
@@ -67,6 +70,41 @@ mod tests {
         for p in segs.iter().flatten() {
             let r = (p.0 * p.0 + p.1 * p.1).sqrt();
             assert!((r - 1.0).abs() < 0.01, "point at radius {r}");
+        }
+    }
+
+    /// f = (x − ½)(y − ½) + c on the unit square: corners 0 and 2 are positive (+¼ + c), 1 and 3
+    /// negative (−¼ + c), the centre is c. Level 0 with c > 0 joins corners 0 and 2, so the
+    /// segments cut off corners 1 and 3; with c < 0 they cut off corners 0 and 2.
+    #[test]
+    fn a_saddle_is_split_by_the_side_of_its_centre() {
+        let xs = [0.0, 1.0];
+        for (c, cut_off) in [
+            (0.05, [(1.0, 0.0), (0.0, 1.0)]),
+            (-0.05, [(0.0, 0.0), (1.0, 1.0)]),
+        ] {
+            let f: Vec<Vec<f64>> = xs
+                .iter()
+                .map(|x| xs.iter().map(|y| (x - 0.5) * (y - 0.5) + c).collect())
+                .collect();
+            let segs = level_segments(&xs, &xs, &f, 0.0);
+            assert_eq!(segs.len(), 2);
+            // each segment's two ends lie on the two edges that meet at one cut-off corner
+            for corner in cut_off {
+                let near = |p: &(f64, f64)| {
+                    (p.0 - corner.0).abs() < 1e-12 || (p.1 - corner.1).abs() < 1e-12
+                };
+                assert!(
+                    segs.iter().any(|s| {
+                        let on_x = |p: &(f64, f64)| (p.0 - corner.0).abs() < 1e-12;
+                        let on_y = |p: &(f64, f64)| (p.1 - corner.1).abs() < 1e-12;
+                        near(&s[0])
+                            && near(&s[1])
+                            && (on_x(&s[0]) != on_x(&s[1]) || on_y(&s[0]) != on_y(&s[1]))
+                    }),
+                    "c = {c}: no segment around corner {corner:?} in {segs:?}"
+                );
+            }
         }
     }
 
