@@ -203,12 +203,18 @@ fn reproduce_lists_the_article_checks() {
             assert!(!c[key].as_str().unwrap().is_empty(), "{key} empty in {c}");
         }
     }
-    let agree = checks.iter().filter(|c| c["agrees"] == true).count();
-    assert_eq!(doc["agree"].as_u64().unwrap() as usize, agree);
-    assert_eq!(
-        doc["differ"].as_u64().unwrap() as usize,
-        checks.len() - agree
-    );
+    // the summary counts every row once, by its verdict
+    let summary = doc["summary"].as_object().unwrap();
+    let mut total = 0;
+    for (verdict, n) in summary {
+        let rows = checks
+            .iter()
+            .filter(|c| c["verdict"] == verdict.as_str())
+            .count();
+        assert_eq!(n.as_u64().unwrap() as usize, rows, "{verdict}");
+        total += rows;
+    }
+    assert_eq!(total, checks.len());
     let find = |claim: &str| {
         checks
             .iter()
@@ -233,10 +239,16 @@ fn reproduce_lists_the_article_checks() {
             "no {section} row"
         );
     }
-    assert_eq!(find("hip range at n = 10")["agrees"], true);
-    assert_eq!(find("hip errors")["agrees"], true);
+    // the prescribed hip and the prior's restatement of Fig. 16 are no evidence either way
+    assert_eq!(find("hip range at n = 10")["verdict"], "by construction");
+    assert_eq!(
+        find("hip error change when the seat moves")["verdict"],
+        "by construction"
+    );
+    assert_eq!(find("hip error vs BMI")["verdict"], "no claim");
+    assert_eq!(find("hip errors")["verdict"], "agrees");
     let knee = find("knee errors");
-    assert_eq!(knee["agrees"], false);
+    assert_eq!(knee["verdict"], "differs");
     assert!(knee["model"]
         .as_str()
         .unwrap()
@@ -248,6 +260,17 @@ fn reproduce_lists_the_article_checks() {
         .as_str()
         .unwrap()
         .starts_with("every limit holds for n = "));
+    // Fig. 7 names the amplitudes its velocities belong to: the first n whose loop closes
+    let fig7 = find("the hip's angular velocity");
+    // (on the reference setup the loop opens below n = 2)
+    assert!(smooth["difference"]
+        .as_str()
+        .unwrap()
+        .contains("n = 1-1.5: the loop does not close"));
+    assert!(
+        fig7["model"].as_str().unwrap().contains("for n = 2 -> 12"),
+        "{fig7}"
+    );
     // the Fig. 16 effect comes from the prior, and the row says so
     let hip16 = find("hip error change when the seat moves 50 mm");
     assert!(hip16["model"].as_str().unwrap().contains("from the prior"));

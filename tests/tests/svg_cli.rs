@@ -5,9 +5,19 @@ use std::path::Path;
 
 use rehabplan_tests::{run, run_error};
 
-/// The parsed file's texts and its element counts by name.
+/// A `<text>`: its content, position and anchor.
+struct Label {
+    text: String,
+    x: f64,
+    y: f64,
+    anchor: String,
+}
+
+/// The parsed file's texts, its `<line>`s (stroke, width, ends) and its element counts by name.
 struct Figure {
     texts: Vec<String>,
+    labels: Vec<Label>,
+    lines: Vec<(String, String, [f64; 4])>,
     counts: std::collections::HashMap<String, usize>,
 }
 
@@ -20,16 +30,41 @@ impl Figure {
         assert_eq!(root.tag_name().name(), "svg");
         assert!(root.attribute("width").is_some() && root.attribute("height").is_some());
         let mut counts = std::collections::HashMap::new();
-        let mut texts = Vec::new();
+        let (mut texts, mut labels, mut lines) = (Vec::new(), Vec::new(), Vec::new());
+        let num = |n: &roxmltree::Node, a: &str| {
+            n.attribute(a)
+                .and_then(|v| v.parse().ok())
+                .unwrap_or(f64::NAN)
+        };
         for node in doc.descendants().filter(|n| n.is_element()) {
             *counts
                 .entry(node.tag_name().name().to_string())
                 .or_insert(0) += 1;
-            if node.tag_name().name() == "text" {
-                texts.push(node.text().unwrap_or("").trim().to_string());
+            match node.tag_name().name() {
+                "text" => {
+                    let text = node.text().unwrap_or("").trim().to_string();
+                    texts.push(text.clone());
+                    labels.push(Label {
+                        text,
+                        x: num(&node, "x"),
+                        y: num(&node, "y"),
+                        anchor: node.attribute("text-anchor").unwrap_or("").to_string(),
+                    });
+                }
+                "line" => lines.push((
+                    node.attribute("stroke").unwrap_or("").to_string(),
+                    node.attribute("stroke-width").unwrap_or("").to_string(),
+                    ["x1", "y1", "x2", "y2"].map(|a| num(&node, a)),
+                )),
+                _ => {}
             }
         }
-        Figure { texts, counts }
+        Figure {
+            texts,
+            labels,
+            lines,
+            counts,
+        }
     }
 
     /// How many texts equal `label` exactly.
@@ -39,6 +74,32 @@ impl Figure {
 
     fn has_prefix(&self, prefix: &str) -> bool {
         self.texts.iter().any(|t| t.starts_with(prefix))
+    }
+
+    /// The linear map pixel → value of an axis from its numeric tick labels: the x axis's are
+    /// centred below it, the y axis's end left of it.
+    fn axis(&self, anchor: &str) -> (f64, f64) {
+        let ticks: Vec<(f64, f64)> = self
+            .labels
+            .iter()
+            .filter(|l| l.anchor == anchor)
+            .filter_map(|l| {
+                let v: f64 = l.text.parse().ok()?;
+                Some((if anchor == "middle" { l.x } else { l.y }, v))
+            })
+            .collect();
+        assert!(ticks.len() >= 3, "too few {anchor} ticks: {ticks:?}");
+        let (p0, v0) = ticks[0];
+        let (p1, v1) = ticks[ticks.len() - 1];
+        let slope = (v1 - v0) / (p1 - p0);
+        // every tick on the same line: the axis is linear
+        for (p, v) in &ticks {
+            assert!(
+                (v0 + slope * (p - p0) - v).abs() <= slope.abs() * 1.5,
+                "tick {v} at {p}"
+            );
+        }
+        (v0 - slope * p0, slope)
     }
 
     fn elements(&self, name: &str) -> usize {
@@ -87,6 +148,16 @@ fn simulate_draws_angles_rates_accelerations_and_eight_poses() {
     assert_eq!(poses[0], "t = 0.00 s");
     assert_eq!(poses[7], "t = 4.38 s");
     assert_eq!(fig.count("pedal circle"), 1);
+    assert_eq!(fig.count("t [s]"), 3);
+    for axis in [
+        "angle [deg]",
+        "velocity [deg/s]",
+        "acceleration [deg/s²]",
+        "x from the hip [mm]",
+        "y [mm]",
+    ] {
+        assert_eq!(fig.count(axis), 1, "{axis}");
+    }
     // 9 joint lines, 8 linkage chains and the pedal circle, plus the legend's own samples
     assert!(fig.elements("polyline") >= 18, "{:?}", fig.counts);
 }
@@ -102,6 +173,7 @@ fn plan_draws_the_region_contours_limits_and_the_plan() {
         "158",
         "--weight-kg",
         "60",
+        "--json",
         "--svg",
         path.to_str().unwrap(),
     ]);
@@ -111,7 +183,33 @@ fn plan_draws_the_region_contours_limits_and_the_plan() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+    let plan: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let fig = Figure::read(&path);
+    assert_eq!(fig.count("man-machine distance d [mm]"), 1);
+    assert_eq!(fig.count("hip swing amplitude n [deg]"), 1);
+    // the plan's cross sits where the axes put the plan: d across, n up
+    let cross: Vec<&[f64; 4]> = fig
+        .lines
+        .iter()
+        .filter(|(stroke, width, _)| stroke == "#000000" && width == "3")
+        .map(|(_, _, l)| l)
+        .collect();
+    assert_eq!(cross.len(), 2, "{cross:?}");
+    let centre = |i: usize| cross.iter().map(|l| l[i] + l[i + 2]).sum::<f64>() / 4.0;
+    let ((d0, dd), (n0, dn)) = (fig.axis("middle"), fig.axis("end"));
+    let (d, n) = (d0 + dd * centre(0), n0 + dn * centre(1));
+    let (want_d, want_n) = (
+        plan["distance_mm"].as_f64().unwrap(),
+        plan["n"].as_f64().unwrap(),
+    );
+    assert!(
+        (d - want_d).abs() <= 2.0 * dd.abs(),
+        "cross at d = {d}, plan {want_d}"
+    );
+    assert!(
+        (n - want_n).abs() <= 2.0 * dn.abs(),
+        "cross at n = {n}, plan {want_n}"
+    );
     assert_eq!(fig.count("feasible (darker: lower objective)"), 1);
     assert_eq!(fig.count("infeasible (a limit broken or the loop open)"), 1);
     assert_eq!(fig.count("objective contours"), 1);
@@ -133,6 +231,12 @@ fn fit_draws_six_panels_with_points_line_and_band() {
         }
     }
     assert_eq!(fig.count("subjects (6)"), 6);
+    for axis in ["height [cm]", "weight [kg]", "BMI [kg/m²]"] {
+        assert_eq!(fig.count(axis), 2, "{axis}");
+    }
+    for axis in ["hip error [%]", "knee error [%]"] {
+        assert_eq!(fig.count(axis), 3, "{axis}");
+    }
     assert_eq!(fig.count("95 % band of the line"), 6);
     assert_eq!(
         fig.texts.iter().filter(|t| t.starts_with("fit ")).count(),

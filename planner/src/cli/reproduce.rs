@@ -5,13 +5,15 @@
 use std::process::ExitCode;
 
 use clap::Args;
+use rehabplan_fits::metrics::disagrees;
 use rehabplan_fits::{
-    fit_paper_cohort, CohortFit, ErrorModel, Feature, FitOptions, Joint, PatientFeatures,
+    fit_paper_cohort, CohortFit, EffectSource, ErrorModel, Feature, FitOptions, Joint,
+    PatientFeatures,
 };
 use rehabplan_model::calibration::{calibrate, CalibrationSettings, RangeTarget};
 use rehabplan_model::dynamics::{com_motion, DynamicModel};
 use rehabplan_model::kinematics::{ANKLE, HIP, KNEE};
-use rehabplan_model::smoothness::{analyse, CycleAnalysis, SmoothnessLimits};
+use rehabplan_model::smoothness::{analyse, CycleAnalysis, SmoothnessLimits, CLINICAL_N_CAP_DEG};
 use rehabplan_model::workspace::{workspace, JointRanges};
 use rehabplan_model::{CycleParams, Device, DeviceParams, Subject, SubjectParams};
 use serde::Deserialize;
@@ -54,6 +56,7 @@ struct Fig6 {
 struct Fig7 {
     section: String,
     claim: String,
+    trend: String,
 }
 
 #[derive(Debug, Deserialize)]
@@ -107,9 +110,45 @@ struct Fig16 {
 /// (the article's setup is not stated well enough to expect more).
 const FIGURE_TOLERANCE: f64 = 0.10;
 
+/// A predicted effect restates the article's within this [%-points] (it is printed to 0.1).
+const EFFECT_TOLERANCE_PCT: f64 = 0.05;
+
 /// Simulated range ends agree within this [deg] (the article prints two decimals; the model's
 /// knee and ankle come from a 3-parameter calibration to 4 ends, so they cannot all be exact).
 const RANGE_TOLERANCE_DEG: f64 = 0.5;
+
+/// How a claim and the model's number compare.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Verdict {
+    /// The model reproduces the claim.
+    Agrees,
+    /// It does not.
+    Differs,
+    /// The number is the model's input (or a prior taken from the article): it cannot differ,
+    /// so it is no evidence either way.
+    ByConstruction,
+    /// The article makes no checkable claim; the model's number is shown for completeness.
+    NoClaim,
+}
+
+impl Verdict {
+    fn of(agrees: bool) -> Verdict {
+        if agrees {
+            Verdict::Agrees
+        } else {
+            Verdict::Differs
+        }
+    }
+
+    fn as_str(self) -> &'static str {
+        match self {
+            Verdict::Agrees => "agrees",
+            Verdict::Differs => "differs",
+            Verdict::ByConstruction => "by construction",
+            Verdict::NoClaim => "no claim",
+        }
+    }
+}
 
 /// One claim of the article next to the model's number.
 struct Row {
@@ -118,7 +157,7 @@ struct Row {
     article: String,
     model: String,
     difference: String,
-    agrees: bool,
+    verdict: Verdict,
     reason: String,
 }
 
@@ -178,9 +217,11 @@ fn fig6(c: &Fig6) -> anyhow::Result<Vec<Row>> {
             "hip",
             HIP,
             c.hip_deg,
-            "the hip is the prescribed input 90 ± n·sin(2πt/T), sampled at the article's 50 steps: \
-             exact by construction"
-                .to_string(),
+            format!(
+                "the hip is the prescribed input 90 ± n·sin(2πt/T), sampled at the article's {} \
+                 steps: exact by construction",
+                c.steps
+            ),
         ),
         (
             "knee",
@@ -216,7 +257,13 @@ fn fig6(c: &Fig6) -> anyhow::Result<Vec<Row>> {
             article: range(want),
             model: range(got),
             difference: format!("{:+.2} / {:+.2}", diff.0, diff.1),
-            agrees: diff.0.abs() <= RANGE_TOLERANCE_DEG && diff.1.abs() <= RANGE_TOLERANCE_DEG,
+            verdict: if i == HIP {
+                Verdict::ByConstruction
+            } else {
+                Verdict::of(
+                    diff.0.abs() <= RANGE_TOLERANCE_DEG && diff.1.abs() <= RANGE_TOLERANCE_DEG,
+                )
+            },
             reason,
         });
     }
@@ -234,7 +281,7 @@ fn table_v(fit: &CohortFit) -> Vec<Row> {
                 .collect();
             let off: Vec<String> = stated
                 .iter()
-                .filter(|(_, st, got)| (st - got).abs() > 0.005)
+                .filter(|(_, st, got)| disagrees(*st, *got))
                 .map(|(s, st, got)| format!("subject {s}: {got:.2} vs {st:.2}"))
                 .collect();
             let worst = stated
@@ -261,7 +308,7 @@ fn table_v(fit: &CohortFit) -> Vec<Row> {
                     )
                 },
                 difference: format!("largest {worst:+.2} points"),
-                agrees: off.is_empty(),
+                verdict: Verdict::of(off.is_empty()),
                 reason: if off.is_empty() {
                     "the article's metric, recovered from its own tables (DESIGN §5)".to_string()
                 } else {
@@ -298,7 +345,7 @@ fn trends(fit: &CohortFit, c: &Trends) -> Vec<Row> {
             );
             let ci_spans_zero = u.ci95.is_some_and(|(lo, hi)| lo < 0.0 && hi > 0.0);
             let ours = if slope < 0.0 { "falls" } else { "rises" };
-            let (article, agrees, reason) = match claim {
+            let (article, verdict, reason) = match claim {
                 Some(want) => {
                     let agrees = want == ours;
                     let reason = match (agrees, ci_spans_zero) {
@@ -309,12 +356,20 @@ fn trends(fit: &CohortFit, c: &Trends) -> Vec<Row> {
                         ),
                         (false, _) => "opposite direction".to_string(),
                     };
-                    (want.clone(), agrees, reason)
+                    (want.clone(), Verdict::of(agrees), reason)
                 }
                 None => (
                     "no direction claimed (\"different under the same BMI\")".to_string(),
-                    true,
-                    "reported for completeness: BMI explains little of either error".to_string(),
+                    Verdict::NoClaim,
+                    format!(
+                        "shown for completeness: BMI explains {:.0} % of the variance{}",
+                        100.0 * r2,
+                        if ci_spans_zero {
+                            ", and the slope's 95 % interval includes 0"
+                        } else {
+                            ""
+                        }
+                    ),
                 ),
             };
             rows.push(Row {
@@ -327,7 +382,7 @@ fn trends(fit: &CohortFit, c: &Trends) -> Vec<Row> {
                 } else {
                     "-".to_string()
                 },
-                agrees,
+                verdict,
                 reason,
             });
         }
@@ -363,38 +418,42 @@ fn sweep(c7: &Fig7, c8: &Fig8, c9: &Fig9, period_s: f64) -> anyhow::Result<Vec<R
         .filter_map(|(n, a)| a.as_ref().map(|a| (*n, a.peaks.joint_vel_dps[0])))
         .collect();
     let rising = hip.windows(2).all(|w| w[1].1 > w[0].1);
+    let (first, last) = (
+        hip.first().copied().unwrap_or((f64::NAN, f64::NAN)),
+        hip.last().copied().unwrap_or((f64::NAN, f64::NAN)),
+    );
     rows.push(Row {
         section: c7.section.clone(),
         claim: c7.claim.clone(),
-        article: "increase with n".to_string(),
+        article: c7.trend.clone(),
         model: format!(
-            "hip peak velocity {:.1} -> {:.1} deg/s for n = {} -> {}",
-            hip.first().map_or(f64::NAN, |p| p.1),
-            hip.last().map_or(f64::NAN, |p| p.1),
-            ns[0],
-            ns[ns.len() - 1]
+            "hip peak velocity {:.1} -> {:.1} deg/s for n = {} -> {} (where the loop closes)",
+            first.1, last.1, first.0, last.0
         ),
         difference: if rising {
             "none".to_string()
         } else {
             "not monotonic".to_string()
         },
-        agrees: rising,
-        reason:
-            "the hip is prescribed: its peak velocity is 2πn/T and its peak acceleration n(2π/T)², \
-                 so this holds by construction"
-                .to_string(),
+        verdict: if rising {
+            Verdict::ByConstruction
+        } else {
+            Verdict::Differs
+        },
+        reason: "the hip is prescribed: its peak velocity is 2πn/T and its peak acceleration \
+                 n(2π/T)², so this holds by construction"
+            .to_string(),
     });
 
     // Fig. 8: the knee's peak angular acceleration at three n
-    let knee: Vec<f64> = c8
+    let at_n: Vec<CycleAnalysis> = c8
         .n_deg
         .iter()
-        .map(|&n| cycle_at(&model, n, period_s).map(|a| a.peaks.joint_acc_dps2[1]))
+        .map(|&n| cycle_at(&model, n, period_s))
         .collect::<anyhow::Result<_>>()?;
-    let article_shape =
-        c8.knee_acc_dps2[1] > c8.knee_acc_dps2[0] && c8.knee_acc_dps2[2] < c8.knee_acc_dps2[1];
-    let ours_shape = knee[1] > knee[0] && knee[2] < knee[1];
+    let knee = [0, 1, 2].map(|k| at_n[k].peaks.joint_acc_dps2[1]);
+    let margin = [0, 1, 2].map(|k| at_n[k].peaks.singularity_margin_deg);
+    let (theirs, ours) = (shape(c8.knee_acc_dps2), shape(knee));
     rows.push(Row {
         section: c8.section.clone(),
         claim: format!(
@@ -406,12 +465,20 @@ fn sweep(c7: &Fig7, c8: &Fig8, c9: &Fig9, period_s: f64) -> anyhow::Result<Vec<R
             c8.knee_acc_dps2[0], c8.knee_acc_dps2[1], c8.knee_acc_dps2[2]
         ),
         model: format!("{:.1} -> {:.1} -> {:.1}", knee[0], knee[1], knee[2]),
-        difference: ratios([knee[0], knee[1], knee[2]], c8.knee_acc_dps2),
-        agrees: article_shape == ours_shape,
-        reason:
-            "the model's knee acceleration falls steadily with n: larger swings keep the ankle \
-                 farther from its singular pose; the article's rise to n = 9 is not reproduced"
-                .to_string(),
+        difference: ratios(knee, c8.knee_acc_dps2),
+        verdict: Verdict::of(theirs == ours),
+        reason: format!(
+            "the article's peak {theirs}, the model's {ours}; the model's ankle stays {:.1} -> \
+             {:.1} -> {:.1} deg from its singular pose{}",
+            margin[0],
+            margin[1],
+            margin[2],
+            if ours == "falls steadily" && margin[2] > margin[0] {
+                " (a larger margin, a smoother knee)"
+            } else {
+                ""
+            }
+        ),
     });
 
     // Fig. 9: the segments' peaks at n = 7, read as angular (as DESIGN's limits do) and as
@@ -452,27 +519,52 @@ fn sweep(c7: &Fig7, c8: &Fig8, c9: &Fig9, period_s: f64) -> anyhow::Result<Vec<R
             article: triple(article),
             model: triple(ours),
             difference: ratios(ours, article),
-            agrees: near(&ours, &article),
+            verdict: Verdict::of(near(&ours, &article)),
             reason: reason.to_string(),
         });
     }
-    let largest = p7.segment_acc_dps2.iter().copied().fold(0.0, f64::max);
+    let (largest_at, largest) =
+        p7.segment_acc_dps2
+            .iter()
+            .copied()
+            .enumerate()
+            .fold(
+                (0, 0.0),
+                |best, (i, v)| if v > best.1 { (i, v) } else { best },
+            );
+    let segment = ["thigh", "shank", "foot"];
+    let want = c9.max_angular_acceleration_dps2;
+    let close: Vec<&str> = (0..3)
+        .filter(|&i| near(&[p7.segment_acc_dps2[i]], &[want]))
+        .map(|i| segment[i])
+        .collect();
     rows.push(Row {
         section: c9.section.clone(),
         claim: format!(
             "largest segment angular acceleration at n = {} [deg/s²]",
             c9.n_deg
         ),
-        article: format!("{}", c9.max_angular_acceleration_dps2),
+        article: format!("{want}"),
         model: format!(
-            "{largest:.1} (the foot); shank {:.1}",
-            p7.segment_acc_dps2[1]
+            "{largest:.1} (the {}); {}",
+            segment[largest_at],
+            triple(p7.segment_acc_dps2)
         ),
-        difference: format!("x{:.2}", largest / c9.max_angular_acceleration_dps2),
-        agrees: near(&[largest], &[c9.max_angular_acceleration_dps2]),
-        reason: "Fig. 9(d)'s own maximum disagrees with the 163 and 219 °/s² of panels (b): the \
-                 shank's peak is close to it, the foot's is not"
-            .to_string(),
+        difference: format!("x{:.2}", largest / want),
+        verdict: Verdict::of(near(&[largest], &[want])),
+        reason: format!(
+            "the article's own numbers disagree: panel (d)'s maximum {want} against panel (b)'s \
+             {} / {} / {}; within {:.0} % of {want}: {}",
+            c9.max_acceleration[0],
+            c9.max_acceleration[1],
+            c9.max_acceleration[2],
+            100.0 * FIGURE_TOLERANCE,
+            if close.is_empty() {
+                "no segment of the model".to_string()
+            } else {
+                format!("the model's {}", close.join(", "))
+            }
+        ),
     });
 
     // n ≤ 7: which n keep every Fig. 9 limit on the model, grouped into runs of one verdict
@@ -522,6 +614,8 @@ fn sweep(c7: &Fig7, c8: &Fig8, c9: &Fig9, period_s: f64) -> anyhow::Result<Vec<R
         .filter_map(|r| r.2.map(|why| format!("n = {}: {why}", span(r.0, r.1))))
         .collect();
     let agrees = smooth.iter().all(|&n| n <= c8.smooth_n_max_deg) && !smooth.is_empty();
+    let rough_small =
+        runs.first().is_some_and(|r| r.2.is_some()) && runs.last().is_some_and(|r| r.2.is_none());
     rows.push(Row {
         section: format!("{} and {}", c8.section, c9.section),
         claim: "the amplitudes n whose motion is smooth (the Fig. 9 limits)".to_string(),
@@ -532,14 +626,28 @@ fn sweep(c7: &Fig7, c8: &Fig8, c9: &Fig9, period_s: f64) -> anyhow::Result<Vec<R
         } else {
             format!("broken at {}", broken.join("; "))
         },
-        agrees,
-        reason:
-            "on the model the rough end is small n: a small swing brings the ankle towards its \
-                 singular pose and the foot's acceleration grows; the planner keeps n <= 7 as the \
-                 clinical cap all the same"
-                .to_string(),
+        verdict: Verdict::of(agrees),
+        reason: format!(
+            "{}the planner keeps n <= {CLINICAL_N_CAP_DEG} as the clinical cap all the same",
+            if rough_small {
+                "on the model the rough end is small n: a small swing brings the ankle towards \
+                 its singular pose and the foot's acceleration grows; "
+            } else {
+                ""
+            }
+        ),
     });
     Ok(rows)
+}
+
+/// The shape of three values in order: how they change from the first to the last.
+fn shape(v: [f64; 3]) -> &'static str {
+    match (v[1] > v[0], v[2] > v[1]) {
+        (true, true) => "rises steadily",
+        (true, false) => "rises, then falls",
+        (false, true) => "falls, then rises",
+        (false, false) => "falls steadily",
+    }
 }
 
 /// Peak speed and acceleration of the thigh, shank and foot centres of mass [mm/s, mm/s²].
@@ -599,6 +707,7 @@ fn fig12(c: &Fig12, ankle_deg: (f64, f64)) -> anyhow::Result<Row> {
         21,
     );
     let ankle = (w.ankle_radius_m.0 * 1000.0, w.ankle_radius_m.1 * 1000.0);
+    let reach = (s.foot_m + Device::reference().crank_m) * 1000.0;
     let pedal = (w.pedal_radius_m.0 * 1000.0, w.pedal_radius_m.1 * 1000.0);
     Ok(Row {
         section: c.section.clone(),
@@ -616,16 +725,20 @@ fn fig12(c: &Fig12, ankle_deg: (f64, f64)) -> anyhow::Result<Row> {
             ankle.0 - c.ring_mm.0,
             ankle.1 - c.ring_mm.1
         ),
-        agrees: near(&[ankle.0, ankle.1], &[c.ring_mm.0, c.ring_mm.1]),
-        reason: "no centre we tried gives the article's ring: an ankle within shank + foot of the \
-                 crank axis cannot be 612 mm from it, and about the hip the inner radius is the \
-                 thigh-shank triangle's, hundreds of mm, not the crank's 131"
-            .to_string(),
+        verdict: Verdict::of(near(&[ankle.0, ankle.1], &[c.ring_mm.0, c.ring_mm.1])),
+        reason: format!(
+            "about the hip the ankle's distance follows from the thigh-shank triangle over the \
+             knee range; about the crank axis the ankle stays within foot + crank = {reach:.0} mm, \
+             so neither centre gives {:.0} / {:.0}; the pedal radii take Fig. 6's ankle range \
+             {:.2}-{:.2} deg (subject {}'s ankle was not measured)",
+            c.ring_mm.0, c.ring_mm.1, ankle_deg.0, ankle_deg.1, c.subject
+        ),
     })
 }
 
 /// Fig. 16: the ±5 cm move as the embedded error model predicts it, for the reference subject.
-fn fig16(c: &Fig16) -> Vec<Row> {
+/// `n_deg`: the amplitude the article's cohort was measured at.
+fn fig16(c: &Fig16, n_deg: f64) -> Vec<Row> {
     let model = ErrorModel::embedded();
     let s = Subject::reference();
     let d0 = Device::reference().distance_m * 1000.0;
@@ -636,7 +749,7 @@ fn fig16(c: &Fig16) -> Vec<Row> {
                 &PatientFeatures {
                     height_cm: s.height_m * 100.0,
                     weight_kg: s.weight_kg,
-                    n: 10.0,
+                    n: n_deg,
                     distance_mm: d,
                 },
             )
@@ -660,8 +773,11 @@ fn fig16(c: &Fig16) -> Vec<Row> {
             article: format!("-{want}"),
             model: format!("{change:+.2} (distance effect from the {})", source.as_str()),
             difference: format!("{:+.2}", change + want),
-            agrees: (change + want).abs() <= 0.05,
-            reason: if source.as_str() == "prior" {
+            verdict: match source {
+                EffectSource::Prior => Verdict::ByConstruction,
+                _ => Verdict::of((change + want).abs() <= EFFECT_TOLERANCE_PCT),
+            },
+            reason: if source == EffectSource::Prior {
                 "the cohort never varies the distance, so this effect is the prior, which was taken \
                  from Fig. 16 itself: a restatement, not an independent check (the article's text \
                  also contradicts itself on the direction; DESIGN §5)"
@@ -687,7 +803,7 @@ fn rows() -> anyhow::Result<Vec<Row>> {
         claims.fig6.period_s,
     )?);
     rows.push(fig12(&claims.fig12, claims.fig6.ankle_deg)?);
-    rows.extend(fig16(&claims.fig16));
+    rows.extend(fig16(&claims.fig16, claims.fig6.n_deg));
     Ok(rows)
 }
 
@@ -699,14 +815,23 @@ fn cell(s: &str) -> String {
 /// Runs `reproduce` (exit 0: disagreements are findings, not failures).
 pub fn run(a: &ReproduceArgs, out: &mut String) -> anyhow::Result<ExitCode> {
     let all = rows()?;
-    let agree = all.iter().filter(|r| r.agrees).count();
+    let verdicts = [
+        Verdict::Agrees,
+        Verdict::Differs,
+        Verdict::ByConstruction,
+        Verdict::NoClaim,
+    ];
+    let count = |v: Verdict| all.iter().filter(|r| r.verdict == v).count();
     if a.json {
+        let summary: serde_json::Map<String, serde_json::Value> = verdicts
+            .iter()
+            .map(|&v| (v.as_str().to_string(), json!(count(v))))
+            .collect();
         let doc = json!({
-            "agree": agree,
-            "differ": all.len() - agree,
+            "summary": summary,
             "checks": all.iter().map(|r| json!({
                 "section": r.section, "claim": r.claim, "article": r.article, "model": r.model,
-                "difference": r.difference, "agrees": r.agrees, "reason": r.reason,
+                "difference": r.difference, "verdict": r.verdict.as_str(), "reason": r.reason,
             })).collect::<Vec<_>>(),
         });
         say!(out, "{}", serde_json::to_string_pretty(&doc)?);
@@ -718,9 +843,13 @@ pub fn run(a: &ReproduceArgs, out: &mut String) -> anyhow::Result<ExitCode> {
         out,
         "Reference subject (Table I), the calibrated device, the embedded cohort and error model; \
          the article's numbers from `planner/data/article_claims.json` and the cohort CSV. \
-         {agree} of {} claims agree, {} differ.",
+         Of {} rows: {} agree, {} differ, {} hold by construction (the model's input, or a prior \
+         taken from the article), {} show a number where the article claims nothing.",
         all.len(),
-        all.len() - agree
+        count(Verdict::Agrees),
+        count(Verdict::Differs),
+        count(Verdict::ByConstruction),
+        count(Verdict::NoClaim)
     );
     let mut section = "";
     for r in &all {
@@ -735,6 +864,10 @@ pub fn run(a: &ReproduceArgs, out: &mut String) -> anyhow::Result<ExitCode> {
             );
             say!(out, "|---|---|---|---|---|---|");
         }
+        let verdict = match r.verdict {
+            Verdict::Differs => "**differs**",
+            v => v.as_str(),
+        };
         say!(
             out,
             "| {} | {} | {} | {} | {} | {} |",
@@ -742,7 +875,7 @@ pub fn run(a: &ReproduceArgs, out: &mut String) -> anyhow::Result<ExitCode> {
             cell(&r.article),
             cell(&r.model),
             cell(&r.difference),
-            if r.agrees { "agrees" } else { "**differs**" },
+            verdict,
             cell(&r.reason)
         );
     }

@@ -187,7 +187,7 @@ pub fn run(a: &SimulateArgs, out: &mut String) -> anyhow::Result<ExitCode> {
     if let Some(path) = &a.svg {
         let s = &req.subject;
         let title = format!(
-            "{:.0} cm, {:.0} kg; n = {} deg, T = {} s; d = {:.0} mm",
+            "{:.1} cm, {:.1} kg; n = {} deg, T = {} s; d = {:.1} mm",
             s.height_m * 100.0,
             s.weight_kg,
             req.cycle.amplitude_rad.to_degrees(),

@@ -4,6 +4,7 @@
 use std::path::Path;
 
 use plotters::prelude::*;
+use rehabplan_fits::stats::feature_column;
 use rehabplan_fits::CohortFit;
 
 use super::{bounds, legend_at, plot_error, write_svg, FONT, SERIES};
@@ -29,7 +30,10 @@ pub fn draw_fit(path: &Path, fit: &CohortFit, title: &str) -> anyhow::Result<()>
                     .filter(|p| p.0.is_finite() && p.1.is_finite())
                     .collect();
                 let u = &fit.univariate[j][k];
-                let (x, _) = bounds(points.iter().map(|p| p.0), std::iter::empty());
+                // the whole cohort's range, not only the subjects listed
+                let col = feature_column(u.feature);
+                let whole = [fit.moments.min[col], fit.moments.max[col]];
+                let (x, _) = bounds(points.iter().map(|p| p.0).chain(whole), std::iter::empty());
                 let xs: Vec<f64> = (0..LINE_POINTS)
                     .map(|i| x.0 + (x.1 - x.0) * i as f64 / (LINE_POINTS - 1) as f64)
                     .collect();
@@ -92,7 +96,11 @@ pub fn draw_fit(path: &Path, fit: &CohortFit, title: &str) -> anyhow::Result<()>
                 chart
                     .draw_series(points.iter().map(|&p| Circle::new(p, 4, colour.filled())))
                     .map_err(plot_error)?
-                    .label(format!("subjects ({})", points.len()))
+                    .label(if (points.len() as u64) < fit.rows {
+                        format!("subjects (first {} of {})", points.len(), fit.rows)
+                    } else {
+                        format!("subjects ({})", points.len())
+                    })
                     .legend(move |(x, y)| Circle::new((x + 9, y), 4, colour.filled()));
                 // a rising line leaves the upper left free, a falling one the upper right
                 let corner = if u.slope.is_some_and(|b| b > 0.0) {

@@ -121,12 +121,13 @@ pub fn draw_plane(path: &Path, grid: &PlaneGrid, plan: &Plan, title: &str) -> an
         }
         levels.sort_by(f64::total_cmp);
         let ink = BLACK.mix(0.55);
+        let objective_t = transpose(&objective);
         let mut labelled = false;
         for k in 1..=CONTOURS {
             let Some(&level) = levels.get(k * levels.len() / (CONTOURS + 1)) else {
                 continue;
             };
-            let segs = level_segments(ds, ns, &transpose(&objective), level);
+            let segs = level_segments(ds, ns, &objective_t, level);
             let series = chart
                 .draw_series(
                     segs.into_iter()
