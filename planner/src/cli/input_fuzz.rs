@@ -3,7 +3,7 @@
 //! the product's promise: never a panic; bad input is one line that counts as bad input (exit
 //! code 2); whatever is accepted is within the documented limits.
 
-use clap::Parser;
+use clap::{CommandFactory, Parser};
 use proptest::prelude::*;
 use rehabplan_fits::stream::Splitter;
 use rehabplan_model::smoothness::CLINICAL_N_CAP_DEG;
@@ -28,43 +28,14 @@ struct SimulateFlags {
     cycle: CycleArgs,
 }
 
-const PLAN_FLAGS: [&str; 20] = [
-    "--height-cm",
-    "--weight-kg",
-    "--thigh-mm",
-    "--shank-mm",
-    "--foot-mm",
-    "--crank-mm",
-    "--crank-height-mm",
-    "--crank-phase-deg",
-    "--crank-direction",
-    "--focus",
-    "--target-knee-rom-deg",
-    "--target-hip-rom-deg",
-    "--period-s",
-    "--distance-min-mm",
-    "--distance-max-mm",
-    "--n-min",
-    "--n-max",
-    "--knee-min-deg",
-    "--knee-max-deg",
-    "--limit",
-];
-
-const SIMULATE_FLAGS: [&str; 12] = [
-    "--height-cm",
-    "--weight-kg",
-    "--thigh-mm",
-    "--shank-mm",
-    "--foot-mm",
-    "--crank-mm",
-    "--distance-mm",
-    "--crank-height-mm",
-    "--crank-phase-deg",
-    "--n",
-    "--period-s",
-    "--samples",
-];
+/// Every long flag of a command, as `--name` (so that a new flag is fuzzed too).
+fn flags_of<T: CommandFactory>() -> Vec<String> {
+    T::command()
+        .get_arguments()
+        .filter_map(|a| a.get_long())
+        .map(|l| format!("--{l}"))
+        .collect()
+}
 
 /// Values a user might type, plausible or not.
 fn value() -> impl Strategy<Value = String> {
@@ -97,7 +68,7 @@ fn one_line_bad_input(e: anyhow::Error) -> Result<(), TestCaseError> {
 }
 
 /// `rehabplan` ARGS for `flags` with `values`.
-fn argv(flags: &[(usize, String)], names: &[&str]) -> Vec<String> {
+fn argv(flags: &[(usize, String)], names: &[String]) -> Vec<String> {
     let mut v = vec!["rehabplan".to_string()];
     for (i, value) in flags {
         v.push(format!("{}={value}", names[*i % names.len()]));
@@ -110,9 +81,9 @@ proptest! {
 
     #[test]
     fn plan_flags_become_a_valid_request_or_one_line_of_bad_input(
-        flags in prop::collection::vec((0usize..PLAN_FLAGS.len(), value()), 0..6),
+        flags in prop::collection::vec((0usize..64, value()), 0..6),
     ) {
-        let Ok(parsed) = PlanFlags::try_parse_from(argv(&flags, &PLAN_FLAGS)) else {
+        let Ok(parsed) = PlanFlags::try_parse_from(argv(&flags, &flags_of::<PlanFlags>())) else {
             // clap's own refusals are rendered to one line by `cli::parse` (tested end to end)
             return Ok(());
         };
@@ -177,9 +148,9 @@ proptest! {
 
     #[test]
     fn simulate_flags_become_a_valid_setup_or_one_line_of_bad_input(
-        flags in prop::collection::vec((0usize..SIMULATE_FLAGS.len(), value()), 0..6),
+        flags in prop::collection::vec((0usize..64, value()), 0..6),
     ) {
-        let Ok(parsed) = SimulateFlags::try_parse_from(argv(&flags, &SIMULATE_FLAGS)) else {
+        let Ok(parsed) = SimulateFlags::try_parse_from(argv(&flags, &flags_of::<SimulateFlags>())) else {
             return Ok(());
         };
         let built = (|| -> anyhow::Result<()> {
