@@ -7,13 +7,14 @@ use clap::Args;
 use rehabplan_fits::Joint;
 use rehabplan_planner::explain::{describe as limit_words, plan_warnings, warnings};
 use rehabplan_planner::plan::bounds_of;
+use rehabplan_planner::plane::PlaneGrid;
 use rehabplan_planner::problem::{Evaluation, Problem};
 use rehabplan_planner::{evaluate, plan, Plan, PlanRequest, PlanStatus};
 use serde_json::{json, Value};
 
 use super::args::PlanArgs;
 use super::output::check_new_output;
-use super::plots::{draw_plane, PlaneGrid};
+use super::plots::draw_plane;
 use super::report::{device_json, peak_entries, peaks_json, ranges_json, subject_json};
 
 /// Flags of `rehabplan plan`.

@@ -16,7 +16,7 @@ use plotters::prelude::*;
 
 pub use cohort::draw_fit;
 pub use cycle::draw_cycle;
-pub use plane::{draw_plane, PlaneGrid};
+pub use plane::draw_plane;
 
 use super::output::write_atomic;
 

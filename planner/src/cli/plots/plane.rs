@@ -4,9 +4,8 @@
 use std::path::Path;
 
 use plotters::prelude::*;
+use rehabplan_planner::plane::PlaneGrid;
 use rehabplan_planner::Plan;
-
-pub use rehabplan_planner::plane::PlaneGrid;
 
 use super::contour::level_segments;
 use super::{blend, legend, plot_error, write_svg, FONT, SERIES};
