@@ -29,14 +29,20 @@ pub fn run(args: &[&str]) -> Output {
         .expect("rehabplan runs")
 }
 
-/// Runs `rehabplan ARGS…`, expects exit code 0 and parses stdout as JSON.
-pub fn run_json(args: &[&str]) -> serde_json::Value {
+/// Runs `rehabplan ARGS…` and expects exit code 0 (the failure shows stderr).
+pub fn run_ok(args: &[&str]) -> Output {
     let out = run(args);
     assert!(
         out.status.success(),
         "rehabplan {args:?} failed: {}",
         String::from_utf8_lossy(&out.stderr)
     );
+    out
+}
+
+/// Runs `rehabplan ARGS…`, expects exit code 0 and parses stdout as JSON.
+pub fn run_json(args: &[&str]) -> serde_json::Value {
+    let out = run_ok(args);
     serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
         panic!(
             "rehabplan {args:?}: stdout is not JSON ({e}):\n{}",

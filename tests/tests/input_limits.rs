@@ -5,7 +5,7 @@
 use std::io::Write;
 use std::path::Path;
 
-use rehabplan_tests::{run, run_error};
+use rehabplan_tests::{run_error, run_ok};
 
 const MB: usize = 1_000_000;
 
@@ -40,12 +40,7 @@ fn a_one_megabyte_cell_is_read_and_a_hundred_megabyte_line_is_refused_by_fit() {
         MB,
         &format!("\n{rest}"),
     );
-    let out = run(&["fit", ok.to_str().unwrap(), "--json"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = run_ok(&["fit", ok.to_str().unwrap(), "--json"]);
     let doc: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(doc["rows"], 6);
 
@@ -77,17 +72,12 @@ fn a_one_megabyte_cell_is_read_and_a_hundred_megabyte_line_is_refused_by_batch()
         "\nB,170,65,short\n",
     );
     let plans = dir.path().join("plans.csv");
-    let out = run(&[
+    run_ok(&[
         "batch",
         ok.to_str().unwrap(),
         "--out",
         plans.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let text = std::fs::read_to_string(&plans).unwrap();
     assert!(
         text.contains("\nA,solved,") && text.contains("\nB,solved,"),

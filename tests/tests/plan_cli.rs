@@ -1,6 +1,6 @@
 //! `rehabplan plan`, `evaluate` and `batch` end to end.
 
-use rehabplan_tests::{run, run_error, run_json};
+use rehabplan_tests::{run, run_error, run_json, run_ok};
 
 #[test]
 fn plan_json_has_the_documented_keys_and_respects_the_cap() {
@@ -149,12 +149,7 @@ fn batch_plans_every_row_keeps_rejects_and_never_overwrites() {
     .unwrap();
     let out = dir.path().join("plans.csv");
     let (i, o) = (input.to_str().unwrap(), out.to_str().unwrap());
-    let res = run(&["batch", i, "--out", o]);
-    assert!(
-        res.status.success(),
-        "{}",
-        String::from_utf8_lossy(&res.stderr)
-    );
+    run_ok(&["batch", i, "--out", o]);
     let plans = std::fs::read_to_string(&out).unwrap();
     let lines: Vec<&str> = plans.lines().collect();
     assert_eq!(lines.len(), 3, "{plans}");
@@ -323,8 +318,7 @@ fn reproduce_reads_the_article_numbers_from_the_embedded_claims_file() {
 
 #[test]
 fn reproduce_prints_markdown_by_default() {
-    let out = run(&["reproduce"]);
-    assert!(out.status.success());
+    let out = run_ok(&["reproduce"]);
     let text = String::from_utf8(out.stdout).unwrap();
     assert!(text.starts_with("# The article next to the model"));
     assert!(text.contains("| claim | article | model | difference | verdict | reason |"));
@@ -342,12 +336,7 @@ fn a_fitted_model_file_drives_the_plan() {
     let dir = tempfile::tempdir().unwrap();
     let model = dir.path().join("model.json");
     let m = model.to_str().unwrap();
-    let out = run(&["fit", "--out", m]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    run_ok(&["fit", "--out", m]);
     // the fit of the embedded cohort with the defaults is the embedded model: same plan
     let with_file = run_json(&["plan", "--model", m, "--json"]);
     let embedded = run_json(&["plan", "--json"]);
@@ -361,7 +350,7 @@ fn a_fitted_model_file_drives_the_plan() {
     // an OLS model cannot see n or d (the cohort does not vary them): the effects are absent
     let ols = dir.path().join("ols.json");
     let o = ols.to_str().unwrap();
-    let out = run(&[
+    run_ok(&[
         "fit",
         "--prior",
         "none",
@@ -370,11 +359,6 @@ fn a_fitted_model_file_drives_the_plan() {
         "--out",
         o,
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let doc = run_json(&["plan", "--model", o, "--json"]);
     assert_eq!(doc["effects_source"]["knee"]["distance_mm"], "absent");
 }
@@ -446,17 +430,12 @@ fn a_patient_outside_the_cohort_is_warned_that_the_errors_extrapolate() {
     let input = dir.path().join("p.csv");
     std::fs::write(&input, "patient,height_cm,weight_kg\nX,192,90\n").unwrap();
     let out = dir.path().join("plans.csv");
-    let res = run(&[
+    run_ok(&[
         "batch",
         input.to_str().unwrap(),
         "--out",
         out.to_str().unwrap(),
     ]);
-    assert!(
-        res.status.success(),
-        "{}",
-        String::from_utf8_lossy(&res.stderr)
-    );
     let mut r = csv_rows(&out);
     let row = r.pop().unwrap();
     let w = &row["warnings"];
@@ -508,10 +487,10 @@ fn outputs_spelled_two_ways_are_one_file_and_stale_rejects_go_with_force() {
     assert!(line.contains("is also the --out file"), "{line}");
     assert!(!out.exists());
     // a run with a reject, then a clean one with --force: the old rejects must not stay
-    assert!(run(&["batch", i, "--out", o]).status.success());
+    run_ok(&["batch", i, "--out", o]);
     let rejects = dir.path().join("x.rejects.csv");
     assert!(rejects.exists());
     std::fs::write(&input, "patient,height_cm,weight_kg\nA,180,78\n").unwrap();
-    assert!(run(&["batch", i, "--out", o, "--force"]).status.success());
+    run_ok(&["batch", i, "--out", o, "--force"]);
     assert!(!rejects.exists());
 }

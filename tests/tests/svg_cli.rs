@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use rehabplan_tests::{run, run_error};
+use rehabplan_tests::{run, run_error, run_ok};
 
 /// A `<text>`: its content, position and anchor.
 struct Label {
@@ -107,20 +107,11 @@ impl Figure {
     }
 }
 
-fn ok(args: &[&str]) {
-    let out = run(args);
-    assert!(
-        out.status.success(),
-        "rehabplan {args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-}
-
 #[test]
 fn simulate_draws_angles_rates_accelerations_and_eight_poses() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("cycle.svg");
-    ok(&[
+    run_ok(&[
         "simulate",
         "--n",
         "7",
@@ -223,7 +214,7 @@ fn plan_draws_the_region_contours_limits_and_the_plan() {
 fn fit_draws_six_panels_with_points_line_and_band() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("fit.svg");
-    ok(&["fit", "--svg", path.to_str().unwrap()]);
+    run_ok(&["fit", "--svg", path.to_str().unwrap()]);
     let fig = Figure::read(&path);
     for joint in ["hip", "knee"] {
         for feature in ["height", "weight", "BMI"] {
@@ -269,7 +260,7 @@ fn an_existing_svg_is_never_replaced_without_force() {
         assert!(line.contains("svg") && line.contains("--force"), "{line}");
         assert_eq!(std::fs::read_to_string(&path).unwrap(), "not ours");
     }
-    ok(&["simulate", "--svg", p, "--force"]);
+    run_ok(&["simulate", "--svg", p, "--force"]);
     assert!(std::fs::read_to_string(&path).unwrap().starts_with("<svg"));
 }
 

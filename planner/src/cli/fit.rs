@@ -1,7 +1,7 @@
 //! `rehabplan fit`: the batch fitting job — cohort CSV in, error models and a report out.
 
 use std::fs::File;
-use std::io::{BufWriter, IsTerminal, Write};
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -14,7 +14,7 @@ use rehabplan_fits::{
 };
 use serde_json::{json, Value};
 
-use super::output::{check_new_output, remove_stale, same_file, temp_beside, write_atomic};
+use super::output::{check_new_output, remove_stale, same_file, write_atomic, PendingCsv};
 use super::plots::draw_fit;
 use super::BadInput;
 
@@ -144,7 +144,7 @@ impl FitRequest {
 /// shows progress on stderr when it is a terminal.
 struct Observer {
     rejects_path: Option<PathBuf>,
-    tmp: Option<(PathBuf, csv::Writer<BufWriter<File>>)>,
+    pending: Option<PendingCsv>,
     names: Vec<String>,
     written: u64,
     bar: Option<indicatif::ProgressBar>,
@@ -166,7 +166,7 @@ impl Observer {
             });
         Observer {
             rejects_path,
-            tmp: None,
+            pending: None,
             names: Vec::new(),
             written: 0,
             bar,
@@ -185,36 +185,19 @@ impl Observer {
         if let Some(bar) = self.bar.take() {
             bar.finish_and_clear();
         }
-        let Some((tmp, w)) = self.tmp.take() else {
+        let Some(pending) = self.pending.take() else {
             return Ok(None);
         };
-        let path = self
-            .rejects_path
-            .clone()
-            .expect("rejects path when writing");
-        let result = (|| -> std::io::Result<()> {
-            let mut inner = w
-                .into_inner()
-                .map_err(|e| std::io::Error::other(e.to_string()))?;
-            inner.flush()?;
-            inner.get_ref().sync_all()?;
-            std::fs::rename(&tmp, &path)
-        })();
-        if let Err(e) = result {
-            let _ = std::fs::remove_file(&tmp);
-            return Err(anyhow::Error::new(e)
-                .context(format!("cannot write the rejects file {}", path.display())));
-        }
-        Ok(Some(path))
+        pending.commit()?;
+        Ok(self.rejects_path.clone())
     }
 
+    /// Drops the temporary rejects file (nothing was fitted).
     fn discard(&mut self) {
         if let Some(bar) = self.bar.take() {
             bar.finish_and_clear();
         }
-        if let Some((tmp, _)) = self.tmp.take() {
-            let _ = std::fs::remove_file(tmp);
-        }
+        self.pending = None;
     }
 }
 
@@ -229,26 +212,18 @@ impl FitObserver for Observer {
             .rejects_path
             .clone()
             .expect("skip mode has a rejects path");
-        if self.tmp.is_none() {
-            let tmp = temp_beside(&path);
-            let file = File::create(&tmp).map_err(|e| FitsError::Io {
-                path: tmp.display().to_string(),
-                source: e,
-            })?;
-            let mut w = csv::WriterBuilder::new()
-                .flexible(true)
-                .from_writer(BufWriter::new(file));
+        if self.pending.is_none() {
+            let mut w = PendingCsv::create(&path).map_err(|e| Self::io_error(&path, e))?;
             let mut header = vec![
                 "line".to_string(),
                 "column".to_string(),
                 "reason".to_string(),
             ];
             header.extend(self.names.iter().cloned());
-            w.write_record(&header)
-                .map_err(|e| Self::io_error(&path, e))?;
-            self.tmp = Some((tmp, w));
+            w.write(&header).map_err(|e| Self::io_error(&path, e))?;
+            self.pending = Some(w);
         }
-        let (_, w) = self.tmp.as_mut().expect("created above");
+        let w = self.pending.as_mut().expect("created above");
         let mut rec: Vec<Vec<u8>> = vec![
             r.line.to_string().into_bytes(),
             r.column
@@ -258,7 +233,7 @@ impl FitObserver for Observer {
             r.reason.clone().into_bytes(),
         ];
         rec.extend(r.fields.iter().cloned());
-        w.write_record(&rec).map_err(|e| Self::io_error(&path, e))?;
+        w.write(&rec).map_err(|e| Self::io_error(&path, e))?;
         self.written += 1;
         Ok(())
     }

@@ -8,9 +8,12 @@ use proptest::prelude::*;
 use rehabplan_fits::stream::Splitter;
 use rehabplan_model::smoothness::CLINICAL_N_CAP_DEG;
 
-use super::args::{CycleArgs, DeviceArgs, PlanArgs, SubjectArgs};
+use rehabplan_model::dynamics::DynamicModel;
+
+use super::args::PlanArgs;
 use super::batch::{parse_header, read_batch, split_error};
 use super::exit_code_of;
+use super::simulate::{analyse_checked, SimulateArgs, SimulationRequest};
 
 #[derive(Debug, Parser)]
 struct PlanFlags {
@@ -21,11 +24,7 @@ struct PlanFlags {
 #[derive(Debug, Parser)]
 struct SimulateFlags {
     #[command(flatten)]
-    subject: SubjectArgs,
-    #[command(flatten)]
-    device: DeviceArgs,
-    #[command(flatten)]
-    cycle: CycleArgs,
+    simulate: SimulateArgs,
 }
 
 /// Every long flag of a command, as `--name` (so that a new flag is fuzzed too).
@@ -153,12 +152,11 @@ proptest! {
         let Ok(parsed) = SimulateFlags::try_parse_from(argv(&flags, &flags_of::<SimulateFlags>())) else {
             return Ok(());
         };
+        // the command's own conversion and analysis
         let built = (|| -> anyhow::Result<()> {
-            let subject = parsed.subject.params().build()?;
-            let device = parsed.device.params()?.build()?;
-            let cycle = parsed.cycle.params().build()?;
-            let link = rehabplan_model::kinematics::Linkage::new(&subject, &device);
-            rehabplan_model::cycle::simulate_checked(&link, &cycle, device.travel_m)?;
+            let req = SimulationRequest::from_args(&parsed.simulate)?;
+            let model = DynamicModel::new(&req.subject, &req.device);
+            analyse_checked(&model, &req.cycle, &req.device)?;
             Ok(())
         })();
         if let Err(e) = built {

@@ -53,7 +53,7 @@ pub fn remove_stale(rejects: &Path, force: bool) -> anyhow::Result<()> {
 
 /// A fresh temporary path in the same folder as `path` (so that the final rename is atomic);
 /// unique within the process, so that two outputs never share one.
-pub fn temp_beside(path: &Path) -> PathBuf {
+fn temp_beside(path: &Path) -> PathBuf {
     static NEXT: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
     let k = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let name = path

@@ -48,15 +48,15 @@ pub struct SimulateArgs {
 }
 
 /// A validated simulation request.
-struct SimulationRequest {
-    subject: Subject,
-    device: Device,
-    cycle: Cycle,
+pub(super) struct SimulationRequest {
+    pub(super) subject: Subject,
+    pub(super) device: Device,
+    pub(super) cycle: Cycle,
     sweep: Option<Vec<f64>>,
 }
 
 impl SimulationRequest {
-    fn from_args(a: &SimulateArgs) -> rehabplan_model::Result<Self> {
+    pub(super) fn from_args(a: &SimulateArgs) -> rehabplan_model::Result<Self> {
         Ok(SimulationRequest {
             subject: a.subject.params().build()?,
             device: a.device.params()?.build()?,
@@ -144,7 +144,7 @@ fn sample_rows(model: &DynamicModel, a: &CycleAnalysis) -> Vec<[f64; 17]> {
 }
 
 /// Simulates and analyses, naming the distances that would close the loop on failure.
-fn analyse_checked(
+pub(super) fn analyse_checked(
     model: &DynamicModel,
     cycle: &Cycle,
     device: &Device,

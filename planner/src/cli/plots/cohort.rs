@@ -7,7 +7,7 @@ use plotters::prelude::*;
 use rehabplan_fits::stats::feature_column;
 use rehabplan_fits::CohortFit;
 
-use super::{bounds, legend_at, plot_error, write_svg, FONT, SERIES};
+use super::{bounds, box_key, legend_at, line_key, plot_error, write_svg, FONT, SERIES};
 
 const JOINTS: [&str; 2] = ["hip", "knee"];
 /// Each regressor's name and unit.
@@ -76,9 +76,7 @@ pub fn draw_fit(path: &Path, fit: &CohortFit, title: &str) -> anyhow::Result<()>
                         .draw_series([Polygon::new(outline, colour.mix(0.18).filled())])
                         .map_err(plot_error)?
                         .label("95 % band of the line")
-                        .legend(move |(x, y)| {
-                            Rectangle::new([(x, y - 5), (x + 18, y + 5)], colour.mix(0.18).filled())
-                        });
+                        .legend(box_key(colour.mix(0.18).filled()));
                 }
                 if !line.is_empty() {
                     let r2 = u.r2.map_or(String::new(), |r| format!(", R² = {r:.2}"));
@@ -89,9 +87,7 @@ pub fn draw_fit(path: &Path, fit: &CohortFit, title: &str) -> anyhow::Result<()>
                             "fit {:+.3} %/{unit}{r2}",
                             u.slope.unwrap_or(f64::NAN)
                         ))
-                        .legend(move |(x, y)| {
-                            PathElement::new([(x, y), (x + 18, y)], colour.stroke_width(2))
-                        });
+                        .legend(line_key(colour.stroke_width(2)));
                 }
                 chart
                     .draw_series(points.iter().map(|&p| Circle::new(p, 4, colour.filled())))

@@ -7,7 +7,7 @@ use plotters::prelude::*;
 use rehabplan_model::cycle::Sample;
 use rehabplan_model::kinematics::{Linkage, ANKLE, HIP, KNEE};
 
-use super::{legend, line_panel, plot_error, write_svg, Area, Line, FONT, SERIES};
+use super::{legend, line_key, line_panel, plot_error, write_svg, Area, Line, FONT, SERIES};
 
 /// Poses of the linkage drawn, evenly spaced over the cycle.
 pub const POSES: usize = 8;
@@ -135,7 +135,7 @@ fn poses(area: &Area, link: &Linkage, samples: &[Sample]) -> anyhow::Result<()> 
         .draw_series(LineSeries::new(circle, grey.stroke_width(1)))
         .map_err(plot_error)?
         .label("pedal circle")
-        .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], grey.stroke_width(1)));
+        .legend(line_key(grey.stroke_width(1)));
     for (k, (s, chain)) in picked.iter().zip(&chains).enumerate() {
         let colour = super::blend(SERIES[0], SERIES[1], k as f64 / (POSES - 1) as f64);
         chart
@@ -144,7 +144,7 @@ fn poses(area: &Area, link: &Linkage, samples: &[Sample]) -> anyhow::Result<()> 
             )
             .map_err(plot_error)?
             .label(format!("t = {:.2} s", s.t_s))
-            .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], colour.stroke_width(2)));
+            .legend(line_key(colour.stroke_width(2)));
     }
     legend(&mut chart)
 }

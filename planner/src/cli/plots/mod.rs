@@ -61,6 +61,19 @@ pub fn plot_error<E: std::fmt::Display>(e: E) -> anyhow::Error {
     anyhow::anyhow!("cannot draw the figure: {e}")
 }
 
+/// The legend sample of a line drawn with `style`: a short stroke.
+pub fn line_key(style: ShapeStyle) -> impl Fn(Px) -> PathElement<Px> {
+    move |(x, y)| PathElement::new([(x, y), (x + 18, y)], style)
+}
+
+/// The legend sample of an area filled with `style`: a small box.
+pub fn box_key(style: ShapeStyle) -> impl Fn(Px) -> Rectangle<Px> {
+    move |(x, y)| Rectangle::new([(x, y - 5), (x + 18, y + 5)], style)
+}
+
+/// A point of the drawing in pixels (where legend samples are drawn).
+type Px = (i32, i32);
+
 /// One named line of a line panel.
 pub struct Line<'a> {
     /// Legend text.
@@ -103,7 +116,7 @@ pub fn line_panel(
             ))
             .map_err(plot_error)?
             .label(l.name.as_str())
-            .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], colour.stroke_width(2)));
+            .legend(line_key(colour.stroke_width(2)));
     }
     legend(&mut chart)
 }

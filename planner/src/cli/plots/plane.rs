@@ -8,7 +8,7 @@ use rehabplan_planner::plane::PlaneGrid;
 use rehabplan_planner::Plan;
 
 use super::contour::level_segments;
-use super::{blend, legend, plot_error, write_svg, FONT, SERIES};
+use super::{blend, box_key, legend, line_key, plot_error, write_svg, FONT, SERIES};
 
 /// Number of objective contour levels drawn.
 const CONTOURS: usize = 6;
@@ -88,19 +88,12 @@ pub fn draw_plane(path: &Path, grid: &PlaneGrid, plan: &Plan, title: &str) -> an
             .draw_series(cells(true))
             .map_err(plot_error)?
             .label("feasible (darker: lower objective)")
-            .legend(move |(x, y)| {
-                Rectangle::new(
-                    [(x, y - 5), (x + 18, y + 5)],
-                    shade(f64::MIN_POSITIVE).filled(),
-                )
-            });
+            .legend(box_key(shade(f64::MIN_POSITIVE).filled()));
         chart
             .draw_series(cells(false))
             .map_err(plot_error)?
             .label("infeasible (a limit broken or the loop open)")
-            .legend(move |(x, y)| {
-                Rectangle::new([(x, y - 5), (x + 18, y + 5)], infeasible.filled())
-            });
+            .legend(box_key(infeasible.filled()));
 
         // objective contours at quantiles of the feasible values (all values if none is)
         let mut levels: Vec<f64> = objective
@@ -134,9 +127,9 @@ pub fn draw_plane(path: &Path, grid: &PlaneGrid, plan: &Plan, title: &str) -> an
                 )
                 .map_err(plot_error)?;
             if !labelled {
-                series.label("objective contours").legend(move |(x, y)| {
-                    PathElement::new([(x, y), (x + 18, y)], ink.stroke_width(1))
-                });
+                series
+                    .label("objective contours")
+                    .legend(line_key(ink.stroke_width(1)));
                 labelled = true;
             }
         }
@@ -164,9 +157,7 @@ pub fn draw_plane(path: &Path, grid: &PlaneGrid, plan: &Plan, title: &str) -> an
                     "{}: {name}",
                     if binding { "binding limit" } else { "limit" }
                 ))
-                .legend(move |(x, y)| {
-                    PathElement::new([(x, y), (x + 18, y)], colour.stroke_width(width))
-                });
+                .legend(line_key(colour.stroke_width(width)));
         }
         for b in &plan.binding {
             let segs = bound_line(&b.constraint, plan);
@@ -181,9 +172,7 @@ pub fn draw_plane(path: &Path, grid: &PlaneGrid, plan: &Plan, title: &str) -> an
                 )
                 .map_err(plot_error)?
                 .label(format!("binding limit: {}", b.constraint))
-                .legend(move |(x, y)| {
-                    PathElement::new([(x, y), (x + 18, y)], colour.stroke_width(4))
-                });
+                .legend(line_key(colour.stroke_width(4)));
         }
 
         let [n, d] = plan.evaluation.x;
