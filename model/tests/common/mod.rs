@@ -4,7 +4,7 @@
 use nalgebra::Vector2;
 use proptest::prelude::*;
 use rehabplan_model::kinematics::{
-    close_loop, wrap, Branch, InputMotion, Linkage, Pose, FOOT, SHANK,
+    close_loop, wrap, Branch, InputMotion, Linkage, Pose, FOOT, SHANK, THIGH,
 };
 
 /// A random geometry and a random cubic input motion q(t) = q0 + q1·t + q2·t²/2 + q3·t³/6.
@@ -51,6 +51,14 @@ pub fn pose_at(case: &Case, t: f64) -> Option<(Pose, InputMotion)> {
     };
     let pose = close_loop(&case.link, input.thigh[0], input.crank[0]).ok()?;
     Some((pose, input))
+}
+
+/// Keeps cases whose knee stays off full extension over the finite-difference stencil: there
+/// the clinical angle π − |θ₂ − θ₁| has a kink and no derivative.
+pub fn knee_off_full_extension(case: &Case, h: f64) -> bool {
+    [-2.0 * h, -h, 0.0, h, 2.0 * h].iter().all(|&t| {
+        pose_at(case, t).is_some_and(|(p, _)| wrap(p.angles[SHANK] - p.angles[THIGH]).abs() > 1e-3)
+    })
 }
 
 /// Keeps cases that close, away from the ankle singularity, over the finite-difference stencil.
