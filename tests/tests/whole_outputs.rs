@@ -19,33 +19,198 @@ struct Case {
 }
 
 const CASES: &[Case] = &[
-    Case { name: "plan_default", args: &["plan"], outputs: &[] },
-    Case { name: "plan_quick_start", args: &["plan", "--height-cm", "180", "--weight-kg", "78"], outputs: &[] },
-    Case { name: "plan_quick_start_json", args: &["plan", "--height-cm", "180", "--weight-kg", "78", "--json"], outputs: &[] },
-    Case { name: "plan_binding", args: &["plan", "--height-cm", "190", "--weight-kg", "70", "--thigh-mm", "550", "--shank-mm", "480"], outputs: &[] },
-    Case { name: "plan_binding_json", args: &["plan", "--height-cm", "158", "--weight-kg", "60", "--focus", "hip", "--json"], outputs: &[] },
-    Case { name: "plan_knee_target", args: &["plan", "--height-cm", "172", "--weight-kg", "80", "--focus", "knee", "--target-knee-rom-deg", "50", "--ankle-rom-max-deg", "90"], outputs: &[] },
-    Case { name: "plan_infeasible", args: &["plan", "--limit", "foot_acc_dps2=20"], outputs: &[] },
-    Case { name: "plan_infeasible_json", args: &["plan", "--height-cm", "150", "--weight-kg", "48", "--json"], outputs: &[] },
-    Case { name: "plan_svg", args: &["plan", "--svg", "plane.svg"], outputs: &["plane.svg"] },
-    Case { name: "plan_bad_input", args: &["plan", "--n-max", "8"], outputs: &[] },
-    Case { name: "evaluate", args: &["evaluate", "--height-cm", "180", "--weight-kg", "78", "--n", "7", "--distance-mm", "560"], outputs: &[] },
-    Case { name: "evaluate_broken_json", args: &["evaluate", "--n", "8", "--distance-mm", "600", "--json"], outputs: &[] },
-    Case { name: "batch", args: &["batch", "patients.csv", "--out", "plans.csv"], outputs: &["plans.csv", "plans.rejects.csv"] },
-    Case { name: "batch_json", args: &["batch", "patients.csv", "--out", "plans.csv", "--json"], outputs: &["plans.csv", "plans.rejects.csv"] },
-    Case { name: "simulate", args: &["simulate", "--samples", "10"], outputs: &[] },
-    Case { name: "simulate_json", args: &["simulate", "--samples", "4", "--json"], outputs: &[] },
-    Case { name: "simulate_files", args: &["simulate", "--samples", "20", "--csv", "cycle.csv", "--svg", "cycle.svg"], outputs: &["cycle.csv", "cycle.svg"] },
-    Case { name: "simulate_sweep", args: &["simulate", "--sweep-n", "4:10:2"], outputs: &[] },
-    Case { name: "simulate_sweep_json", args: &["simulate", "--sweep-n", "4:10:2", "--json"], outputs: &[] },
-    Case { name: "calibrate", args: &["calibrate"], outputs: &[] },
-    Case { name: "calibrate_json", args: &["calibrate", "--json"], outputs: &[] },
-    Case { name: "reproduce", args: &["reproduce"], outputs: &[] },
-    Case { name: "reproduce_json", args: &["reproduce", "--json"], outputs: &[] },
-    Case { name: "fit", args: &["fit"], outputs: &[] },
-    Case { name: "fit_json", args: &["fit", "--json"], outputs: &[] },
-    Case { name: "fit_files", args: &["fit", "--out", "model.json", "--svg", "cohort.svg"], outputs: &["model.json", "cohort.svg"] },
-    Case { name: "fit_ols_height", args: &["fit", "--features", "height_cm", "--prior", "none", "--metric", "worst"], outputs: &[] },
+    Case {
+        name: "plan_default",
+        args: &["plan"],
+        outputs: &[],
+    },
+    Case {
+        name: "plan_quick_start",
+        args: &["plan", "--height-cm", "180", "--weight-kg", "78"],
+        outputs: &[],
+    },
+    Case {
+        name: "plan_quick_start_json",
+        args: &["plan", "--height-cm", "180", "--weight-kg", "78", "--json"],
+        outputs: &[],
+    },
+    Case {
+        name: "plan_binding",
+        args: &[
+            "plan",
+            "--height-cm",
+            "190",
+            "--weight-kg",
+            "70",
+            "--thigh-mm",
+            "550",
+            "--shank-mm",
+            "480",
+        ],
+        outputs: &[],
+    },
+    Case {
+        name: "plan_binding_json",
+        args: &[
+            "plan",
+            "--height-cm",
+            "158",
+            "--weight-kg",
+            "60",
+            "--focus",
+            "hip",
+            "--json",
+        ],
+        outputs: &[],
+    },
+    Case {
+        name: "plan_knee_target",
+        args: &[
+            "plan",
+            "--height-cm",
+            "172",
+            "--weight-kg",
+            "80",
+            "--focus",
+            "knee",
+            "--target-knee-rom-deg",
+            "50",
+            "--ankle-rom-max-deg",
+            "90",
+        ],
+        outputs: &[],
+    },
+    Case {
+        name: "plan_infeasible",
+        args: &["plan", "--limit", "foot_acc_dps2=20"],
+        outputs: &[],
+    },
+    Case {
+        name: "plan_infeasible_json",
+        args: &["plan", "--height-cm", "150", "--weight-kg", "48", "--json"],
+        outputs: &[],
+    },
+    Case {
+        name: "plan_svg",
+        args: &["plan", "--svg", "plane.svg"],
+        outputs: &["plane.svg"],
+    },
+    Case {
+        name: "plan_bad_input",
+        args: &["plan", "--n-max", "8"],
+        outputs: &[],
+    },
+    Case {
+        name: "evaluate",
+        args: &[
+            "evaluate",
+            "--height-cm",
+            "180",
+            "--weight-kg",
+            "78",
+            "--n",
+            "7",
+            "--distance-mm",
+            "560",
+        ],
+        outputs: &[],
+    },
+    Case {
+        name: "evaluate_broken_json",
+        args: &["evaluate", "--n", "8", "--distance-mm", "600", "--json"],
+        outputs: &[],
+    },
+    Case {
+        name: "batch",
+        args: &["batch", "patients.csv", "--out", "plans.csv"],
+        outputs: &["plans.csv", "plans.rejects.csv"],
+    },
+    Case {
+        name: "batch_json",
+        args: &["batch", "patients.csv", "--out", "plans.csv", "--json"],
+        outputs: &["plans.csv", "plans.rejects.csv"],
+    },
+    Case {
+        name: "simulate",
+        args: &["simulate", "--samples", "10"],
+        outputs: &[],
+    },
+    Case {
+        name: "simulate_json",
+        args: &["simulate", "--samples", "4", "--json"],
+        outputs: &[],
+    },
+    Case {
+        name: "simulate_files",
+        args: &[
+            "simulate",
+            "--samples",
+            "20",
+            "--csv",
+            "cycle.csv",
+            "--svg",
+            "cycle.svg",
+        ],
+        outputs: &["cycle.csv", "cycle.svg"],
+    },
+    Case {
+        name: "simulate_sweep",
+        args: &["simulate", "--sweep-n", "4:10:2"],
+        outputs: &[],
+    },
+    Case {
+        name: "simulate_sweep_json",
+        args: &["simulate", "--sweep-n", "4:10:2", "--json"],
+        outputs: &[],
+    },
+    Case {
+        name: "calibrate",
+        args: &["calibrate"],
+        outputs: &[],
+    },
+    Case {
+        name: "calibrate_json",
+        args: &["calibrate", "--json"],
+        outputs: &[],
+    },
+    Case {
+        name: "reproduce",
+        args: &["reproduce"],
+        outputs: &[],
+    },
+    Case {
+        name: "reproduce_json",
+        args: &["reproduce", "--json"],
+        outputs: &[],
+    },
+    Case {
+        name: "fit",
+        args: &["fit"],
+        outputs: &[],
+    },
+    Case {
+        name: "fit_json",
+        args: &["fit", "--json"],
+        outputs: &[],
+    },
+    Case {
+        name: "fit_files",
+        args: &["fit", "--out", "model.json", "--svg", "cohort.svg"],
+        outputs: &["model.json", "cohort.svg"],
+    },
+    Case {
+        name: "fit_ols_height",
+        args: &[
+            "fit",
+            "--features",
+            "height_cm",
+            "--prior",
+            "none",
+            "--metric",
+            "worst",
+        ],
+        outputs: &[],
+    },
 ];
 
 /// Replaces the digits of wall-clock timings with `#`.
@@ -66,7 +231,9 @@ fn mask_line(line: &str) -> String {
         s.replace_range(start..end, "#");
     }
     if let Some(end) = s.find(" us)") {
-        let start = s[..end].trim_end_matches(|c: char| c.is_ascii_digit()).len();
+        let start = s[..end]
+            .trim_end_matches(|c: char| c.is_ascii_digit())
+            .len();
         s.replace_range(start..end, "#");
     }
     s
@@ -84,7 +251,9 @@ fn transcript(case: &Case) -> String {
     let mut t = format!(
         "$ rehabplan {}\nexit {}\n--- stdout\n{}--- stderr\n{}",
         case.args.join(" "),
-        out.status.code().map_or("signal".to_string(), |c| c.to_string()),
+        out.status
+            .code()
+            .map_or("signal".to_string(), |c| c.to_string()),
         String::from_utf8_lossy(&out.stdout),
         String::from_utf8_lossy(&out.stderr),
     );
@@ -152,7 +321,13 @@ fn every_command_prints_what_its_transcript_says() {
 
 #[test]
 fn timings_are_masked_and_nothing_else() {
-    assert_eq!(mask_line("  \"solve_us\": 14795,\n"), "  \"solve_us\": #,\n");
-    assert_eq!(mask_line("(3 SQP iterations, 14795 us)\n"), "(3 SQP iterations, # us)\n");
+    assert_eq!(
+        mask_line("  \"solve_us\": 14795,\n"),
+        "  \"solve_us\": #,\n"
+    );
+    assert_eq!(
+        mask_line("(3 SQP iterations, 14795 us)\n"),
+        "(3 SQP iterations, # us)\n"
+    );
     assert_eq!(mask_line("n = 4.92 deg\n"), "n = 4.92 deg\n");
 }

@@ -28,7 +28,7 @@ pub struct ReproduceArgs {
 }
 
 /// The article's numbers (see the file for their sections).
-const CLAIMS_JSON: &str = include_str!("../../data/article_claims.json");
+const CLAIMS_JSON: &str = include_str!("../../../data/article_claims.json");
 
 #[derive(Debug, Deserialize)]
 struct Claims {
