@@ -146,25 +146,177 @@ impl Default for SmoothnessLimits {
     }
 }
 
-/// One limit of a cycle's peaks: its name, the value, the limit (value ≤ limit is within).
+/// A leg segment whose peak rates are limited.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Segment {
+    /// Hip to knee.
+    Thigh,
+    /// Knee to ankle.
+    Shank,
+    /// Ankle to pedal joint.
+    Foot,
+}
+
+impl Segment {
+    /// Thigh, shank, foot: the order of the segment arrays of [`Peaks`] and [`SmoothnessLimits`].
+    pub const ALL: [Segment; 3] = [Segment::Thigh, Segment::Shank, Segment::Foot];
+
+    /// Index into the segment arrays.
+    pub fn index(self) -> usize {
+        self as usize
+    }
+
+    /// Lower-case name (`thigh`).
+    pub fn name(self) -> &'static str {
+        ["thigh", "shank", "foot"][self.index()]
+    }
+}
+
+/// A peak figure of a cycle that a smoothness limit can bound.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum PeakQuantity {
+    /// Peak |angular velocity| of a segment [°/s].
+    SegmentVel(Segment),
+    /// Peak |angular acceleration| of a segment [°/s²].
+    SegmentAcc(Segment),
+    /// Peak |angular jerk| of a segment [°/s³].
+    SegmentJerk(Segment),
+    /// Peak |τ_hip| [N·m].
+    HipTorque,
+    /// Peak |τ_crank| [N·m].
+    CrankTorque,
+    /// Smallest distance of the ankle from a singular pose [°] (a lower limit).
+    SingularityMargin,
+}
+
+impl PeakQuantity {
+    /// Every quantity, in the order [`SmoothnessLimits::checks`] reports them.
+    pub fn all() -> impl Iterator<Item = PeakQuantity> {
+        Segment::ALL
+            .into_iter()
+            .flat_map(|s| {
+                [
+                    PeakQuantity::SegmentVel(s),
+                    PeakQuantity::SegmentAcc(s),
+                    PeakQuantity::SegmentJerk(s),
+                ]
+            })
+            .chain([
+                PeakQuantity::HipTorque,
+                PeakQuantity::CrankTorque,
+                PeakQuantity::SingularityMargin,
+            ])
+    }
+
+    /// Stable name with unit (`thigh_vel_dps`), as in reports and `limit NAME=VALUE`.
+    pub fn name(self) -> &'static str {
+        const VEL: [&str; 3] = ["thigh_vel_dps", "shank_vel_dps", "foot_vel_dps"];
+        const ACC: [&str; 3] = ["thigh_acc_dps2", "shank_acc_dps2", "foot_acc_dps2"];
+        const JERK: [&str; 3] = ["thigh_jerk_dps3", "shank_jerk_dps3", "foot_jerk_dps3"];
+        match self {
+            PeakQuantity::SegmentVel(s) => VEL[s.index()],
+            PeakQuantity::SegmentAcc(s) => ACC[s.index()],
+            PeakQuantity::SegmentJerk(s) => JERK[s.index()],
+            PeakQuantity::HipTorque => "hip_torque_nm",
+            PeakQuantity::CrankTorque => "crank_torque_nm",
+            PeakQuantity::SingularityMargin => "singularity_margin_deg",
+        }
+    }
+
+    /// The unit as printed (`deg/s2`).
+    pub fn unit(self) -> &'static str {
+        match self {
+            PeakQuantity::SegmentVel(_) => "deg/s",
+            PeakQuantity::SegmentAcc(_) => "deg/s2",
+            PeakQuantity::SegmentJerk(_) => "deg/s3",
+            PeakQuantity::HipTorque | PeakQuantity::CrankTorque => "N m",
+            PeakQuantity::SingularityMargin => "deg",
+        }
+    }
+
+    /// What a therapist reads (`the thigh's peak angular velocity`).
+    pub fn words(self) -> &'static str {
+        const VEL: [&str; 3] = [
+            "the thigh's peak angular velocity",
+            "the shank's peak angular velocity",
+            "the foot's peak angular velocity",
+        ];
+        const ACC: [&str; 3] = [
+            "the thigh's peak angular acceleration",
+            "the shank's peak angular acceleration",
+            "the foot's peak angular acceleration",
+        ];
+        const JERK: [&str; 3] = [
+            "the thigh's peak angular jerk",
+            "the shank's peak angular jerk",
+            "the foot's peak angular jerk",
+        ];
+        match self {
+            PeakQuantity::SegmentVel(s) => VEL[s.index()],
+            PeakQuantity::SegmentAcc(s) => ACC[s.index()],
+            PeakQuantity::SegmentJerk(s) => JERK[s.index()],
+            PeakQuantity::HipTorque => "the peak hip torque",
+            PeakQuantity::CrankTorque => "the peak crank torque",
+            PeakQuantity::SingularityMargin => {
+                "the ankle's distance from its straight (singular) pose"
+            }
+        }
+    }
+
+    /// Whether the limit is a lower one (value ≥ limit): only the singularity margin.
+    pub fn is_lower_limit(self) -> bool {
+        self == PeakQuantity::SingularityMargin
+    }
+
+    /// The quantity's value in `peaks`.
+    pub fn of(self, peaks: &Peaks) -> f64 {
+        match self {
+            PeakQuantity::SegmentVel(s) => peaks.segment_vel_dps[s.index()],
+            PeakQuantity::SegmentAcc(s) => peaks.segment_acc_dps2[s.index()],
+            PeakQuantity::SegmentJerk(s) => peaks.segment_jerk_dps3[s.index()],
+            PeakQuantity::HipTorque => peaks.hip_torque_nm,
+            PeakQuantity::CrankTorque => peaks.crank_torque_nm,
+            PeakQuantity::SingularityMargin => peaks.singularity_margin_deg,
+        }
+    }
+}
+
+impl std::fmt::Display for PeakQuantity {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for PeakQuantity {
+    type Err = ();
+    /// The quantity of a stable name (`thigh_vel_dps`).
+    fn from_str(s: &str) -> std::result::Result<PeakQuantity, ()> {
+        PeakQuantity::all().find(|q| q.name() == s).ok_or(())
+    }
+}
+
+/// One limit of a cycle's peaks: the quantity, its value and its limit, in natural sense
+/// (value ≤ limit, or value ≥ limit for the singularity margin).
 #[derive(Debug, Clone, PartialEq)]
 pub struct LimitCheck {
-    /// Stable name with unit, e.g. `shank_vel_dps`.
-    pub name: &'static str,
+    /// What is limited.
+    pub quantity: PeakQuantity,
     /// The cycle's value.
     pub value: f64,
-    /// The limit; for the singularity margin, value and limit are negated so that ≤ holds.
+    /// The limit.
     pub limit: f64,
 }
 
 impl LimitCheck {
     /// How far the value is past the limit (> 0 means violated).
     pub fn excess(&self) -> f64 {
-        self.value - self.limit
+        if self.quantity.is_lower_limit() {
+            self.limit - self.value
+        } else {
+            self.value - self.limit
+        }
     }
 }
-
-const SEGMENTS: [&str; 3] = ["thigh", "shank", "foot"];
 
 impl SmoothnessLimits {
     /// Checks every finite limit is positive.
@@ -194,45 +346,41 @@ impl SmoothnessLimits {
         Ok(())
     }
 
-    /// Every limited figure of `peaks` against its limit.
+    /// The limit on `q`, if any.
+    pub fn get(&self, q: PeakQuantity) -> Option<f64> {
+        match q {
+            PeakQuantity::SegmentVel(s) => self.segment_vel_dps[s.index()],
+            PeakQuantity::SegmentAcc(s) => self.segment_acc_dps2[s.index()],
+            PeakQuantity::SegmentJerk(s) => self.segment_jerk_dps3[s.index()],
+            PeakQuantity::HipTorque => self.hip_torque_nm,
+            PeakQuantity::CrankTorque => self.crank_torque_nm,
+            PeakQuantity::SingularityMargin => Some(self.singularity_margin_deg),
+        }
+    }
+
+    /// Sets the limit on `q` (not validated: call [`SmoothnessLimits::validate`]).
+    pub fn set(&mut self, q: PeakQuantity, limit: f64) {
+        match q {
+            PeakQuantity::SegmentVel(s) => self.segment_vel_dps[s.index()] = Some(limit),
+            PeakQuantity::SegmentAcc(s) => self.segment_acc_dps2[s.index()] = Some(limit),
+            PeakQuantity::SegmentJerk(s) => self.segment_jerk_dps3[s.index()] = Some(limit),
+            PeakQuantity::HipTorque => self.hip_torque_nm = Some(limit),
+            PeakQuantity::CrankTorque => self.crank_torque_nm = Some(limit),
+            PeakQuantity::SingularityMargin => self.singularity_margin_deg = limit,
+        }
+    }
+
+    /// Every limited figure of `peaks` against its limit, in [`PeakQuantity::all`]'s order.
     pub fn checks(&self, peaks: &Peaks) -> Vec<LimitCheck> {
-        const VEL: [&str; 3] = ["thigh_vel_dps", "shank_vel_dps", "foot_vel_dps"];
-        const ACC: [&str; 3] = ["thigh_acc_dps2", "shank_acc_dps2", "foot_acc_dps2"];
-        const JERK: [&str; 3] = ["thigh_jerk_dps3", "shank_jerk_dps3", "foot_jerk_dps3"];
-        let mut out = Vec::new();
-        for k in 0..SEGMENTS.len() {
-            for (names, limits, values) in [
-                (&VEL, &self.segment_vel_dps, &peaks.segment_vel_dps),
-                (&ACC, &self.segment_acc_dps2, &peaks.segment_acc_dps2),
-                (&JERK, &self.segment_jerk_dps3, &peaks.segment_jerk_dps3),
-            ] {
-                if let Some(limit) = limits[k] {
-                    out.push(LimitCheck {
-                        name: names[k],
-                        value: values[k],
-                        limit,
-                    });
-                }
-            }
-        }
-        for (name, limit, value) in [
-            ("hip_torque_nm", self.hip_torque_nm, peaks.hip_torque_nm),
-            (
-                "crank_torque_nm",
-                self.crank_torque_nm,
-                peaks.crank_torque_nm,
-            ),
-        ] {
-            if let Some(limit) = limit {
-                out.push(LimitCheck { name, value, limit });
-            }
-        }
-        out.push(LimitCheck {
-            name: "singularity_margin_deg",
-            value: -peaks.singularity_margin_deg,
-            limit: -self.singularity_margin_deg,
-        });
-        out
+        PeakQuantity::all()
+            .filter_map(|quantity| {
+                self.get(quantity).map(|limit| LimitCheck {
+                    quantity,
+                    value: quantity.of(peaks),
+                    limit,
+                })
+            })
+            .collect()
     }
 }
 

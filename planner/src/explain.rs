@@ -5,23 +5,16 @@ use rehabplan_model::smoothness::{CycleAnalysis, CLINICAL_N_CAP_DEG};
 
 use rehabplan_fits::{EffectSource, Feature, Joint, PatientFeatures};
 
+use crate::bounds::{Bounds, Interval};
+use crate::check::violations;
 use crate::error::Result;
-use crate::plan::{plan_core, violations, PlanStatus};
+use crate::limit::{Limit, Sense};
+use crate::outcome::{Binding, Plan, PlanStatus, Setting};
 use crate::problem::{Evaluation, Problem};
+use crate::qp::QpSolver;
 use crate::request::PlanRequest;
-use crate::sqp::{Box2, SqpSettings};
-
-/// A binding limit at the plan.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Binding {
-    /// Stable name of the limit.
-    pub constraint: String,
-    /// Its multiplier: how much the objective F would fall per unit the limit is relaxed
-    /// (from the QP at the plan, linearised).
-    pub multiplier: f64,
-    /// The explanation a therapist reads.
-    pub explanation: String,
-}
+use crate::solve::solve;
+use crate::sqp::{multipliers_at, SqpSettings};
 
 /// Cautions about a setting's numbers that a therapist should read with them: a patient
 /// outside the cohort the error model learnt from, a predicted error below 0.
@@ -67,40 +60,10 @@ pub fn warnings(req: &PlanRequest, e: &Evaluation) -> Vec<String> {
 }
 
 /// Every caution about a plan: [`warnings`] at its setting and the planner's own.
-pub fn plan_warnings(req: &PlanRequest, p: &crate::Plan) -> Vec<String> {
+pub fn plan_warnings(req: &PlanRequest, p: &Plan) -> Vec<String> {
     let mut out = warnings(req, &p.evaluation);
     out.extend(p.warnings.iter().cloned());
     out
-}
-
-/// (what, unit) of a limit's name.
-pub fn describe(name: &str) -> (&'static str, &'static str) {
-    match name {
-        "thigh_vel_dps" => ("the thigh's peak angular velocity", "deg/s"),
-        "shank_vel_dps" => ("the shank's peak angular velocity", "deg/s"),
-        "foot_vel_dps" => ("the foot's peak angular velocity", "deg/s"),
-        "thigh_acc_dps2" => ("the thigh's peak angular acceleration", "deg/s2"),
-        "shank_acc_dps2" => ("the shank's peak angular acceleration", "deg/s2"),
-        "foot_acc_dps2" => ("the foot's peak angular acceleration", "deg/s2"),
-        "thigh_jerk_dps3" => ("the thigh's peak angular jerk", "deg/s3"),
-        "shank_jerk_dps3" => ("the shank's peak angular jerk", "deg/s3"),
-        "foot_jerk_dps3" => ("the foot's peak angular jerk", "deg/s3"),
-        "hip_torque_nm" => ("the peak hip torque", "N m"),
-        "crank_torque_nm" => ("the peak crank torque", "N m"),
-        "singularity_margin_deg" => (
-            "the ankle's distance from its straight (singular) pose",
-            "deg",
-        ),
-        "closure_margin_mm" => ("the closure margin of the leg-crank loop", "mm"),
-        "knee_min_deg" => ("the knee flexion limit (smallest knee angle)", "deg"),
-        "knee_max_deg" => ("the knee extension limit (largest knee angle)", "deg"),
-        "ankle_rom_deg" => ("the ankle's range of motion", "deg"),
-        "n_max" => ("the largest hip swing amplitude n", "deg"),
-        "n_min" => ("the smallest hip swing amplitude n", "deg"),
-        "distance_max_mm" => ("the far end of the seat travel", "mm"),
-        "distance_min_mm" => ("the near end of the seat travel", "mm"),
-        _ => ("a limit", ""),
-    }
 }
 
 /// A number for a sentence: one decimal from 10 up, three significant figures below.
@@ -126,156 +89,191 @@ fn change_words(dh: f64, dk: f64) -> String {
     format!("{} and {}", one("knee", dk), one("hip", dh))
 }
 
-/// The request and box with one limit relaxed by one of its units; `None` if it cannot be.
-fn relaxed(req: &PlanRequest, bx: &Box2, name: &str) -> Option<(PlanRequest, Box2)> {
-    let mut p = req.params.clone();
-    let mut b = *bx;
-    let s = &mut p.smoothness;
-    let seg = |n: &str| {
-        ["thigh", "shank", "foot"]
-            .iter()
-            .position(|s| n.starts_with(s))
-    };
-    match name {
-        n if n.ends_with("_vel_dps") => *s.segment_vel_dps[seg(n)?].as_mut()? += 1.0,
-        n if n.ends_with("_acc_dps2") => *s.segment_acc_dps2[seg(n)?].as_mut()? += 1.0,
-        n if n.ends_with("_jerk_dps3") => *s.segment_jerk_dps3[seg(n)?].as_mut()? += 1.0,
-        "hip_torque_nm" => *s.hip_torque_nm.as_mut()? += 1.0,
-        "crank_torque_nm" => *s.crank_torque_nm.as_mut()? += 1.0,
-        "singularity_margin_deg" => {
-            s.singularity_margin_deg = (s.singularity_margin_deg - 1.0).max(0.0)
-        }
-        "closure_margin_mm" => p.closure_margin_mm = (p.closure_margin_mm - 1.0).max(0.0),
-        "knee_min_deg" => p.rom.knee_min_deg = (p.rom.knee_min_deg - 1.0).max(0.0),
-        "knee_max_deg" => p.rom.knee_max_deg = (p.rom.knee_max_deg + 1.0).min(180.0),
-        "ankle_rom_deg" => *p.rom.ankle_excursion_deg.as_mut()? += 1.0,
-        "n_max" if b.1[0] < CLINICAL_N_CAP_DEG => {
-            b.1[0] = (b.1[0] + 1.0).min(CLINICAL_N_CAP_DEG);
-            p.n_max = b.1[0];
-        }
-        "n_min" => {
-            b.0[0] = (b.0[0] - 1.0).max(0.5);
-            p.n_min = b.0[0];
-        }
-        "distance_max_mm" => {
-            b.1[1] += 1.0;
-            p.distance_mm.1 = b.1[1];
-        }
-        "distance_min_mm" => {
-            b.0[1] -= 1.0;
-            p.distance_mm.0 = b.0[1];
-        }
-        _ => return None,
-    }
-    Some((p.build().ok()?, b))
-}
-
-/// The binding limits at a feasible plan, each explained by re-planning with it relaxed by one
-/// unit. `multipliers` are the SQP's (constraints in order, then n_lo, n_hi, d_lo, d_hi).
+/// The binding limits at a feasible plan: active limits with a positive multiplier (from the
+/// QP at the plan, through `qp`), each explained by re-solving with it relaxed by one unit.
 pub fn binding_constraints(
     req: &PlanRequest,
     eval: &Evaluation,
-    multipliers: &[f64],
-    bx: &Box2,
+    bounds: &Bounds,
     settings: &SqpSettings,
+    qp: &mut QpSolver,
 ) -> Result<Vec<Binding>> {
-    let m = eval.constraints.len();
-    let mut active: Vec<(String, f64, f64)> = Vec::new(); // name, multiplier, limit
-    for (j, c) in eval.constraints.iter().enumerate() {
-        let lam = multipliers.get(j).copied().unwrap_or(0.0);
-        if c.g().abs() <= 1e-3 * c.scale() && lam > 1e-6 {
-            active.push((c.name.to_string(), lam, c.limit));
-        }
-    }
-    let [n, d] = eval.x;
-    let bound_rows = [
-        ("n_min", (n - bx.0[0]).abs(), bx.0[0]),
-        ("n_max", (n - bx.1[0]).abs(), bx.1[0]),
-        ("distance_min_mm", (d - bx.0[1]).abs(), bx.0[1]),
-        ("distance_max_mm", (d - bx.1[1]).abs(), bx.1[1]),
-    ];
-    for (k, (name, gap, limit)) in bound_rows.into_iter().enumerate() {
-        let lam = multipliers.get(m + k).copied().unwrap_or(0.0);
-        if gap <= 1e-6 * limit.abs().max(1.0) && lam > 1e-6 {
-            active.push((name.to_string(), lam, limit));
-        }
-    }
+    let problem = Problem::new(req);
+    let multipliers = multipliers_at(
+        &problem,
+        eval,
+        bounds,
+        settings,
+        &mut CycleAnalysis::default(),
+        qp,
+    );
     let mut out = Vec::new();
-    for (name, lam, limit) in active {
-        let (what, unit) = describe(&name);
-        let explanation = if name == "n_max" && bx.1[0] >= CLINICAL_N_CAP_DEG {
-            format!(
-                "n sits at the clinical cap of {CLINICAL_N_CAP_DEG} deg, which no plan may exceed; each degree above it would lower the objective by about {lam:.3} (linearised)"
-            )
-        } else {
-            match relaxed(req, bx, &name) {
-                Some((r, b)) => {
-                    let again = plan_core(&r, &b, settings, false, Some(eval.x))?;
-                    if matches!(again.status, PlanStatus::Solved | PlanStatus::NotConverged) {
-                        let dh =
-                            again.evaluation.predicted[0].mean_pct - eval.predicted[0].mean_pct;
-                        let dk =
-                            again.evaluation.predicted[1].mean_pct - eval.predicted[1].mean_pct;
-                        let df = eval.objective() - again.evaluation.objective();
-                        format!(
-                            "{what} binds at {limit} {unit}; relaxing it by 1 {unit} would {} (objective {:.3} lower)",
-                            change_words(dh, dk),
-                            df
-                        )
-                    } else {
-                        format!("{what} binds at {limit} {unit}")
-                    }
-                }
-                None => format!("{what} binds at {limit} {unit}"),
-            }
-        };
+    for (limit, multiplier, bound) in active_limits(eval, bounds, &multipliers) {
+        let explanation = explain_binding(req, eval, settings, limit, multiplier, bound)?;
         out.push(Binding {
-            constraint: name,
-            multiplier: lam,
+            limit,
+            multiplier,
             explanation,
         });
     }
     Ok(out)
 }
 
-/// Why no setting in the box works, and the nearest one that would, in words.
+/// The limits active at `eval` with a positive multiplier: (limit, multiplier, its value).
+/// `multipliers` are the constraints' in order, then n_lo, n_hi, d_lo, d_hi's.
+fn active_limits(
+    eval: &Evaluation,
+    bounds: &Bounds,
+    multipliers: &[f64],
+) -> Vec<(Limit, f64, f64)> {
+    let m = eval.constraints.len();
+    let mut active = Vec::new();
+    for (j, c) in eval.constraints.iter().enumerate() {
+        let lam = multipliers.get(j).copied().unwrap_or(0.0);
+        if c.g().abs() <= 1e-3 * c.scale() && lam > 1e-6 {
+            active.push((c.limit, lam, c.bound));
+        }
+    }
+    let [n, d] = eval.x;
+    let side = |i: &Interval, v: f64, lo: Limit, hi: Limit| {
+        [(lo, (v - i.lo).abs(), i.lo), (hi, (v - i.hi).abs(), i.hi)]
+    };
+    let bound_rows = side(&bounds.n, n, Limit::NMin, Limit::NMax)
+        .into_iter()
+        .chain(side(
+            &bounds.distance_mm,
+            d,
+            Limit::DistanceMin,
+            Limit::DistanceMax,
+        ));
+    for (k, (limit, gap, value)) in bound_rows.enumerate() {
+        let lam = multipliers.get(m + k).copied().unwrap_or(0.0);
+        if gap <= 1e-6 * value.abs().max(1.0) && lam > 1e-6 {
+            active.push((limit, lam, value));
+        }
+    }
+    active
+}
+
+/// One binding limit in words: what relaxing it by one unit would do, found by re-solving.
+fn explain_binding(
+    req: &PlanRequest,
+    eval: &Evaluation,
+    settings: &SqpSettings,
+    limit: Limit,
+    multiplier: f64,
+    bound: f64,
+) -> Result<String> {
+    let (what, unit) = (limit.words(), limit.unit());
+    if limit == Limit::NMax && bound >= CLINICAL_N_CAP_DEG {
+        return Ok(format!(
+            "n sits at the clinical cap of {CLINICAL_N_CAP_DEG} deg, which no plan may exceed; each degree above it would lower the objective by about {multiplier:.3} (linearised)"
+        ));
+    }
+    let binds = format!("{what} binds at {bound} {unit}");
+    let Some(relaxed) = limit.relaxed(&req.params).and_then(|p| p.build().ok()) else {
+        return Ok(binds);
+    };
+    let again = solve(
+        &Problem::new(&relaxed),
+        &Bounds::of(&relaxed),
+        settings,
+        Some(eval.x),
+        &mut QpSolver::default(),
+    )?;
+    if !again.feasible {
+        return Ok(binds);
+    }
+    let after = &again.evaluation;
+    let dh = after.predicted[0].mean_pct - eval.predicted[0].mean_pct;
+    let dk = after.predicted[1].mean_pct - eval.predicted[1].mean_pct;
+    Ok(format!(
+        "{binds}; relaxing it by 1 {unit} would {} (objective {:.3} lower)",
+        change_words(dh, dk),
+        eval.objective() - after.objective()
+    ))
+}
+
+/// Why no setting in the box works, and the nearest one that would, in words. `grid` is the
+/// seeding scan and `best` the solver's least-violating end.
 pub fn infeasibility(
     problem: &Problem,
     grid: &[Evaluation],
     best: &Evaluation,
-    bx: &Box2,
-    scratch: &mut CycleAnalysis,
+    bounds: &Bounds,
 ) -> PlanStatus {
-    let ((n0, d0), (n1, d1)) = ((bx.0[0], bx.0[1]), (bx.1[0], bx.1[1]));
-    let setting = format!("n in [{n0:.1}, {n1:.1}] deg and distance in [{d0:.0}, {d1:.0}] mm");
-    let nearest = nearest_feasible(problem, bx, scratch);
+    let (n, d) = (bounds.n, bounds.distance_mm);
+    let setting = format!(
+        "n in [{:.1}, {:.1}] deg and distance in [{:.0}, {:.0}] mm",
+        n.lo, n.hi, d.lo, d.hi
+    );
+    let nearest = nearest_feasible(problem, bounds);
     let nearest_words = match nearest {
-        Some([n, d]) => {
-            format!("; the nearest setting that works is n = {n:.1} deg, distance {d:.0} mm")
-        }
+        Some(s) => format!(
+            "; the nearest setting that works is n = {:.1} deg, distance {:.0} mm",
+            s.n, s.distance_mm
+        ),
         None => format!(
             "; no setting with n <= {CLINICAL_N_CAP_DEG} deg and distance in [200, 1200] mm works"
         ),
     };
-    // the scan's points and the SQP's least-violating end
     let closing: Vec<&Evaluation> = grid
         .iter()
         .chain(std::iter::once(best))
         .filter(|e| e.closes())
         .collect();
-    if closing.is_empty() {
-        return PlanStatus::Infeasible {
-            limit: "closure_margin_mm".to_string(),
-            sentence: format!(
-                "the leg and the crank cannot form a closed loop for this patient at any {setting}{nearest_words}"
+    let (limit, sentence) = if closing.is_empty() {
+        (
+            Some(Limit::ClosureMargin),
+            format!(
+                "the leg and the crank cannot form a closed loop for this patient at any {setting}"
             ),
-            nearest,
+        )
+    } else if let Some((e, j)) = furthest_past(&closing) {
+        let c = &e.constraints[j];
+        let (what, unit) = (c.limit.words(), c.limit.unit());
+        let sense = match c.limit.sense() {
+            Sense::AtMost => "at most",
+            Sense::AtLeast => "at least",
         };
+        (
+            Some(c.limit),
+            format!(
+                "no setting with {setting} keeps {what} {sense} {} {unit}: the best reaches {} {unit} (n = {:.1} deg, distance {:.0} mm)",
+                short(c.bound),
+                short(c.value),
+                e.x[0],
+                e.x[1]
+            ),
+        )
+    } else {
+        let least = closing
+            .iter()
+            .min_by(|a, b| a.violation().total_cmp(&b.violation()))
+            .expect("non-empty");
+        let broken = violations(least, bounds);
+        let words: Vec<&str> = broken.iter().map(|v| v.limit.words()).collect();
+        (
+            broken.first().map(|v| v.limit),
+            format!(
+                "each limit can be met somewhere with {setting}, but not all at once: the closest setting still breaks {}",
+                words.join(" and ")
+            ),
+        )
+    };
+    PlanStatus::Infeasible {
+        limit,
+        sentence: format!("{sentence}{nearest_words}"),
+        nearest,
     }
-    // the limit whose best value over the box is furthest past it
-    let m = closing[0].constraints.len();
+}
+
+/// The limit whose best value over `closing` is furthest past it (scaled), with the
+/// evaluation that reaches that best: (evaluation, constraint index); `None` if each limit
+/// holds somewhere.
+fn furthest_past<'e>(closing: &[&'e Evaluation]) -> Option<(&'e Evaluation, usize)> {
     let mut worst: Option<(usize, f64, &Evaluation)> = None;
-    for j in 0..m {
+    for j in 0..closing[0].constraints.len() {
         let best = closing
             .iter()
             .min_by(|a, b| a.constraints[j].g().total_cmp(&b.constraints[j].g()))
@@ -285,64 +283,40 @@ pub fn infeasibility(
             worst = Some((j, g, best));
         }
     }
-    match worst {
-        Some((j, _, e)) => {
-            let c = &e.constraints[j];
-            let (what, unit) = describe(c.name);
-            let bound = if c.upper { "at most" } else { "at least" };
-            PlanStatus::Infeasible {
-                limit: c.name.to_string(),
-                sentence: format!(
-                    "no setting with {setting} keeps {what} {bound} {} {unit}: the best reaches {} {unit} (n = {:.1} deg, distance {:.0} mm){nearest_words}",
-                    short(c.limit),
-                    short(c.value),
-                    e.x[0],
-                    e.x[1]
-                ),
-                nearest,
-            }
-        }
-        None => {
-            let least = closing
-                .iter()
-                .min_by(|a, b| a.violation().total_cmp(&b.violation()))
-                .expect("non-empty");
-            let broken: Vec<String> = violations(least, bx)
-                .into_iter()
-                .map(|(k, _)| describe(&k).0.to_string())
-                .collect();
-            PlanStatus::Infeasible {
-                limit: violations(least, bx).first().map_or("limits".to_string(), |v| v.0.clone()),
-                sentence: format!(
-                    "each limit can be met somewhere with {setting}, but not all at once: the closest setting still breaks {}{nearest_words}",
-                    broken.join(" and ")
-                ),
-                nearest,
-            }
-        }
-    }
+    worst.map(|(j, _, e)| (e, j))
 }
 
 /// The feasible setting nearest to the box in a wider one (n in [1, cap], d in [200, 1200] mm).
-fn nearest_feasible(problem: &Problem, bx: &Box2, scratch: &mut CycleAnalysis) -> Option<[f64; 2]> {
-    let wide: Box2 = ([1.0, 200.0], [CLINICAL_N_CAP_DEG, 1200.0]);
-    let mut best: Option<(f64, [f64; 2])> = None;
+fn nearest_feasible(problem: &Problem, bounds: &Bounds) -> Option<Setting> {
+    let wide = Bounds {
+        n: Interval {
+            lo: 1.0,
+            hi: CLINICAL_N_CAP_DEG,
+        },
+        distance_mm: Interval {
+            lo: 200.0,
+            hi: 1200.0,
+        },
+    };
+    let (lo, hi) = (bounds.lo(), bounds.hi());
+    let mut scratch = CycleAnalysis::default();
+    let mut best: Option<(f64, Setting)> = None;
     for i in 0..=12 {
         let n = 1.0 + (CLINICAL_N_CAP_DEG - 1.0) * i as f64 / 12.0;
         for k in 0..=40 {
             let d = 200.0 + 25.0 * k as f64;
-            let e = problem.evaluate([n, d], scratch);
+            let e = problem.evaluate([n, d], &mut scratch);
             if !(e.closes() && violations(&e, &wide).is_empty()) {
                 continue;
             }
             // distance from the box in (deg, dm)
-            let dn = (bx.0[0] - n).max(n - bx.1[0]).max(0.0);
-            let dd = ((bx.0[1] - d).max(d - bx.1[1]).max(0.0)) / 100.0;
+            let dn = (lo[0] - n).max(n - hi[0]).max(0.0);
+            let dd = ((lo[1] - d).max(d - hi[1]).max(0.0)) / 100.0;
             let dist = dn.hypot(dd);
             if best.is_none_or(|(b, _)| dist < b) {
-                best = Some((dist, [n, d]));
+                best = Some((dist, Setting { n, distance_mm: d }));
             }
         }
     }
-    best.map(|(_, x)| x)
+    best.map(|(_, s)| s)
 }

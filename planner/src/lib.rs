@@ -1,15 +1,25 @@
 #![doc = include_str!("../README.md")]
 #![deny(missing_docs)]
 
+pub mod bounds;
+pub mod check;
 pub mod error;
 pub mod explain;
+pub mod limit;
+pub mod outcome;
 pub mod plan;
 pub mod plane;
 pub mod problem;
 pub mod qp;
+pub mod report;
 pub mod request;
+pub mod solve;
 pub mod sqp;
 
+pub use bounds::{Bounds, Interval};
+pub use check::Violation;
 pub use error::{PlanError, Result};
-pub use plan::{evaluate, plan, Plan, PlanStatus};
+pub use limit::{Limit, LimitOverride, Sense};
+pub use outcome::{Binding, Plan, PlanStatus, Setting};
+pub use plan::{evaluate, plan};
 pub use request::{Focus, PlanParams, PlanRequest, RomLimits};

@@ -4,9 +4,10 @@
 use rayon::prelude::*;
 use rehabplan_model::smoothness::CycleAnalysis;
 
-use crate::plan::is_feasible;
+use crate::bounds::Bounds;
+use crate::check::is_feasible;
+use crate::limit::Limit;
 use crate::problem::{Evaluation, Problem};
-use crate::sqp::Box2;
 use crate::PlanRequest;
 
 /// Evaluations on a regular grid over a box.
@@ -23,16 +24,16 @@ pub struct PlaneGrid {
 }
 
 impl PlaneGrid {
-    /// Samples `bx` with `points.0` values of n and `points.1` distances (at least 2 each).
-    pub fn sample(req: &PlanRequest, bx: &Box2, points: (usize, usize)) -> PlaneGrid {
+    /// Samples `bounds` with `points.0` values of n and `points.1` distances (at least 2 each).
+    pub fn sample(req: &PlanRequest, bounds: &Bounds, points: (usize, usize)) -> PlaneGrid {
         let grid = |lo: f64, hi: f64, k: usize| -> Vec<f64> {
             let k = k.max(2);
             (0..k)
                 .map(|i| lo + (hi - lo) * i as f64 / (k - 1) as f64)
                 .collect()
         };
-        let ns = grid(bx.0[0], bx.1[0], points.0);
-        let ds = grid(bx.0[1], bx.1[1], points.1);
+        let ns = grid(bounds.n.lo, bounds.n.hi, points.0);
+        let ds = grid(bounds.distance_mm.lo, bounds.distance_mm.hi, points.1);
         let problem = Problem::new(req);
         let evaluations: Vec<Vec<Evaluation>> = ns
             .par_iter()
@@ -44,7 +45,7 @@ impl PlaneGrid {
             .collect();
         let feasible = evaluations
             .iter()
-            .map(|row| row.iter().map(|e| is_feasible(e, bx)).collect())
+            .map(|row| row.iter().map(|e| is_feasible(e, bounds)).collect())
             .collect();
         PlaneGrid {
             ns,
@@ -62,13 +63,13 @@ impl PlaneGrid {
             .collect()
     }
 
-    /// The scaled margin g/scale of the limit `name` (≤ 0 holds it; NaN where the loop does
-    /// not close or the request has no such limit).
-    pub fn margin(&self, name: &str) -> Vec<Vec<f64>> {
+    /// The scaled margin g/scale of `limit` (≤ 0 holds it; NaN where the loop does not
+    /// close or the request has no such limit).
+    pub fn margin(&self, limit: Limit) -> Vec<Vec<f64>> {
         self.map(|e| {
             e.constraints
                 .iter()
-                .find(|c| c.name == name)
+                .find(|c| c.limit == limit)
                 .map_or(f64::NAN, |c| c.g() / c.scale())
         })
     }

@@ -18,6 +18,7 @@ use rehabplan_model::kinematics::{unit, Linkage, ANKLE, KNEE};
 use rehabplan_model::smoothness::{analyse_into, CycleAnalysis, Peaks, CLINICAL_N_CAP_DEG};
 use rehabplan_model::{Cycle, CycleParams};
 
+use crate::limit::{Limit, Sense};
 use crate::request::PlanRequest;
 
 /// Steps of the simulated cycle the planner checks (0.025 s at T = 5 s).
@@ -31,32 +32,29 @@ pub const REGULARISER_D_MM: f64 = 50.0;
 /// Number of residuals of the objective.
 pub const RESIDUALS: usize = 6;
 
-/// One constraint at one setting: `value` against `limit`; `upper` means value ≤ limit.
+/// One constraint at one setting: `value` against the limit's `bound`, in the limit's sense.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Constraint {
-    /// Stable name with unit (`foot_acc_dps2`, `closure_margin_mm`, …).
-    pub name: &'static str,
-    /// The value at the setting.
+    /// Which limit.
+    pub limit: Limit,
+    /// The value at the setting (NaN where the loop does not close).
     pub value: f64,
-    /// The limit.
-    pub limit: f64,
-    /// True for value ≤ limit, false for value ≥ limit.
-    pub upper: bool,
+    /// The limit's value in this request.
+    pub bound: f64,
 }
 
 impl Constraint {
-    /// g = value − limit (upper) or limit − value (lower); g ≤ 0 holds the limit.
+    /// g = value − bound (at most) or bound − value (at least); g ≤ 0 holds the limit.
     pub fn g(&self) -> f64 {
-        if self.upper {
-            self.value - self.limit
-        } else {
-            self.limit - self.value
+        match self.limit.sense() {
+            Sense::AtMost => self.value - self.bound,
+            Sense::AtLeast => self.bound - self.value,
         }
     }
 
     /// Scale that makes g dimensionless for the merit function and the QP rows.
     pub fn scale(&self) -> f64 {
-        self.limit.abs().max(1.0)
+        self.bound.abs().max(1.0)
     }
 }
 
@@ -175,48 +173,47 @@ impl<'a> Problem<'a> {
             REGULARISER.sqrt() * (x[1] - self.reference_distance_mm) / REGULARISER_D_MM,
         ];
 
-        let mut constraints = Vec::with_capacity(12);
         let nan = f64::NAN;
-        for c in p.smoothness.checks(&peaks.unwrap_or_default()) {
-            let (value, limit, upper) = if c.name == "singularity_margin_deg" {
-                (-c.value, -c.limit, false)
-            } else {
-                (c.value, c.limit, true)
-            };
-            constraints.push(Constraint {
-                name: c.name,
-                value: if analysed { value } else { nan },
-                limit,
-                upper,
-            });
-        }
-        constraints.push(Constraint {
-            name: "closure_margin_mm",
-            value: cycle.map_or(nan, |c| closure_margin_mm(&model.link, &c)),
-            limit: p.closure_margin_mm,
-            upper: false,
-        });
-        let r = ranges;
+        let mut constraints: Vec<Constraint> = p
+            .smoothness
+            .checks(&peaks.unwrap_or_default())
+            .into_iter()
+            .map(|c| Constraint {
+                limit: Limit::Peak(c.quantity),
+                value: if analysed { c.value } else { nan },
+                bound: c.limit,
+            })
+            .collect();
         let deg = |v: Option<f64>| v.map_or(nan, f64::to_degrees);
-        constraints.push(Constraint {
-            name: "knee_min_deg",
-            value: deg(r.map(|r| r.min[KNEE])),
-            limit: p.rom.knee_min_deg,
-            upper: false,
-        });
-        constraints.push(Constraint {
-            name: "knee_max_deg",
-            value: deg(r.map(|r| r.max[KNEE])),
-            limit: p.rom.knee_max_deg,
-            upper: true,
-        });
-        if let Some(limit) = p.rom.ankle_excursion_deg {
+        let r = ranges;
+        let mut push = |limit, value, bound| {
             constraints.push(Constraint {
-                name: "ankle_rom_deg",
-                value: deg(r.map(|r| r.max[ANKLE] - r.min[ANKLE])),
                 limit,
-                upper: true,
-            });
+                value,
+                bound,
+            })
+        };
+        push(
+            Limit::ClosureMargin,
+            cycle.map_or(nan, |c| closure_margin_mm(&model.link, &c)),
+            p.closure_margin_mm,
+        );
+        push(
+            Limit::KneeMin,
+            deg(r.map(|r| r.min[KNEE])),
+            p.rom.knee_min_deg,
+        );
+        push(
+            Limit::KneeMax,
+            deg(r.map(|r| r.max[KNEE])),
+            p.rom.knee_max_deg,
+        );
+        if let Some(limit) = p.rom.ankle_excursion_deg {
+            push(
+                Limit::AnkleRom,
+                deg(r.map(|r| r.max[ANKLE] - r.min[ANKLE])),
+                limit,
+            );
         }
         Evaluation {
             x,

@@ -14,11 +14,12 @@
 //! 1e-10·(1 + φ), the step below 1e-7, the trust region below 1e-6, or the merit fell by less
 //! than 1e-7·(1 + φ) over the last five accepted steps (the peaks are maxima over the cycle's
 //! samples, so near a kink the SQP creeps); otherwise 60 iterations (not converged). The plan
-//! then polishes the end point by a compass search on the feasible set (see `plan`).
+//! then polishes the end point by a compass search on the feasible set (see `solve`).
 
 use rehabplan_model::smoothness::CycleAnalysis;
 
-use crate::error::Result;
+use crate::bounds::Bounds;
+use crate::error::{PlanError, Result};
 use crate::problem::{Evaluation, Problem, RESIDUALS};
 use crate::qp::QpSolver;
 
@@ -27,15 +28,52 @@ use crate::qp::QpSolver;
 pub struct SqpSettings {
     /// Largest number of iterations; must be ≥ 1. Default 60.
     pub max_iterations: usize,
-    /// Initial trust region in (deg, dm). Default (1, 0.5).
+    /// Initial trust region in (deg, dm), each > 0 and at most `trust_max`. Default (1, 0.5).
     pub trust_initial: [f64; 2],
-    /// Largest trust region in (deg, dm). Default (2, 1).
+    /// Largest trust region in (deg, dm), each > 0. Default (2, 1).
     pub trust_max: [f64; 2],
-    /// Penalty μ on the scaled constraint violation; must exceed the largest multiplier.
-    /// Default 1e5.
+    /// Penalty μ on the scaled constraint violation, finite and > 0; it must exceed the largest
+    /// multiplier for the ℓ₁ merit to be exact. Default 1e5.
     pub penalty: f64,
-    /// Central-difference steps in (deg, dm). Default (0.005, 0.005).
+    /// Central-difference steps in (deg, dm), each > 0. Default (0.005, 0.005).
     pub fd_step: [f64; 2],
+}
+
+impl SqpSettings {
+    /// Checks every setting against the range its doc gives.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |field: &'static str, value: f64, allowed: &str| -> PlanError {
+            rehabplan_model::ModelError::OutOfRange {
+                field,
+                value,
+                allowed: allowed.to_string(),
+            }
+            .into()
+        };
+        if self.max_iterations == 0 {
+            return Err(bad("max_iterations", 0.0, "must be at least 1"));
+        }
+        let positive = |field: &'static str, v: [f64; 2]| -> Result<()> {
+            match v.into_iter().find(|x| !(x.is_finite() && *x > 0.0)) {
+                Some(x) => Err(bad(field, x, "must be finite and > 0 in both coordinates")),
+                None => Ok(()),
+            }
+        };
+        positive("trust_initial", self.trust_initial)?;
+        positive("trust_max", self.trust_max)?;
+        positive("fd_step", self.fd_step)?;
+        if (0..2).any(|k| self.trust_initial[k] > self.trust_max[k]) {
+            return Err(bad(
+                "trust_initial",
+                self.trust_initial[0].max(self.trust_initial[1]),
+                "must not exceed trust_max in either coordinate",
+            ));
+        }
+        if !(self.penalty.is_finite() && self.penalty > 0.0) {
+            return Err(bad("penalty", self.penalty, "must be finite and > 0"));
+        }
+        Ok(())
+    }
 }
 
 impl Default for SqpSettings {
@@ -56,9 +94,6 @@ const INSIDE: f64 = 1e-7;
 /// Scale of d in the QP: u₁ = d / 100 mm.
 const D_SCALE_MM: f64 = 100.0;
 
-/// Bounds of the box in natural units: ([n_lo, d_lo], [n_hi, d_hi]).
-pub type Box2 = ([f64; 2], [f64; 2]);
-
 /// What one SQP run reached.
 #[derive(Debug, Clone)]
 pub struct SqpOutcome {
@@ -68,11 +103,6 @@ pub struct SqpOutcome {
     pub iterations: usize,
     /// Whether a stopping rule other than the iteration limit ended the run.
     pub converged: bool,
-    /// Multipliers at the end, per natural unit of each constraint (same order as
-    /// `eval.constraints`), then of the bounds n_lo, n_hi, d_lo, d_hi (per deg, per mm).
-    pub multipliers: Vec<f64>,
-    /// How many QPs reused the solver.
-    pub qp_reused: usize,
 }
 
 /// The merit φ = F + μ·Σmax(0, ĝ); infinite where the loop does not close.
@@ -102,12 +132,12 @@ struct Linearisation {
 fn linearise(
     problem: &Problem,
     e: &Evaluation,
-    bounds: &Box2,
+    bounds: &Bounds,
     h: [f64; 2],
     scratch: &mut CycleAnalysis,
 ) -> Linearisation {
     let u = to_u(e.x);
-    let (lo, hi) = (to_u(bounds.0), to_u(bounds.1));
+    let (lo, hi) = (to_u(bounds.lo()), to_u(bounds.hi()));
     let m = e.constraints.len();
     let mut lin = Linearisation {
         r: e.residuals,
@@ -148,7 +178,7 @@ fn linearise(
 fn step_qp(
     lin: &Linearisation,
     u: [f64; 2],
-    bounds: &Box2,
+    bounds: &Bounds,
     trust: [f64; 2],
     penalty: f64,
     qp: &mut QpSolver,
@@ -170,7 +200,7 @@ fn step_qp(
     for v in q.iter_mut().skip(2) {
         *v = penalty;
     }
-    let (lo, hi) = (to_u(bounds.0), to_u(bounds.1));
+    let (lo, hi) = (to_u(bounds.lo()), to_u(bounds.hi()));
     let mut a = Vec::with_capacity(2 * m + 8);
     let mut b = Vec::with_capacity(2 * m + 8);
     for j in 0..m {
@@ -226,10 +256,10 @@ fn model_merit(lin: &Linearisation, p: &[f64], penalty: f64) -> f64 {
 }
 
 /// Runs the SQP from `start` (which should close the loop) within `bounds`.
-pub fn solve(
+pub fn run_sqp(
     problem: &Problem,
     start: [f64; 2],
-    bounds: &Box2,
+    bounds: &Bounds,
     settings: &SqpSettings,
     scratch: &mut CycleAnalysis,
     qp: &mut QpSolver,
@@ -240,8 +270,7 @@ pub fn solve(
     let mut trust = settings.trust_initial;
     let mut converged = false;
     let mut iterations = 0;
-    let reused0 = qp.reused;
-    let (lo, hi) = (to_u(bounds.0), to_u(bounds.1));
+    let (lo, hi) = (to_u(bounds.lo()), to_u(bounds.hi()));
     // merit after each accepted step, for the no-progress rule
     let mut accepted = vec![phi];
     while iterations < settings.max_iterations && phi.is_finite() {
@@ -304,13 +333,10 @@ pub fn solve(
             }
         }
     }
-    let multipliers = multipliers_at(problem, &e, bounds, settings, scratch, qp);
     Ok(SqpOutcome {
         eval: e,
         iterations,
         converged,
-        multipliers,
-        qp_reused: qp.reused - reused0,
     })
 }
 
@@ -320,7 +346,7 @@ pub fn solve(
 pub fn multipliers_at(
     problem: &Problem,
     e: &Evaluation,
-    bounds: &Box2,
+    bounds: &Bounds,
     settings: &SqpSettings,
     scratch: &mut CycleAnalysis,
     qp: &mut QpSolver,
@@ -340,7 +366,7 @@ pub fn multipliers_at(
     let mut out: Vec<f64> = (0..m).map(|j| z[j] / e.constraints[j].scale()).collect();
     for (k, unit) in [(0, 1.0), (1, D_SCALE_MM)] {
         let (mut lo, mut hi) = (z[2 * m + 2 * k] / unit, z[2 * m + 2 * k + 1] / unit);
-        if (bounds.1[k] - bounds.0[k]).abs() <= 1e-12 {
+        if (bounds.hi()[k] - bounds.lo()[k]).abs() <= 1e-12 {
             let net = hi - lo;
             (lo, hi) = (net.min(0.0).abs(), net.max(0.0));
         }
@@ -348,4 +374,44 @@ pub fn multipliers_at(
         out.push(hi);
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid_and_each_bad_setting_is_named() {
+        assert!(SqpSettings::default().validate().is_ok());
+        let d = SqpSettings::default();
+        let msg = |s: SqpSettings| s.validate().unwrap_err().to_string();
+        assert_eq!(
+            msg(SqpSettings {
+                max_iterations: 0,
+                ..d
+            }),
+            "max_iterations = 0 is not allowed: must be at least 1"
+        );
+        assert_eq!(
+            msg(SqpSettings {
+                fd_step: [0.005, -1.0],
+                ..d
+            }),
+            "fd_step = -1 is not allowed: must be finite and > 0 in both coordinates"
+        );
+        assert_eq!(
+            msg(SqpSettings {
+                trust_initial: [3.0, 0.5],
+                ..d
+            }),
+            "trust_initial = 3 is not allowed: must not exceed trust_max in either coordinate"
+        );
+        assert_eq!(
+            msg(SqpSettings {
+                penalty: f64::NAN,
+                ..d
+            }),
+            "penalty = NaN is not allowed: must be finite and > 0"
+        );
+    }
 }

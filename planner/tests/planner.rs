@@ -2,9 +2,9 @@
 
 use proptest::prelude::*;
 use rehabplan_model::smoothness::{CycleAnalysis, CLINICAL_N_CAP_DEG};
-use rehabplan_planner::plan::{bounds_of, violations};
+use rehabplan_planner::check::violations;
 use rehabplan_planner::problem::Problem;
-use rehabplan_planner::{evaluate, plan, Focus, PlanParams, PlanStatus};
+use rehabplan_planner::{evaluate, plan, Bounds, Focus, Limit, PlanParams, PlanStatus};
 
 fn request(height_cm: f64, weight_kg: f64, focus: Focus) -> rehabplan_planner::PlanRequest {
     let mut p = PlanParams {
@@ -19,14 +19,14 @@ fn request(height_cm: f64, weight_kg: f64, focus: Focus) -> rehabplan_planner::P
 /// The best feasible objective on a grid of 0.1° × 5 mm over the request's box.
 fn grid_best(req: &rehabplan_planner::PlanRequest) -> Option<(f64, [f64; 2])> {
     let problem = Problem::new(req);
-    let bx = bounds_of(req);
+    let bx = Bounds::of(req);
     let mut scratch = CycleAnalysis::default();
     let mut best: Option<(f64, [f64; 2])> = None;
-    let nn = ((bx.1[0] - bx.0[0]) / 0.1).round() as usize;
-    let nd = ((bx.1[1] - bx.0[1]) / 5.0).round() as usize;
+    let nn = ((bx.n.hi - bx.n.lo) / 0.1).round() as usize;
+    let nd = ((bx.distance_mm.hi - bx.distance_mm.lo) / 5.0).round() as usize;
     for i in 0..=nn {
         for k in 0..=nd {
-            let x = [bx.0[0] + 0.1 * i as f64, bx.0[1] + 5.0 * k as f64];
+            let x = [bx.n.lo + 0.1 * i as f64, bx.distance_mm.lo + 5.0 * k as f64];
             let e = problem.evaluate(x, &mut scratch);
             if e.closes()
                 && violations(&e, &bx).is_empty()
@@ -84,11 +84,11 @@ fn a_box_of_one_n_reports_one_net_bound_multiplier() {
         ..PlanParams::default()
     };
     let plan = plan(&p.build().unwrap()).unwrap();
-    let bounds: Vec<&str> = plan
+    let bounds: Vec<Limit> = plan
         .binding
         .iter()
-        .map(|b| b.constraint.as_str())
-        .filter(|c| *c == "n_min" || *c == "n_max")
+        .map(|b| b.limit)
+        .filter(|c| matches!(c, Limit::NMin | Limit::NMax))
         .collect();
     assert!(bounds.len() <= 1, "{bounds:?}");
 }
@@ -107,10 +107,10 @@ fn evaluate_reports_the_same_objective_as_the_plan() {
 fn evaluate_names_the_broken_limits() {
     let req = request(177.5, 75.0, Focus::Balanced);
     let (_, v) = evaluate(&req, 8.0, 950.0);
-    let names: Vec<&str> = v.iter().map(|(k, _)| k.as_str()).collect();
+    let names: Vec<&str> = v.iter().map(|v| v.limit.name()).collect();
     assert!(names.contains(&"n_max"), "{names:?}");
     assert!(names.contains(&"distance_max_mm"), "{names:?}");
-    let n_max = v.iter().find(|(k, _)| k == "n_max").unwrap().1;
+    let n_max = v.iter().find(|v| v.limit == Limit::NMax).unwrap().amount;
     assert!((n_max - 1.0).abs() < 1e-12);
 }
 
@@ -124,7 +124,7 @@ fn an_impossible_limit_is_an_infeasible_outcome_naming_it() {
         PlanStatus::Infeasible {
             limit, sentence, ..
         } => {
-            assert_eq!(limit, "foot_acc_dps2");
+            assert_eq!(limit.map(Limit::name), Some("foot_acc_dps2"));
             assert!(
                 sentence.contains("the foot's peak angular acceleration"),
                 "{sentence}"
@@ -145,7 +145,7 @@ fn binding_limits_come_with_multipliers_and_explanations() {
     p.subject.shank_mm = Some(480.0);
     let plan = plan(&p.build().unwrap()).unwrap();
     assert_eq!(plan.status, PlanStatus::Solved);
-    let names: Vec<&str> = plan.binding.iter().map(|b| b.constraint.as_str()).collect();
+    let names: Vec<&str> = plan.binding.iter().map(|b| b.limit.name()).collect();
     assert!(names.contains(&"foot_acc_dps2"), "{names:?}");
     for b in &plan.binding {
         assert!(b.multiplier > 0.0, "{b:?}");
@@ -157,7 +157,7 @@ fn binding_limits_come_with_multipliers_and_explanations() {
     let foot = plan
         .binding
         .iter()
-        .find(|b| b.constraint == "foot_acc_dps2")
+        .find(|b| b.limit.name() == "foot_acc_dps2")
         .unwrap();
     assert!(
         foot.explanation.contains("relaxing it by 1 deg/s2 would"),
@@ -179,8 +179,8 @@ proptest! {
         let p = plan(&req).unwrap();
         let [n, d] = p.evaluation.x;
         prop_assert!(n <= CLINICAL_N_CAP_DEG + 1e-12);
-        let bx = bounds_of(&req);
-        prop_assert!(n >= bx.0[0] - 1e-12 && d >= bx.0[1] - 1e-9 && d <= bx.1[1] + 1e-9);
+        let bx = Bounds::of(&req);
+        prop_assert!(n >= bx.n.lo - 1e-12 && d >= bx.distance_mm.lo - 1e-9 && d <= bx.distance_mm.hi + 1e-9);
         if p.status == PlanStatus::Solved {
             // re-simulate independently of the planner's own evaluation
             let (again, v) = evaluate(&req, n, d);

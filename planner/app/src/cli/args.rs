@@ -228,7 +228,6 @@ impl PlanFields {
         &self,
         model: rehabplan_fits::ErrorModel,
     ) -> rehabplan_planner::Result<rehabplan_planner::PlanRequest> {
-        use rehabplan_planner::PlanError;
         let mut p = rehabplan_planner::PlanParams {
             subject: self.subject,
             device: self.device,
@@ -252,37 +251,8 @@ impl PlanFields {
         p.rom.knee_max_deg = self.knee_max_deg.unwrap_or(p.rom.knee_max_deg);
         p.rom.ankle_excursion_deg = self.ankle_rom_max_deg.or(p.rom.ankle_excursion_deg);
         for spec in &self.limits {
-            let bad = || -> PlanError {
-                rehabplan_model::ModelError::Invalid {
-                field: "limit",
-                value: spec.clone(),
-                allowed: "must be NAME=VALUE with NAME one of {thigh,shank,foot}_{vel_dps,acc_dps2,jerk_dps3}, hip_torque_nm, crank_torque_nm, singularity_margin_deg, closure_margin_mm".to_string(),
-            }
-            .into()
-            };
-            let (name, value) = spec.split_once('=').ok_or_else(bad)?;
-            let v: f64 = value.trim().parse().map_err(|_| bad())?;
-            let s = &mut p.smoothness;
-            let segment = |unit: &str| {
-                ["thigh", "shank", "foot"]
-                    .iter()
-                    .position(|g| name == format!("{g}_{unit}"))
-            };
-            if let Some(i) = segment("vel_dps") {
-                s.segment_vel_dps[i] = Some(v);
-            } else if let Some(i) = segment("acc_dps2") {
-                s.segment_acc_dps2[i] = Some(v);
-            } else if let Some(i) = segment("jerk_dps3") {
-                s.segment_jerk_dps3[i] = Some(v);
-            } else {
-                match name {
-                    "hip_torque_nm" => s.hip_torque_nm = Some(v),
-                    "crank_torque_nm" => s.crank_torque_nm = Some(v),
-                    "singularity_margin_deg" => s.singularity_margin_deg = v,
-                    "closure_margin_mm" => p.closure_margin_mm = v,
-                    _ => return Err(bad()),
-                }
-            }
+            let o: rehabplan_planner::LimitOverride = spec.parse()?;
+            o.limit.set(&mut p, o.value);
         }
         p.build()
     }

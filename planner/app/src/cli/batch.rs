@@ -326,7 +326,7 @@ fn plan_record(id: &str, p: &Plan, cautions: &[String]) -> Vec<String> {
     r.push(
         p.binding
             .iter()
-            .map(|b| b.constraint.as_str())
+            .map(|b| b.limit.name())
             .collect::<Vec<_>>()
             .join(";"),
     );

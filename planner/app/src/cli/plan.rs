@@ -5,17 +5,16 @@ use std::process::ExitCode;
 
 use clap::Args;
 use rehabplan_fits::Joint;
-use rehabplan_planner::explain::{describe as limit_words, plan_warnings, warnings};
-use rehabplan_planner::plan::bounds_of;
+use rehabplan_planner::explain::warnings;
 use rehabplan_planner::plane::PlaneGrid;
 use rehabplan_planner::problem::{Evaluation, Problem};
-use rehabplan_planner::{evaluate, plan, Plan, PlanRequest, PlanStatus};
-use serde_json::{json, Value};
+use rehabplan_planner::report::{peak_entries, EvaluateReport, PlanReport};
+use rehabplan_planner::{evaluate, plan, Plan, PlanRequest, PlanStatus, Sense};
 
 use super::args::PlanArgs;
 use super::output::check_new_output;
 use super::plots::draw_plane;
-use super::report::{device_json, peak_entries, peaks_json, ranges_json, subject_json};
+use super::report::json_document;
 
 /// Flags of `rehabplan plan`.
 #[derive(Debug, Args)]
@@ -53,104 +52,6 @@ pub struct EvaluateArgs {
     json: bool,
 }
 
-/// The metrics of a setting shared by `plan` and `evaluate` (same keys, same meaning).
-pub fn metrics_json(req: &PlanRequest, e: &Evaluation) -> serde_json::Map<String, Value> {
-    let problem = Problem::new(req);
-    let bx = bounds_of(req);
-    let [h, k] = e.predicted;
-    let sources = |j: Joint| {
-        let s = problem.effect_sources(j);
-        json!({"n": s[0].1.as_str(), "distance_mm": s[1].1.as_str()})
-    };
-    let mut m = serde_json::Map::new();
-    m.insert("n".into(), json!(e.x[0]));
-    m.insert("distance_mm".into(), json!(e.x[1]));
-    m.insert("objective".into(), json!(e.objective()));
-    m.insert(
-        "bounds".into(),
-        json!({"n": [bx.0[0], bx.1[0]], "distance_mm": [bx.0[1], bx.1[1]]}),
-    );
-    m.insert(
-        "predicted_error_pct".into(),
-        json!({"hip": h.mean_pct, "knee": k.mean_pct}),
-    );
-    m.insert(
-        "prediction_interval_pct".into(),
-        json!({"hip": [h.interval95_pct.0, h.interval95_pct.1], "knee": [k.interval95_pct.0, k.interval95_pct.1]}),
-    );
-    m.insert(
-        "ranges".into(),
-        e.ranges.as_ref().map_or(Value::Null, ranges_json),
-    );
-    m.insert(
-        "peaks".into(),
-        e.peaks.as_ref().map_or(Value::Null, peaks_json),
-    );
-    m.insert(
-        "constraints".into(),
-        Value::Array(
-            e.constraints
-                .iter()
-                .map(|c| json!({"constraint": c.name, "value": c.value, "limit": c.limit, "kind": if c.upper { "max" } else { "min" }}))
-                .collect(),
-        ),
-    );
-    m.insert(
-        "effects_source".into(),
-        json!({"hip": sources(Joint::Hip), "knee": sources(Joint::Knee)}),
-    );
-    m.insert("subject".into(), subject_json(&req.subject));
-    m.insert(
-        "device".into(),
-        device_json(&req.device.at_distance(e.x[1] / 1000.0)),
-    );
-    m.insert("warnings".into(), json!(warnings(req, e)));
-    m
-}
-
-fn plan_json(req: &PlanRequest, p: &Plan) -> Value {
-    let mut m = serde_json::Map::new();
-    m.insert("status".into(), json!(p.status.as_str()));
-    m.extend(metrics_json(req, &p.evaluation));
-    m.insert(
-        "binding".into(),
-        Value::Array(
-            p.binding
-                .iter()
-                .map(|b| json!({"constraint": b.constraint, "multiplier": b.multiplier, "explanation": b.explanation}))
-                .collect(),
-        ),
-    );
-    if let PlanStatus::Infeasible {
-        limit,
-        sentence,
-        nearest,
-    } = &p.status
-    {
-        m.insert(
-            "reason".into(),
-            json!({
-                "limit": limit,
-                "sentence": sentence,
-                "nearest": nearest.map(|[n, d]| json!({"n": n, "distance_mm": d})),
-            }),
-        );
-    }
-    m.insert("violations".into(), violations_json(&p.violations));
-    m.insert("warnings".into(), json!(plan_warnings(req, p)));
-    m.insert("iterations".into(), json!(p.iterations));
-    m.insert("solve_us".into(), json!(p.solve_us as u64));
-    Value::Object(m)
-}
-
-fn violations_json(v: &[(String, f64)]) -> Value {
-    Value::Array(
-        v.iter()
-            .map(|(c, a)| json!({"constraint": c, "amount": if a.is_finite() { json!(a) } else { json!("not evaluated: the loop does not close") }}))
-            .collect(),
-    )
-}
-
 /// Runs `plan`: exit 0 when solved, 1 when infeasible or not converged.
 pub fn run_plan(a: &PlanCmdArgs, out: &mut String) -> anyhow::Result<ExitCode> {
     if let Some(path) = &a.svg {
@@ -170,11 +71,7 @@ pub fn run_plan(a: &PlanCmdArgs, out: &mut String) -> anyhow::Result<ExitCode> {
         draw_plane(path, &grid, &p, &title)?;
     }
     if a.json {
-        say!(
-            out,
-            "{}",
-            serde_json::to_string_pretty(&plan_json(&req, &p))?
-        );
+        say!(out, "{}", json_document(&PlanReport::of(&req, &p))?);
     } else {
         print_plan(out, &req, &p);
     }
@@ -235,18 +132,21 @@ fn print_setting(out: &mut String, req: &PlanRequest, e: &Evaluation) {
     }
     say!(out, "limits");
     for c in &e.constraints {
-        let (what, unit) = limit_words(c.name);
+        let (what, unit) = (c.limit.words(), c.limit.unit());
         let mark = if c.value.is_finite() && c.g() <= 1e-6 * c.scale() {
             "ok "
         } else {
             "BROKEN"
         };
-        let bound = if c.upper { "<=" } else { ">=" };
+        let bound = match c.limit.sense() {
+            Sense::AtMost => "<=",
+            Sense::AtLeast => ">=",
+        };
         say!(
             out,
             "  {mark:<6} {what}: {:.2} {unit} ({bound} {:.2})",
             c.value,
-            c.limit
+            c.bound
         );
     }
     for w in warnings(req, e) {
@@ -306,10 +206,8 @@ pub fn run_evaluate(a: &EvaluateArgs, out: &mut String) -> anyhow::Result<ExitCo
     }
     let (e, violations) = evaluate(&req, a.n, a.distance_mm);
     if a.json {
-        let mut m = metrics_json(&req, &e);
-        m.insert("feasible".into(), json!(violations.is_empty()));
-        m.insert("violations".into(), violations_json(&violations));
-        say!(out, "{}", serde_json::to_string_pretty(&Value::Object(m))?);
+        let report = EvaluateReport::of(&req, &e, &violations);
+        say!(out, "{}", json_document(&report)?);
     } else {
         say!(
             out,
@@ -321,8 +219,8 @@ pub fn run_evaluate(a: &EvaluateArgs, out: &mut String) -> anyhow::Result<ExitCo
             }
         );
         print_setting(out, &req, &e);
-        for (c, amount) in &violations {
-            let (what, unit) = limit_words(c);
+        for v in &violations {
+            let (what, unit, amount) = (v.limit.words(), v.limit.unit(), v.amount);
             say!(out, "breaks   {what} by {amount:.3} {unit}");
         }
     }

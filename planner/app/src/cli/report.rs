@@ -1,5 +1,11 @@
 //! JSON and table pieces shared by several commands.
 
+/// A typed report as one pretty JSON document, keys in alphabetical order (through
+/// `serde_json::Value`, whose maps sort them): the order every `--json` document has.
+pub fn json_document<T: serde::Serialize>(report: &T) -> serde_json::Result<String> {
+    serde_json::to_string_pretty(&serde_json::to_value(report)?)
+}
+
 use rehabplan_model::bodies::Bodies;
 use rehabplan_model::cycle::Ranges;
 use rehabplan_model::kinematics::{ANKLE, HIP, KNEE};

@@ -577,7 +577,7 @@ fn sweep(c7: &Fig7, c8: &Fig8, c9: &Fig9, period_s: f64) -> anyhow::Result<Vec<R
             .into_iter()
             .filter(|c| c.excess() > 0.0)
             .max_by(|x, y| (x.excess() / x.limit.abs()).total_cmp(&(y.excess() / y.limit.abs())))
-            .map(|c| c.name)
+            .map(|c| c.quantity.name())
     };
     let mut runs: Vec<(f64, f64, Option<&str>)> = Vec::new();
     for (n, a) in &table {

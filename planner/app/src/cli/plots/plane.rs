@@ -5,7 +5,7 @@ use std::path::Path;
 
 use plotters::prelude::*;
 use rehabplan_planner::plane::PlaneGrid;
-use rehabplan_planner::Plan;
+use rehabplan_planner::{Limit, Plan};
 
 use super::contour::level_segments;
 use super::{blend, box_key, legend, line_key, plot_error, write_svg, FONT, SERIES};
@@ -135,10 +135,9 @@ pub fn draw_plane(path: &Path, grid: &PlaneGrid, plan: &Plan, title: &str) -> an
         }
 
         // every limit's boundary that crosses the box; the binding ones thick
-        let names: Vec<&str> = plan.evaluation.constraints.iter().map(|c| c.name).collect();
         let mut colours = LIMIT_COLOURS.iter().cycle();
-        for name in names {
-            let binding = plan.binding.iter().any(|b| b.constraint == name);
+        for name in plan.evaluation.constraints.iter().map(|c| c.limit) {
+            let binding = plan.binding.iter().any(|b| b.limit == name);
             let segs = level_segments(ds, ns, &transpose(&grid.margin(name)), 0.0);
             if segs.is_empty() {
                 continue;
@@ -160,7 +159,7 @@ pub fn draw_plane(path: &Path, grid: &PlaneGrid, plan: &Plan, title: &str) -> an
                 .legend(line_key(colour.stroke_width(width)));
         }
         for b in &plan.binding {
-            let segs = bound_line(&b.constraint, plan);
+            let segs = bound_line(b.limit, plan);
             if segs.is_empty() {
                 continue;
             }
@@ -171,7 +170,7 @@ pub fn draw_plane(path: &Path, grid: &PlaneGrid, plan: &Plan, title: &str) -> an
                         .map(|s| PathElement::new(s.to_vec(), colour.stroke_width(4))),
                 )
                 .map_err(plot_error)?
-                .label(format!("binding limit: {}", b.constraint))
+                .label(format!("binding limit: {}", b.limit))
                 .legend(line_key(colour.stroke_width(4)));
         }
 
@@ -211,21 +210,13 @@ fn transpose(m: &[Vec<f64>]) -> Vec<Vec<f64>> {
 }
 
 /// A bound of the box that binds (n_max, distance_min_mm…) as a line through the plan.
-fn bound_line(name: &str, plan: &Plan) -> Vec<[(f64, f64); 2]> {
-    let (lo, hi) = plan.bounds;
-    match name {
-        "n_max" | "n_min" => {
-            let n = if name == "n_max" { hi[0] } else { lo[0] };
-            vec![[(lo[1], n), (hi[1], n)]]
-        }
-        "distance_max_mm" | "distance_min_mm" => {
-            let d = if name == "distance_max_mm" {
-                hi[1]
-            } else {
-                lo[1]
-            };
-            vec![[(d, lo[0]), (d, hi[0])]]
-        }
+fn bound_line(limit: Limit, plan: &Plan) -> Vec<[(f64, f64); 2]> {
+    let (n, d) = (plan.bounds.n, plan.bounds.distance_mm);
+    match limit {
+        Limit::NMax => vec![[(d.lo, n.hi), (d.hi, n.hi)]],
+        Limit::NMin => vec![[(d.lo, n.lo), (d.hi, n.lo)]],
+        Limit::DistanceMax => vec![[(d.hi, n.lo), (d.hi, n.hi)]],
+        Limit::DistanceMin => vec![[(d.lo, n.lo), (d.lo, n.hi)]],
         _ => Vec::new(),
     }
 }

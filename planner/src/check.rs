@@ -1,0 +1,54 @@
+//! Which limits a setting breaks, checked on its own simulation (never on a linearisation).
+
+use crate::bounds::Bounds;
+use crate::limit::Limit;
+use crate::problem::Evaluation;
+
+/// Largest violation of a scaled constraint that still counts as met at the plan.
+pub const FEASIBILITY_TOL: f64 = 1e-6;
+
+/// A limit broken at a setting.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Violation {
+    /// The limit.
+    pub limit: Limit,
+    /// How far past it, in its unit; infinite when it could not be evaluated (the loop does
+    /// not close).
+    pub amount: f64,
+}
+
+/// Every limit broken at an evaluation, the bounds of `bounds` included.
+pub fn violations(e: &Evaluation, bounds: &Bounds) -> Vec<Violation> {
+    let mut out: Vec<Violation> = e
+        .constraints
+        .iter()
+        .filter(|c| !c.value.is_finite() || c.g() > FEASIBILITY_TOL * c.scale())
+        .map(|c| Violation {
+            limit: c.limit,
+            amount: if c.value.is_finite() {
+                c.g()
+            } else {
+                f64::INFINITY
+            },
+        })
+        .collect();
+    out.extend(
+        bounds
+            .excesses(e.x)
+            .into_iter()
+            .filter(|(_, v)| *v > 1e-9)
+            .map(|(limit, amount)| Violation { limit, amount }),
+    );
+    if !e.closes() && !out.iter().any(|v| v.limit == Limit::ClosureMargin) {
+        out.push(Violation {
+            limit: Limit::ClosureMargin,
+            amount: f64::INFINITY,
+        });
+    }
+    out
+}
+
+/// Whether the loop closes and every limit and bound holds at `e`.
+pub fn is_feasible(e: &Evaluation, bounds: &Bounds) -> bool {
+    e.closes() && violations(e, bounds).is_empty()
+}

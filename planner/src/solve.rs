@@ -1,0 +1,174 @@
+//! Finding the best setting in a box: a coarse scan seeds SQP runs from the best distinct
+//! starts, the winner is re-simulated and checked, then polished on the feasible set. Solving
+//! knows nothing of explanations; `explain` re-solves relaxed requests through it.
+
+use rehabplan_model::smoothness::CycleAnalysis;
+
+use crate::bounds::Bounds;
+use crate::check::is_feasible;
+use crate::error::Result;
+use crate::problem::{Evaluation, Problem};
+use crate::qp::QpSolver;
+use crate::sqp::{merit, run_sqp, SqpSettings};
+
+/// Grid of the seeding scan: points in n and largest spacing in d [mm].
+const SCAN_N: usize = 9;
+const SCAN_D_MM: f64 = 25.0;
+/// SQP runs from this many distinct starts.
+const STARTS: usize = 3;
+/// Starts closer than this in n [deg] and in d [mm] are one start.
+const APART: [f64; 2] = [1.0, 50.0];
+
+/// The best setting found in a box.
+#[derive(Debug, Clone)]
+pub struct Solution {
+    /// The setting's evaluation, re-simulated at the setting itself.
+    pub evaluation: Evaluation,
+    /// The seeding scan's evaluations (what `explain` reads when nothing is feasible).
+    pub grid: Vec<Evaluation>,
+    /// SQP iterations of the winning start.
+    pub iterations: usize,
+    /// Whether every limit and bound holds at the setting.
+    pub feasible: bool,
+    /// Whether the SQP's stopping rules or the polish's resolution were reached.
+    pub converged: bool,
+}
+
+/// The grid of the seeding scan over a box.
+pub fn scan(problem: &Problem, bounds: &Bounds, scratch: &mut CycleAnalysis) -> Vec<Evaluation> {
+    let (lo, hi) = (bounds.lo(), bounds.hi());
+    let nd = (((hi[1] - lo[1]) / SCAN_D_MM).ceil() as usize).max(1);
+    let mut out = Vec::with_capacity(SCAN_N * (nd + 1));
+    for i in 0..SCAN_N {
+        let n = lo[0] + (hi[0] - lo[0]) * i as f64 / (SCAN_N - 1) as f64;
+        for k in 0..=nd {
+            let d = lo[1] + (hi[1] - lo[1]) * k as f64 / nd as f64;
+            out.push(problem.evaluate([n, d], scratch));
+        }
+    }
+    out
+}
+
+/// Solves `problem` within `bounds`; `seed` is an extra first start (a plan being explained,
+/// which stays feasible when one of its limits is relaxed). `qp` is reused across the runs.
+pub fn solve(
+    problem: &Problem,
+    bounds: &Bounds,
+    settings: &SqpSettings,
+    seed: Option<[f64; 2]>,
+    qp: &mut QpSolver,
+) -> Result<Solution> {
+    settings.validate()?;
+    let mut scratch = CycleAnalysis::default();
+    let grid = scan(problem, bounds, &mut scratch);
+    let mu = settings.penalty;
+
+    // starts: the seed, then the best feasible points, else the least violating ones that close
+    let mut ranked: Vec<&Evaluation> = grid.iter().filter(|e| e.closes()).collect();
+    ranked.sort_by(|a, b| {
+        let key = |e: &Evaluation| (!is_feasible(e, bounds), merit(e, mu));
+        let (ka, kb) = (key(a), key(b));
+        ka.0.cmp(&kb.0).then(ka.1.total_cmp(&kb.1))
+    });
+    let starts = distinct_starts(seed, &ranked);
+
+    // every SQP end and the scan's best compete: feasible first, then the lower merit
+    let mut candidates: Vec<(Evaluation, usize, bool)> = Vec::new();
+    for s in &starts {
+        let out = run_sqp(problem, *s, bounds, settings, &mut scratch, qp)?;
+        candidates.push((out.eval, out.iterations, out.converged));
+    }
+    if let Some(g) = ranked.first() {
+        candidates.push(((*g).clone(), 0, false));
+    }
+    let better = |a: &Evaluation, b: &Evaluation| {
+        let (fa, fb) = (is_feasible(a, bounds), is_feasible(b, bounds));
+        (fa && !fb) || (fa == fb && merit(a, mu) < merit(b, mu))
+    };
+    let (best, iterations, sqp_converged) = candidates
+        .into_iter()
+        .reduce(|a, b| if better(&b.0, &a.0) { b } else { a })
+        .unwrap_or_else(|| (grid[0].clone(), 0, false));
+    // the plan is re-simulated and checked at the setting itself
+    let mut evaluation = problem.evaluate(best.x, &mut scratch);
+    let feasible = is_feasible(&evaluation, bounds);
+    let mut stationary = false;
+    if feasible {
+        (evaluation, stationary) = polish(problem, evaluation, bounds, &mut scratch);
+    }
+    Ok(Solution {
+        evaluation,
+        grid,
+        iterations,
+        feasible,
+        converged: stationary || sqp_converged,
+    })
+}
+
+/// The seed, then the ranked points that lie apart from every start taken, up to [`STARTS`].
+fn distinct_starts(seed: Option<[f64; 2]>, ranked: &[&Evaluation]) -> Vec<[f64; 2]> {
+    let mut starts: Vec<[f64; 2]> = seed.into_iter().collect();
+    let wanted = STARTS + usize::from(seed.is_some());
+    for e in ranked {
+        if starts.len() == wanted {
+            break;
+        }
+        let apart =
+            |s: &[f64; 2]| (s[0] - e.x[0]).abs() >= APART[0] || (s[1] - e.x[1]).abs() >= APART[1];
+        if starts.iter().all(apart) {
+            starts.push(e.x);
+        }
+    }
+    starts
+}
+
+/// Compass search on the feasible set from a feasible `e`: steps of (0.05°, 5 mm) in the eight
+/// axis and diagonal directions, halved down to (1e-4°, 0.01 mm); a move is taken when it stays
+/// feasible and lowers F. Returns the end point and whether it is stationary to that
+/// resolution (false if the evaluation budget ran out first).
+fn polish(
+    problem: &Problem,
+    mut e: Evaluation,
+    bounds: &Bounds,
+    scratch: &mut CycleAnalysis,
+) -> (Evaluation, bool) {
+    const BUDGET: usize = 600;
+    const DIRECTIONS: [(f64, f64); 8] = [
+        (1.0, 0.0),
+        (-1.0, 0.0),
+        (0.0, 1.0),
+        (0.0, -1.0),
+        (1.0, 1.0),
+        (1.0, -1.0),
+        (-1.0, 1.0),
+        (-1.0, -1.0),
+    ];
+    let (lo, hi) = (bounds.lo(), bounds.hi());
+    let mut step = [0.05, 5.0];
+    let mut used = 0;
+    while step[0] >= 1e-4 {
+        let mut moved = false;
+        for (dn, dd) in DIRECTIONS {
+            if used == BUDGET {
+                return (e, false);
+            }
+            let x = [
+                (e.x[0] + dn * step[0]).clamp(lo[0], hi[0]),
+                (e.x[1] + dd * step[1]).clamp(lo[1], hi[1]),
+            ];
+            used += 1;
+            let t = problem.evaluate(x, scratch);
+            if is_feasible(&t, bounds)
+                && t.objective() < e.objective() - 1e-12 * (1.0 + e.objective())
+            {
+                e = t;
+                moved = true;
+                break;
+            }
+        }
+        if !moved {
+            step = step.map(|s| 0.5 * s);
+        }
+    }
+    (e, true)
+}
