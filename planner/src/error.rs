@@ -13,6 +13,9 @@ pub enum PlanError {
     /// The error model could not be used.
     #[error(transparent)]
     Fits(#[from] FitsError),
+    /// The patients file cannot be read (names the file, the line and the column).
+    #[error("{0}")]
+    Patients(String),
     /// The QP solver failed on a subproblem (not an outcome of the plan: a numerical failure).
     #[error("QP subproblem failed: {0}")]
     Qp(String),

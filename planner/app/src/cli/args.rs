@@ -2,6 +2,7 @@
 
 use clap::Args;
 use rehabplan_model::{CrankDirection, CycleParams, DeviceParams, SubjectParams};
+use rehabplan_planner::batch::PlanFields;
 
 /// The patient. Every flag defaults to the article's reference subject (Table I).
 #[derive(Debug, Clone, Args)]
@@ -172,25 +173,6 @@ pub struct PlanArgs {
     pub model: Option<std::path::PathBuf>,
 }
 
-/// The plan fields that a flag or a batch row can set (the error model aside).
-#[derive(Debug, Clone, Default)]
-pub struct PlanFields {
-    pub subject: SubjectParams,
-    pub device: DeviceParams,
-    pub focus: Option<String>,
-    pub target_knee_rom_deg: Option<f64>,
-    pub target_hip_rom_deg: Option<f64>,
-    pub period_s: Option<f64>,
-    pub distance_min_mm: Option<f64>,
-    pub distance_max_mm: Option<f64>,
-    pub n_min: Option<f64>,
-    pub n_max: Option<f64>,
-    pub knee_min_deg: Option<f64>,
-    pub knee_max_deg: Option<f64>,
-    pub ankle_rom_max_deg: Option<f64>,
-    pub limits: Vec<String>,
-}
-
 impl PlanArgs {
     /// The fields these flags set.
     pub fn fields(&self) -> rehabplan_model::Result<PlanFields> {
@@ -219,41 +201,5 @@ impl PlanArgs {
                 .map_err(|e| super::BadInput(e.to_string()).into()),
             None => Ok(rehabplan_fits::ErrorModel::embedded()),
         }
-    }
-}
-
-impl PlanFields {
-    /// The validated plan request, with `model` as the error model.
-    pub fn request(
-        &self,
-        model: rehabplan_fits::ErrorModel,
-    ) -> rehabplan_planner::Result<rehabplan_planner::PlanRequest> {
-        let mut p = rehabplan_planner::PlanParams {
-            subject: self.subject,
-            device: self.device,
-            model,
-            ..rehabplan_planner::PlanParams::default()
-        };
-        if let Some(f) = &self.focus {
-            p.focus = f.parse()?;
-        }
-        p.target_knee_rom_deg = self.target_knee_rom_deg;
-        p.target_hip_rom_deg = self.target_hip_rom_deg;
-        p.period_s = self.period_s.unwrap_or(p.period_s);
-        p.distance_mm = (
-            self.distance_min_mm.unwrap_or(p.distance_mm.0),
-            self.distance_max_mm.unwrap_or(p.distance_mm.1),
-        );
-        p.n_max = self.n_max.unwrap_or(p.n_max);
-        // the default smallest n yields to a smaller largest n the user asked for
-        p.n_min = self.n_min.unwrap_or(p.n_min.min(p.n_max));
-        p.rom.knee_min_deg = self.knee_min_deg.unwrap_or(p.rom.knee_min_deg);
-        p.rom.knee_max_deg = self.knee_max_deg.unwrap_or(p.rom.knee_max_deg);
-        p.rom.ankle_excursion_deg = self.ankle_rom_max_deg.or(p.rom.ankle_excursion_deg);
-        for spec in &self.limits {
-            let o: rehabplan_planner::LimitOverride = spec.parse()?;
-            o.limit.set(&mut p, o.value);
-        }
-        p.build()
     }
 }

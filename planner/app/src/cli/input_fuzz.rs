@@ -11,9 +11,9 @@ use rehabplan_model::smoothness::CLINICAL_N_CAP_DEG;
 use rehabplan_model::dynamics::DynamicModel;
 
 use super::args::PlanArgs;
-use super::batch::{parse_header, read_batch, split_error};
 use super::exit_code_of;
 use super::simulate::{analyse_checked, SimulateArgs, SimulationRequest};
+use rehabplan_planner::batch::{parse_header, read_batch, split_error, Rejected};
 
 #[derive(Debug, Parser)]
 struct PlanFlags {
@@ -200,7 +200,7 @@ fn read_all(bytes: &[u8]) -> Result<(), TestCaseError> {
     let header = match split.header() {
         Ok(Some((h, _))) => match parse_header(&h, "fuzz.csv") {
             Ok(h) => h,
-            Err(e) => return one_line_bad_input(e),
+            Err(e) => return one_line_bad_input(e.into()),
         },
         Ok(None) => return Ok(()),
         Err(e) => return one_line_bad_input(split_error("fuzz.csv", e).into()),
@@ -212,7 +212,7 @@ fn read_all(bytes: &[u8]) -> Result<(), TestCaseError> {
             Err(e) => return one_line_bad_input(split_error("fuzz.csv", e).into()),
         };
         let (rows, bad) = read_batch(&batch, &header);
-        for (line, reason, _) in &bad {
+        for Rejected { line, reason, .. } in &bad {
             prop_assert!(
                 (2..=lines).contains(line),
                 "line {line} of {lines}: {reason}"
@@ -244,7 +244,7 @@ fn patients_lines_are_physical_lines_across_batches_crlf_and_quotes() {
     }
     let ids: Vec<(&str, u64)> = rows.iter().map(|r| (r.id.as_str(), r.line)).collect();
     assert_eq!(ids, [("A", 2), ("B\nwith a line end", 4)]);
-    let bad: Vec<(u64, &str)> = bad.iter().map(|(l, r, _)| (*l, r.as_str())).collect();
+    let bad: Vec<(u64, &str)> = bad.iter().map(|r| (r.line, r.reason.as_str())).collect();
     assert_eq!(bad.len(), 2, "{bad:?}");
     assert_eq!(bad[0].0, 6);
     assert!(

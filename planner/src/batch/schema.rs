@@ -1,0 +1,337 @@
+//! The patients file and the plans file: columns, the header's checks, rows → plan fields, a
+//! plan → a plans-file record. Numeric columns are named as the plan's fields, with units.
+
+use rehabplan_fits::stream::{count_byte, Batch};
+
+use super::fields::PlanFields;
+use crate::error::{PlanError, Result};
+use crate::outcome::{Plan, PlanStatus};
+
+/// The numeric columns of the patients file.
+pub const NUMERIC_COLUMNS: [&str; 18] = [
+    "height_cm",
+    "weight_kg",
+    "thigh_mm",
+    "shank_mm",
+    "foot_mm",
+    "target_knee_rom_deg",
+    "target_hip_rom_deg",
+    "period_s",
+    "distance_min_mm",
+    "distance_max_mm",
+    "n_min",
+    "n_max",
+    "knee_min_deg",
+    "knee_max_deg",
+    "ankle_rom_max_deg",
+    "crank_mm",
+    "crank_height_mm",
+    "crank_phase_deg",
+];
+
+/// The word columns of the patients file.
+pub const WORD_COLUMNS: [&str; 3] = ["patient", "focus", "crank_direction"];
+
+/// Columns every patients file must have.
+pub const REQUIRED_COLUMNS: [&str; 2] = ["height_cm", "weight_kg"];
+
+/// Columns of the plans file.
+pub const PLANS_COLUMNS: [&str; 20] = [
+    "patient",
+    "status",
+    "n",
+    "distance_mm",
+    "objective",
+    "hip_err_pct",
+    "hip_pi_lo_pct",
+    "hip_pi_hi_pct",
+    "knee_err_pct",
+    "knee_pi_lo_pct",
+    "knee_pi_hi_pct",
+    "hip_min_deg",
+    "hip_max_deg",
+    "knee_min_deg",
+    "knee_max_deg",
+    "ankle_min_deg",
+    "ankle_max_deg",
+    "binding",
+    "reason",
+    "warnings",
+];
+
+/// A checked header of a patients file.
+#[derive(Debug, Clone)]
+pub struct PatientsHeader {
+    /// The column names (BOM and spaces trimmed).
+    pub columns: csv::StringRecord,
+    /// Columns that are no field of a plan: ignored.
+    pub unknown: Vec<String>,
+}
+
+/// A usable row of the patients file.
+#[derive(Debug, Clone)]
+pub struct Row {
+    /// Its physical line.
+    pub line: u64,
+    /// The patient id (or "line N").
+    pub id: String,
+    /// Its cells as read.
+    pub cells: csv::StringRecord,
+    /// What it asks for.
+    pub fields: PlanFields,
+}
+
+/// A row that cannot be used.
+#[derive(Debug, Clone)]
+pub struct Rejected {
+    /// Its physical line.
+    pub line: u64,
+    /// Why, naming the line and the column.
+    pub reason: String,
+    /// Its cells as read (none if the row could not be read at all).
+    pub cells: csv::StringRecord,
+}
+
+fn bad(source: &str, what: String) -> PlanError {
+    PlanError::Patients(format!("patients = {source}: {what}"))
+}
+
+/// Reads and checks the header record of the patients file `source`: no duplicate column,
+/// the required columns present; unknown columns are listed.
+pub fn parse_header(bytes: &[u8], source: &str) -> Result<PatientsHeader> {
+    let mut reader = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .from_reader(bytes);
+    let raw = match reader.records().next() {
+        Some(Ok(r)) => r,
+        Some(Err(e)) => return Err(bad(source, format!("line 1: {e}"))),
+        None => return Err(empty_file(source)),
+    };
+    let columns = csv::StringRecord::from(
+        raw.iter()
+            .map(|h| h.trim_start_matches('\u{feff}').trim())
+            .collect::<Vec<_>>(),
+    );
+    let mut seen = std::collections::HashSet::new();
+    if let Some(h) = columns.iter().find(|h| !seen.insert(*h)) {
+        return Err(bad(
+            source,
+            format!("line 1, column {h}: the column appears twice"),
+        ));
+    }
+    if let Some(col) = REQUIRED_COLUMNS
+        .iter()
+        .find(|c| !columns.iter().any(|h| h == **c))
+    {
+        return Err(bad(
+            source,
+            format!("line 1: the required column {col} is missing"),
+        ));
+    }
+    let known = |h: &str| NUMERIC_COLUMNS.contains(&h) || WORD_COLUMNS.contains(&h);
+    let unknown = columns
+        .iter()
+        .filter(|h| !known(h))
+        .map(str::to_string)
+        .collect();
+    Ok(PatientsHeader { columns, unknown })
+}
+
+/// The error of a patients file with no header.
+pub fn empty_file(source: &str) -> PlanError {
+    bad(source, "the file is empty".to_string())
+}
+
+/// Reads a row's plan fields; the error names the line and the column.
+fn parse_row(
+    header: &csv::StringRecord,
+    rec: &csv::StringRecord,
+    line: u64,
+) -> std::result::Result<PlanFields, String> {
+    let mut f = PlanFields::default();
+    let mut have = [false; 2];
+    for (name, cell) in header.iter().zip(rec.iter()) {
+        let cell = cell.trim();
+        if cell.is_empty() {
+            continue;
+        }
+        if NUMERIC_COLUMNS.contains(&name) {
+            let v: f64 = cell
+                .parse()
+                .map_err(|_| format!("line {line}, column {name}: {cell:?} is not a number"))?;
+            match name {
+                "height_cm" => {
+                    f.subject.height_cm = v;
+                    have[0] = true;
+                }
+                "weight_kg" => {
+                    f.subject.weight_kg = v;
+                    have[1] = true;
+                }
+                "thigh_mm" => f.subject.thigh_mm = Some(v),
+                "shank_mm" => f.subject.shank_mm = Some(v),
+                "foot_mm" => f.subject.foot_mm = Some(v),
+                "target_knee_rom_deg" => f.target_knee_rom_deg = Some(v),
+                "target_hip_rom_deg" => f.target_hip_rom_deg = Some(v),
+                "period_s" => f.period_s = Some(v),
+                "distance_min_mm" => f.distance_min_mm = Some(v),
+                "distance_max_mm" => f.distance_max_mm = Some(v),
+                "n_min" => f.n_min = Some(v),
+                "n_max" => f.n_max = Some(v),
+                "knee_min_deg" => f.knee_min_deg = Some(v),
+                "knee_max_deg" => f.knee_max_deg = Some(v),
+                "crank_mm" => f.device.crank_mm = v,
+                "crank_height_mm" => f.device.crank_height_mm = v,
+                "crank_phase_deg" => f.device.crank_phase_deg = v,
+                _ => f.ankle_rom_max_deg = Some(v),
+            }
+        } else if name == "focus" {
+            f.focus = Some(cell.to_string());
+        } else if name == "crank_direction" {
+            f.device.crank_direction = cell
+                .parse()
+                .map_err(|e| format!("line {line}, column crank_direction: {e}"))?;
+        }
+    }
+    for (i, col) in REQUIRED_COLUMNS.iter().enumerate() {
+        if !have[i] {
+            return Err(format!("line {line}, column {col}: a value is required"));
+        }
+    }
+    Ok(f)
+}
+
+/// Parses the records of a batch: the usable rows, and the others with the reason.
+pub fn read_batch(batch: &Batch, header: &PatientsHeader) -> (Vec<Row>, Vec<Rejected>) {
+    let (mut rows, mut bad) = (Vec::new(), Vec::new());
+    for piece in &batch.pieces {
+        let bytes = &batch.bytes[piece.range.clone()];
+        read_piece(
+            bytes,
+            piece.first_line,
+            &header.columns,
+            &mut rows,
+            &mut bad,
+        );
+    }
+    (rows, bad)
+}
+
+/// Parses the records of one piece (whole records starting on physical line `first_line`).
+fn read_piece(
+    bytes: &[u8],
+    first_line: u64,
+    header: &csv::StringRecord,
+    rows: &mut Vec<Row>,
+    bad: &mut Vec<Rejected>,
+) {
+    let mut reader = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .from_reader(bytes);
+    // a record's physical line: the newlines before its first byte (the csv crate's own line
+    // counter skips blank lines and lags after CRLF)
+    let line_of = |pos: &csv::Position| {
+        let mut start = pos.byte() as usize;
+        while bytes.get(start).is_some_and(|b| *b == b'\n' || *b == b'\r') {
+            start += 1;
+        }
+        first_line + count_byte(&bytes[..start.min(bytes.len())], b'\n') as u64
+    };
+    let id_column = header.iter().position(|h| h == "patient");
+    let mut record = csv::StringRecord::new();
+    loop {
+        let pos = reader.position().clone();
+        let read = reader.read_record(&mut record);
+        let line = line_of(&pos);
+        match read {
+            Ok(false) => break,
+            Ok(true) => {}
+            Err(e) => {
+                let why = match e.kind() {
+                    csv::ErrorKind::Utf8 { .. } => "the row is not valid UTF-8 text".to_string(),
+                    _ => e.to_string(),
+                };
+                bad.push(Rejected {
+                    line,
+                    reason: format!("line {line}: {why}"),
+                    cells: csv::StringRecord::new(),
+                });
+                continue;
+            }
+        }
+        let cells = std::mem::take(&mut record);
+        if cells.len() != header.len() {
+            let reason = format!(
+                "line {line}: the row has {} fields, the header has {}",
+                cells.len(),
+                header.len()
+            );
+            bad.push(Rejected {
+                line,
+                reason,
+                cells,
+            });
+            continue;
+        }
+        let id = id_column
+            .and_then(|p| cells.get(p))
+            .filter(|s| !s.trim().is_empty())
+            .map_or_else(|| format!("line {line}"), |s| s.trim().to_string());
+        match parse_row(header, &cells, line) {
+            Ok(fields) => rows.push(Row {
+                line,
+                id,
+                cells,
+                fields,
+            }),
+            Err(reason) => bad.push(Rejected {
+                line,
+                reason,
+                cells,
+            }),
+        }
+    }
+}
+
+/// One plans-file record (in [`PLANS_COLUMNS`]' order) for plan `p` of patient `id`.
+pub fn plans_record(id: &str, p: &Plan, cautions: &[String]) -> Vec<String> {
+    let e = &p.evaluation;
+    let [h, k] = e.predicted;
+    let num = |v: f64| format!("{v:.6}");
+    let mut r = vec![id.to_string(), p.status.as_str().to_string()];
+    r.extend([e.x[0], e.x[1], e.objective()].map(num));
+    r.extend(
+        [
+            h.mean_pct,
+            h.interval95_pct.0,
+            h.interval95_pct.1,
+            k.mean_pct,
+            k.interval95_pct.0,
+            k.interval95_pct.1,
+        ]
+        .map(num),
+    );
+    match &e.ranges {
+        Some(rg) => {
+            for j in 0..3 {
+                r.push(num(rg.min[j].to_degrees()));
+                r.push(num(rg.max[j].to_degrees()));
+            }
+        }
+        None => r.extend(std::iter::repeat_n(String::new(), 6)),
+    }
+    let binding: Vec<&str> = p.binding.iter().map(|b| b.limit.name()).collect();
+    r.push(binding.join(";"));
+    r.push(match &p.status {
+        PlanStatus::Infeasible { sentence, .. } => sentence.clone(),
+        _ => p
+            .binding
+            .iter()
+            .map(|b| b.explanation.as_str())
+            .collect::<Vec<_>>()
+            .join("; "),
+    });
+    r.push(cautions.join("; "));
+    r
+}
