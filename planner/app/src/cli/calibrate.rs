@@ -5,10 +5,11 @@ use std::process::ExitCode;
 use clap::Args;
 use rehabplan_model::calibration::{calibrate, CalibrationSettings, RangeTarget};
 use rehabplan_model::{DeviceParams, ModelError};
-use serde_json::json;
+use rehabplan_planner::report::RangesReport;
+use serde::Serialize;
 
 use super::args::{CycleArgs, SubjectArgs};
-use super::report::ranges_json;
+use super::report::json_document;
 
 /// Flags of `rehabplan calibrate`. Defaults: the article's Fig. 6 at n = 10, T = 5 s, 50 steps.
 #[derive(Debug, Args)]
@@ -93,22 +94,25 @@ pub fn run(a: &CalibrateArgs, out: &mut String) -> anyhow::Result<ExitCode> {
     let r = calibrate(&subject, &base, &cycle, &target, &settings)?;
     let dev = &r.device;
     if a.json {
-        let doc = json!({
-            "distance_mm": dev.distance_mm,
-            "crank_height_mm": dev.crank_height_mm,
-            "crank_phase_deg": dev.crank_phase_deg,
-            "crank_direction": dev.crank_direction.as_str(),
-            "max_residual_deg": r.best.max_residual(),
-            "residuals_deg": {
-                "knee_min": r.best.residuals_deg[0], "knee_max": r.best.residuals_deg[1],
-                "ankle_min": r.best.residuals_deg[2], "ankle_max": r.best.residuals_deg[3],
+        let [knee_min, knee_max, ankle_min, ankle_max] = r.best.residuals_deg;
+        let report = CalibrationReportDoc {
+            distance_mm: dev.distance_mm,
+            crank_height_mm: dev.crank_height_mm,
+            crank_phase_deg: dev.crank_phase_deg,
+            crank_direction: dev.crank_direction.as_str(),
+            max_residual_deg: r.best.max_residual(),
+            residuals_deg: Residuals {
+                knee_min,
+                knee_max,
+                ankle_min,
+                ankle_max,
             },
-            "condition_number": r.condition_number,
-            "solutions_found": r.solutions_found,
-            "starts": r.solutions.len(),
-            "ranges": ranges_json(&r.ranges),
-        });
-        say!(out, "{}", serde_json::to_string_pretty(&doc)?);
+            condition_number: r.condition_number,
+            solutions_found: r.solutions_found,
+            starts: r.solutions.len(),
+            ranges: RangesReport::of(&r.ranges),
+        };
+        say!(out, "{}", json_document(&report)?);
     } else {
         say!(out, "calibrated geometry ({} starts)", r.solutions.len());
         say!(out, "  distance_mm      {:>9.2}", dev.distance_mm);
@@ -138,4 +142,28 @@ pub fn run(a: &CalibrateArgs, out: &mut String) -> anyhow::Result<ExitCode> {
         );
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The document of `calibrate --json`.
+#[derive(Serialize)]
+struct CalibrationReportDoc {
+    distance_mm: f64,
+    crank_height_mm: f64,
+    crank_phase_deg: f64,
+    crank_direction: &'static str,
+    max_residual_deg: f64,
+    residuals_deg: Residuals,
+    condition_number: f64,
+    solutions_found: usize,
+    starts: usize,
+    ranges: RangesReport,
+}
+
+/// Simulated minus target range ends [deg].
+#[derive(Serialize)]
+struct Residuals {
+    knee_min: f64,
+    knee_max: f64,
+    ankle_min: f64,
+    ankle_max: f64,
 }

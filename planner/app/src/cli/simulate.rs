@@ -9,14 +9,15 @@ use rehabplan_model::dynamics::DynamicModel;
 use rehabplan_model::kinematics::{wrap, ANKLE, CRANK, HIP, KNEE};
 use rehabplan_model::smoothness::{analyse, CycleAnalysis};
 use rehabplan_model::{Cycle, CycleParams, Device, ModelError, Subject};
-use serde_json::{json, Value};
+use rehabplan_planner::report::{
+    peak_entries, BodiesReport, DeviceReport, PeaksReport, RangesReport, SubjectReport,
+};
+use serde::Serialize;
 
 use super::args::{CycleArgs, DeviceArgs, SubjectArgs};
 use super::output::{check_new_output, deg, write_atomic};
 use super::plots::draw_cycle;
-use super::report::{
-    bodies_json, device_json, peak_entries, peaks_json, ranges_json, subject_json,
-};
+use super::report::json_document;
 use super::BadInput;
 
 /// Flags of `rehabplan simulate`.
@@ -198,25 +199,14 @@ pub fn run(a: &SimulateArgs, out: &mut String) -> anyhow::Result<ExitCode> {
     }
 
     if a.json {
-        let samples_json: Vec<Value> = rows
-            .iter()
-            .map(|r| {
-                Value::Object(
-                    SAMPLE_KEYS
-                        .iter()
-                        .zip(r)
-                        .map(|(k, v)| (k.to_string(), json!(v)))
-                        .collect(),
-                )
-            })
-            .collect();
-        let mut doc = setup_json(&req, &model);
-        doc.insert("samples".into(), Value::Array(samples_json));
-        doc.insert("ranges".into(), ranges_json(&sampled));
-        doc.insert("continuous_ranges".into(), ranges_json(&continuous));
-        doc.insert("peaks".into(), peaks_json(&analysis.peaks));
-        let doc = Value::Object(doc);
-        say!(out, "{}", serde_json::to_string_pretty(&doc)?);
+        let report = SimulateReport {
+            setup: SetupReport::of(&req, &model),
+            samples: rows.iter().map(|r| SampleReport(r)).collect(),
+            ranges: RangesReport::of(&sampled),
+            continuous_ranges: RangesReport::of(&continuous),
+            peaks: PeaksReport(analysis.peaks),
+        };
+        say!(out, "{}", json_document(&report)?);
     } else {
         print_header(out, &req);
         print_table(out, &rows, &sampled, &continuous);
@@ -230,17 +220,73 @@ pub fn run(a: &SimulateArgs, out: &mut String) -> anyhow::Result<ExitCode> {
 }
 
 /// What was simulated: subject, device, cycle and the bodies' mass properties.
-fn setup_json(req: &SimulationRequest, model: &DynamicModel) -> serde_json::Map<String, Value> {
-    let c = &req.cycle;
-    let mut m = serde_json::Map::new();
-    m.insert("subject".into(), subject_json(&req.subject));
-    m.insert("device".into(), device_json(&req.device));
-    m.insert(
-        "cycle".into(),
-        json!({"n_deg": c.amplitude_rad.to_degrees(), "period_s": c.period_s, "steps": c.steps}),
-    );
-    m.insert("bodies".into(), bodies_json(&model.bodies));
-    m
+#[derive(Serialize)]
+struct SetupReport {
+    subject: SubjectReport,
+    device: DeviceReport,
+    cycle: CycleReport,
+    bodies: BodiesReport,
+}
+
+/// The cycle: amplitude [deg], period [s] and steps.
+#[derive(Serialize)]
+struct CycleReport {
+    n_deg: f64,
+    period_s: f64,
+    steps: usize,
+}
+
+impl SetupReport {
+    fn of(req: &SimulationRequest, model: &DynamicModel) -> SetupReport {
+        let c = &req.cycle;
+        SetupReport {
+            subject: SubjectReport::of(&req.subject),
+            device: DeviceReport::of(&req.device),
+            cycle: CycleReport {
+                n_deg: c.amplitude_rad.to_degrees(),
+                period_s: c.period_s,
+                steps: c.steps,
+            },
+            bodies: BodiesReport::of(&model.bodies),
+        }
+    }
+}
+
+/// One sample: every column of [`SAMPLE_KEYS`] by name.
+struct SampleReport<'a>(&'a [f64]);
+
+impl Serialize for SampleReport<'_> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_map(SAMPLE_KEYS.iter().zip(self.0))
+    }
+}
+
+/// The document of `simulate --json`.
+#[derive(Serialize)]
+struct SimulateReport<'a> {
+    #[serde(flatten)]
+    setup: SetupReport,
+    samples: Vec<SampleReport<'a>>,
+    ranges: RangesReport,
+    continuous_ranges: RangesReport,
+    peaks: PeaksReport,
+}
+
+/// One n of a sweep: its peaks, or why its loop cannot close.
+#[derive(Serialize)]
+struct SweepRow {
+    n: f64,
+    peaks: Option<PeaksReport>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    error: Option<String>,
+}
+
+/// The document of `simulate --sweep-n --json`.
+#[derive(Serialize)]
+struct SweepReport {
+    #[serde(flatten)]
+    setup: SetupReport,
+    sweep: Vec<SweepRow>,
 }
 
 /// The peaks of every n of the sweep; an n whose loop cannot close gets its reason instead.
@@ -265,17 +311,19 @@ fn sweep(
         })
         .collect();
     if json {
-        let sweep: Vec<Value> = rows
+        let sweep = rows
             .iter()
-            .map(|(n, r)| match r {
-                Ok(a) => json!({"n": n, "peaks": peaks_json(&a.peaks)}),
-                Err(e) => json!({"n": n, "peaks": null, "error": e.to_string()}),
+            .map(|(n, r)| SweepRow {
+                n: *n,
+                peaks: r.as_ref().ok().map(|a| PeaksReport(a.peaks)),
+                error: r.as_ref().err().map(ToString::to_string),
             })
             .collect();
-        let mut doc = setup_json(req, model);
-        doc.insert("sweep".into(), Value::Array(sweep));
-        let doc = Value::Object(doc);
-        say!(out, "{}", serde_json::to_string_pretty(&doc)?);
+        let report = SweepReport {
+            setup: SetupReport::of(req, model),
+            sweep,
+        };
+        say!(out, "{}", json_document(&report)?);
         return Ok(ExitCode::SUCCESS);
     }
     print_header(out, req);
