@@ -12,10 +12,14 @@ use rehabplan_fits::{
     fit_reader, BadRowPolicy, CohortFit, ErrorModel, Feature, FitObserver, FitOptions, FitsError,
     Joint, Metric, PatientFeatures, PriorKind, Reject,
 };
-use serde_json::{json, Value};
+use std::collections::BTreeMap;
+
+use serde::Serialize;
+use serde_json::Value;
 
 use super::output::{check_new_output, remove_stale, same_file, write_atomic, PendingCsv};
 use super::plots::draw_fit;
+use super::report::json_document;
 use super::BadInput;
 
 /// Flags of `rehabplan fit`.
@@ -298,7 +302,7 @@ pub fn run(a: &FitArgs, out: &mut String) -> anyhow::Result<ExitCode> {
     }
     if a.json {
         let doc = report_json(&fit, &model, req.out.as_deref(), rejects_file.as_deref());
-        say!(out, "{}", serde_json::to_string_pretty(&doc)?);
+        say!(out, "{}", json_document(&doc)?);
     } else {
         report_text(
             out,
@@ -321,77 +325,143 @@ fn univariate_key(f: Feature) -> &'static str {
     }
 }
 
-fn univariate_json(u: &Univariate) -> Value {
-    json!({
-        "slope": u.slope,
-        "intercept": u.intercept,
-        "r2": u.r2,
-        "p_value": u.p_value,
-        "ci95": u.ci95.map(|(lo, hi)| vec![lo, hi]),
-        "rows": u.rows,
-    })
+/// One univariate fit: error % = intercept + slope × feature.
+#[derive(Serialize)]
+struct UnivariateReport {
+    slope: Option<f64>,
+    intercept: Option<f64>,
+    r2: Option<f64>,
+    p_value: Option<f64>,
+    ci95: Option<[f64; 2]>,
+    rows: u64,
 }
 
-fn report_json(
-    fit: &CohortFit,
+impl UnivariateReport {
+    fn of(u: &Univariate) -> UnivariateReport {
+        UnivariateReport {
+            slope: u.slope,
+            intercept: u.intercept,
+            r2: u.r2,
+            p_value: u.p_value,
+            ci95: u.ci95.map(|(lo, hi)| [lo, hi]),
+            rows: u.rows as u64,
+        }
+    }
+}
+
+/// One subject's computed errors against the stated ones.
+#[derive(Serialize)]
+struct SubjectReport<'a> {
+    line: u64,
+    subject: &'a str,
+    hip_err_pct: f64,
+    knee_err_pct: f64,
+    stated_hip_err_pct: Option<f64>,
+    stated_knee_err_pct: Option<f64>,
+    agrees: bool,
+}
+
+/// A stated error that the ranges do not give.
+#[derive(Serialize)]
+struct DisagreementReport<'a> {
+    line: u64,
+    subject: &'a str,
+    joint: &'static str,
+    stated_pct: f64,
+    computed_pct: f64,
+}
+
+/// The metric: its name and each joint's rule.
+#[derive(Serialize)]
+struct MetricReport {
+    name: String,
+    hip: &'static str,
+    knee: &'static str,
+}
+
+/// The document of `fit --json`.
+#[derive(Serialize)]
+struct FitReport<'a> {
+    source: &'a str,
+    sha256: &'a str,
+    rows: u64,
+    rejected: u64,
+    metric: MetricReport,
+    features: Vec<&'static str>,
+    prior: &'static str,
+    notes: &'a [String],
+    subjects: Vec<SubjectReport<'a>>,
+    disagreement_count: u64,
+    disagreements: Vec<DisagreementReport<'a>>,
+    univariate: BTreeMap<&'static str, BTreeMap<&'static str, UnivariateReport>>,
+    /// The model file's joints, in the model file's own schema.
+    model: Value,
+    out: Option<String>,
+    rejects_file: Option<String>,
+}
+
+fn report_json<'a>(
+    fit: &'a CohortFit,
     model: &ErrorModel,
     out: Option<&Path>,
     rejects: Option<&Path>,
-) -> Value {
-    let subjects: Vec<Value> = fit
+) -> FitReport<'a> {
+    let subjects = fit
         .subjects
         .iter()
-        .map(|s| {
-            json!({
-                "line": s.line,
-                "subject": s.subject,
-                "hip_err_pct": s.err_pct[0],
-                "knee_err_pct": s.err_pct[1],
-                "stated_hip_err_pct": s.stated_pct[0],
-                "stated_knee_err_pct": s.stated_pct[1],
-                "agrees": s.agrees,
-            })
+        .map(|s| SubjectReport {
+            line: s.line,
+            subject: &s.subject,
+            hip_err_pct: s.err_pct[0],
+            knee_err_pct: s.err_pct[1],
+            stated_hip_err_pct: s.stated_pct[0],
+            stated_knee_err_pct: s.stated_pct[1],
+            agrees: s.agrees,
         })
         .collect();
-    let disagreements: Vec<Value> = fit
+    let disagreements = fit
         .disagreements
         .iter()
-        .map(|d| {
-            json!({
-                "line": d.line,
-                "subject": d.subject,
-                "joint": d.joint.as_str(),
-                "stated_pct": d.stated_pct,
-                "computed_pct": d.computed_pct,
-            })
+        .map(|d| DisagreementReport {
+            line: d.line,
+            subject: &d.subject,
+            joint: d.joint.as_str(),
+            stated_pct: d.stated_pct,
+            computed_pct: d.computed_pct,
         })
         .collect();
-    let mut univariate = serde_json::Map::new();
-    for j in Joint::ALL {
-        let per: serde_json::Map<String, Value> = fit.univariate[j.index()]
-            .iter()
-            .map(|u| (univariate_key(u.feature).to_string(), univariate_json(u)))
-            .collect();
-        univariate.insert(j.as_str().to_string(), Value::Object(per));
-    }
+    let univariate = Joint::ALL
+        .iter()
+        .map(|j| {
+            let per = fit.univariate[j.index()]
+                .iter()
+                .map(|u| (univariate_key(u.feature), UnivariateReport::of(u)))
+                .collect();
+            (j.as_str(), per)
+        })
+        .collect();
     let m = fit.options.metric;
-    json!({
-        "source": fit.source,
-        "sha256": fit.sha256,
-        "rows": fit.rows,
-        "rejected": fit.rejected,
-        "metric": {"name": m.name(), "hip": m.hip.as_str(), "knee": m.knee.as_str()},
-        "features": fit.options.features.iter().map(|f| f.as_str()).collect::<Vec<_>>(),
-        "prior": fit.options.prior.as_str(),
-        "notes": fit.notes,
-        "subjects": subjects,
-        "disagreement_count": fit.disagreement_count,
-        "disagreements": disagreements,
-        "univariate": univariate,
-        "model": model.to_value()["joints"].clone(),
-        "out": out.map(|p| p.display().to_string()),
-        "rejects_file": rejects.map(|p| p.display().to_string()),
-    })
+    FitReport {
+        source: &fit.source,
+        sha256: &fit.sha256,
+        rows: fit.rows as u64,
+        rejected: fit.rejected as u64,
+        metric: MetricReport {
+            name: m.name().to_string(),
+            hip: m.hip.as_str(),
+            knee: m.knee.as_str(),
+        },
+        features: fit.options.features.iter().map(|f| f.as_str()).collect(),
+        prior: fit.options.prior.as_str(),
+        notes: &fit.notes,
+        subjects,
+        disagreement_count: fit.disagreement_count,
+        disagreements,
+        univariate,
+        model: model.to_value()["joints"].clone(),
+        out: out.map(|p| p.display().to_string()),
+        rejects_file: rejects.map(|p| p.display().to_string()),
+    }
 }
 
 fn opt(v: Option<f64>, prec: usize) -> String {
