@@ -344,7 +344,7 @@ impl UnivariateReport {
             r2: u.r2,
             p_value: u.p_value,
             ci95: u.ci95.map(|(lo, hi)| [lo, hi]),
-            rows: u.rows as u64,
+            rows: u.rows,
         }
     }
 }
@@ -444,8 +444,8 @@ fn report_json<'a>(
     FitReport {
         source: &fit.source,
         sha256: &fit.sha256,
-        rows: fit.rows as u64,
-        rejected: fit.rejected as u64,
+        rows: fit.rows,
+        rejected: fit.rejected,
         metric: MetricReport {
             name: m.name().to_string(),
             hip: m.hip.as_str(),

@@ -3,6 +3,7 @@
 
 use std::path::Path;
 
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use rehabplan_planner::plane::PlaneGrid;
 use rehabplan_planner::{Limit, Plan};
@@ -39,14 +40,6 @@ pub fn draw_plane(path: &Path, grid: &PlaneGrid, plan: &Plan, title: &str) -> an
         // low objective = saturated blue, high = pale
         blend(RGBColor(66, 133, 244), RGBColor(232, 240, 250), s)
     };
-    let half = |v: &[f64], k: usize| {
-        let step = if v.len() > 1 {
-            (v[v.len() - 1] - v[0]) / (v.len() - 1) as f64
-        } else {
-            1.0
-        };
-        (v[k] - step / 2.0, v[k] + step / 2.0)
-    };
 
     write_svg(path, (1000, 700), |root| {
         let (d0, d1) = (half(ds, 0).0, half(ds, ds.len() - 1).1);
@@ -66,129 +59,176 @@ pub fn draw_plane(path: &Path, grid: &PlaneGrid, plan: &Plan, title: &str) -> an
             .draw()
             .map_err(plot_error)?;
 
-        let infeasible = RGBColor(205, 205, 205);
-        let cells = |want: bool| {
-            let objective = &objective;
-            (0..ns.len()).flat_map(move |i| {
-                (0..ds.len())
-                    .filter(move |&j| grid.feasible[i][j] == want)
-                    .map(move |j| {
-                        let (x0, x1) = half(ds, j);
-                        let (y0, y1) = half(ns, i);
-                        let colour = if want {
-                            shade(objective[i][j])
-                        } else {
-                            infeasible
-                        };
-                        Rectangle::new([(x0, y0), (x1, y1)], colour.filled())
-                    })
-            })
-        };
-        chart
-            .draw_series(cells(true))
-            .map_err(plot_error)?
-            .label("feasible (darker: lower objective)")
-            .legend(box_key(shade(f64::MIN_POSITIVE).filled()));
-        chart
-            .draw_series(cells(false))
-            .map_err(plot_error)?
-            .label("infeasible (a limit broken or the loop open)")
-            .legend(box_key(infeasible.filled()));
-
-        // objective contours at quantiles of the feasible values (all values if none is)
-        let mut levels: Vec<f64> = objective
-            .iter()
-            .flatten()
-            .zip(grid.feasible.iter().flatten())
-            .filter(|(f, ok)| **ok && f.is_finite())
-            .map(|(f, _)| *f)
-            .collect();
-        if levels.is_empty() {
-            levels = objective
-                .iter()
-                .flatten()
-                .copied()
-                .filter(|f| f.is_finite())
-                .collect();
-        }
-        levels.sort_by(f64::total_cmp);
-        let ink = BLACK.mix(0.55);
-        let objective_t = transpose(&objective);
-        let mut labelled = false;
-        for k in 1..=CONTOURS {
-            let Some(&level) = levels.get(k * levels.len() / (CONTOURS + 1)) else {
-                continue;
-            };
-            let segs = level_segments(ds, ns, &objective_t, level);
-            let series = chart
-                .draw_series(
-                    segs.into_iter()
-                        .map(|s| PathElement::new(s.to_vec(), ink.stroke_width(1))),
-                )
-                .map_err(plot_error)?;
-            if !labelled {
-                series
-                    .label("objective contours")
-                    .legend(line_key(ink.stroke_width(1)));
-                labelled = true;
-            }
-        }
-
-        // every limit's boundary that crosses the box; the binding ones thick
-        let mut colours = LIMIT_COLOURS.iter().cycle();
-        for name in plan.evaluation.constraints.iter().map(|c| c.limit) {
-            let binding = plan.binding.iter().any(|b| b.limit == name);
-            let segs = level_segments(ds, ns, &transpose(&grid.margin(name)), 0.0);
-            if segs.is_empty() {
-                continue;
-            }
-            let (colour, width) = (
-                *colours.next().unwrap_or(&SERIES[1]),
-                if binding { 4 } else { 2 },
-            );
-            chart
-                .draw_series(
-                    segs.into_iter()
-                        .map(|s| PathElement::new(s.to_vec(), colour.stroke_width(width))),
-                )
-                .map_err(plot_error)?
-                .label(format!(
-                    "{}: {name}",
-                    if binding { "binding limit" } else { "limit" }
-                ))
-                .legend(line_key(colour.stroke_width(width)));
-        }
-        for b in &plan.binding {
-            let segs = bound_line(b.limit, plan);
-            if segs.is_empty() {
-                continue;
-            }
-            let colour = SERIES[1];
-            chart
-                .draw_series(
-                    segs.into_iter()
-                        .map(|s| PathElement::new(s.to_vec(), colour.stroke_width(4))),
-                )
-                .map_err(plot_error)?
-                .label(format!("binding limit: {}", b.limit))
-                .legend(line_key(colour.stroke_width(4)));
-        }
-
-        let [n, d] = plan.evaluation.x;
-        let mark = SERIES[0];
-        chart
-            .draw_series([
-                Cross::new((d, n), 8, BLACK.stroke_width(3)),
-                Cross::new((d, n), 7, mark.stroke_width(2)),
-            ])
-            .map_err(plot_error)?
-            .label(format!(
-                "plan ({}): n = {n:.2} deg, d = {d:.1} mm",
-                plan.status.as_str()
-            ))
-            .legend(move |(x, y)| Cross::new((x + 9, y), 5, mark.stroke_width(2)));
+        draw_cells(&mut chart, grid, &objective, &shade)?;
+        draw_contours(&mut chart, grid, &objective)?;
+        draw_limits(&mut chart, grid, plan)?;
+        draw_plan(&mut chart, plan)?;
         legend(&mut chart)
     })
+}
+
+/// The plane's chart: x the distance [mm], y n [deg].
+type Plane<'a, 'b> = ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// The grid point's cell half a step either side of `v[k]`.
+fn half(v: &[f64], k: usize) -> (f64, f64) {
+    let step = if v.len() > 1 {
+        (v[v.len() - 1] - v[0]) / (v.len() - 1) as f64
+    } else {
+        1.0
+    };
+    (v[k] - step / 2.0, v[k] + step / 2.0)
+}
+
+/// Feasible cells shaded by the objective, infeasible ones grey.
+fn draw_cells(
+    chart: &mut Plane<'_, '_>,
+    grid: &PlaneGrid,
+    objective: &[Vec<f64>],
+    shade: &dyn Fn(f64) -> RGBColor,
+) -> anyhow::Result<()> {
+    let (ds, ns) = (&grid.ds, &grid.ns);
+    let infeasible = RGBColor(205, 205, 205);
+    let cells = |want: bool| {
+        let objective = &objective;
+        (0..ns.len()).flat_map(move |i| {
+            (0..ds.len())
+                .filter(move |&j| grid.feasible[i][j] == want)
+                .map(move |j| {
+                    let (x0, x1) = half(ds, j);
+                    let (y0, y1) = half(ns, i);
+                    let colour = if want {
+                        shade(objective[i][j])
+                    } else {
+                        infeasible
+                    };
+                    Rectangle::new([(x0, y0), (x1, y1)], colour.filled())
+                })
+        })
+    };
+    chart
+        .draw_series(cells(true))
+        .map_err(plot_error)?
+        .label("feasible (darker: lower objective)")
+        .legend(box_key(shade(f64::MIN_POSITIVE).filled()));
+    chart
+        .draw_series(cells(false))
+        .map_err(plot_error)?
+        .label("infeasible (a limit broken or the loop open)")
+        .legend(box_key(infeasible.filled()));
+
+    Ok(())
+}
+
+/// Objective contours at quantiles of the feasible values (all values if none is).
+fn draw_contours(
+    chart: &mut Plane<'_, '_>,
+    grid: &PlaneGrid,
+    objective: &[Vec<f64>],
+) -> anyhow::Result<()> {
+    let (ds, ns) = (&grid.ds, &grid.ns);
+    let mut levels: Vec<f64> = objective
+        .iter()
+        .flatten()
+        .zip(grid.feasible.iter().flatten())
+        .filter(|(f, ok)| **ok && f.is_finite())
+        .map(|(f, _)| *f)
+        .collect();
+    if levels.is_empty() {
+        levels = objective
+            .iter()
+            .flatten()
+            .copied()
+            .filter(|f| f.is_finite())
+            .collect();
+    }
+    levels.sort_by(f64::total_cmp);
+    let ink = BLACK.mix(0.55);
+    let objective_t = transpose(objective);
+    let mut labelled = false;
+    for k in 1..=CONTOURS {
+        let Some(&level) = levels.get(k * levels.len() / (CONTOURS + 1)) else {
+            continue;
+        };
+        let segs = level_segments(ds, ns, &objective_t, level);
+        let series = chart
+            .draw_series(
+                segs.into_iter()
+                    .map(|s| PathElement::new(s.to_vec(), ink.stroke_width(1))),
+            )
+            .map_err(plot_error)?;
+        if !labelled {
+            series
+                .label("objective contours")
+                .legend(line_key(ink.stroke_width(1)));
+            labelled = true;
+        }
+    }
+
+    Ok(())
+}
+
+/// Every limit's boundary that crosses the box (the binding ones thick), and binding bounds.
+fn draw_limits(chart: &mut Plane<'_, '_>, grid: &PlaneGrid, plan: &Plan) -> anyhow::Result<()> {
+    let (ds, ns) = (&grid.ds, &grid.ns);
+    let mut colours = LIMIT_COLOURS.iter().cycle();
+    for name in plan.evaluation.constraints.iter().map(|c| c.limit) {
+        let binding = plan.binding.iter().any(|b| b.limit == name);
+        let segs = level_segments(ds, ns, &transpose(&grid.margin(name)), 0.0);
+        if segs.is_empty() {
+            continue;
+        }
+        let (colour, width) = (
+            *colours.next().unwrap_or(&SERIES[1]),
+            if binding { 4 } else { 2 },
+        );
+        chart
+            .draw_series(
+                segs.into_iter()
+                    .map(|s| PathElement::new(s.to_vec(), colour.stroke_width(width))),
+            )
+            .map_err(plot_error)?
+            .label(format!(
+                "{}: {name}",
+                if binding { "binding limit" } else { "limit" }
+            ))
+            .legend(line_key(colour.stroke_width(width)));
+    }
+    for b in &plan.binding {
+        let segs = bound_line(b.limit, plan);
+        if segs.is_empty() {
+            continue;
+        }
+        let colour = SERIES[1];
+        chart
+            .draw_series(
+                segs.into_iter()
+                    .map(|s| PathElement::new(s.to_vec(), colour.stroke_width(4))),
+            )
+            .map_err(plot_error)?
+            .label(format!("binding limit: {}", b.limit))
+            .legend(line_key(colour.stroke_width(4)));
+    }
+
+    Ok(())
+}
+
+/// The plan's cross.
+fn draw_plan(chart: &mut Plane<'_, '_>, plan: &Plan) -> anyhow::Result<()> {
+    let [n, d] = plan.evaluation.x;
+    let mark = SERIES[0];
+    chart
+        .draw_series([
+            Cross::new((d, n), 8, BLACK.stroke_width(3)),
+            Cross::new((d, n), 7, mark.stroke_width(2)),
+        ])
+        .map_err(plot_error)?
+        .label(format!(
+            "plan ({}): n = {n:.2} deg, d = {d:.1} mm",
+            plan.status.as_str()
+        ))
+        .legend(move |(x, y)| Cross::new((x + 9, y), 5, mark.stroke_width(2)));
+    Ok(())
 }
 
 /// Colours of the limits' boundaries.
