@@ -61,6 +61,7 @@ struct Outputs<'a> {
     plans: PendingCsv,
     rejects_path: &'a Path,
     rejects: Option<PendingCsv>,
+    replace: bool,
     header: Vec<String>,
     bar: indicatif::ProgressBar,
 }
@@ -87,7 +88,7 @@ impl BatchObserver for Outputs<'_> {
         let w = match &mut self.rejects {
             Some(w) => w,
             None => {
-                let mut w = PendingCsv::create(self.rejects_path)?;
+                let mut w = PendingCsv::create(self.rejects_path, self.replace)?;
                 let mut head = vec!["line".to_string(), "reason".to_string()];
                 head.extend(self.header.iter().cloned());
                 w.write(&head)?;
@@ -144,12 +145,13 @@ pub fn run(a: &BatchArgs, out: &mut String) -> anyhow::Result<ExitCode> {
     } else {
         indicatif::ProgressBar::hidden()
     };
-    let mut plans = PendingCsv::create(&a.out)?;
+    let mut plans = PendingCsv::create(&a.out, a.force)?;
     plans.write(PLANS_COLUMNS)?;
     let mut outputs = Outputs {
         plans,
         rejects_path: &rejects_path,
         rejects: None,
+        replace: a.force,
         header: Vec::new(),
         bar,
     };

@@ -148,6 +148,8 @@ impl FitRequest {
 /// shows progress on stderr when it is a terminal.
 struct Observer {
     rejects_path: Option<PathBuf>,
+    /// Whether the rejects file may replace an existing one (`--force`).
+    replace: bool,
     pending: Option<PendingCsv>,
     names: Vec<String>,
     written: u64,
@@ -155,7 +157,7 @@ struct Observer {
 }
 
 impl Observer {
-    fn new(rejects_path: Option<PathBuf>, total_bytes: Option<u64>) -> Observer {
+    fn new(rejects_path: Option<PathBuf>, replace: bool, total_bytes: Option<u64>) -> Observer {
         let bar = total_bytes
             .filter(|_| std::io::stderr().is_terminal())
             .map(|total| {
@@ -170,6 +172,7 @@ impl Observer {
             });
         Observer {
             rejects_path,
+            replace,
             pending: None,
             names: Vec::new(),
             written: 0,
@@ -217,7 +220,8 @@ impl FitObserver for Observer {
             .clone()
             .expect("skip mode has a rejects path");
         if self.pending.is_none() {
-            let mut w = PendingCsv::create(&path).map_err(|e| Self::io_error(&path, e))?;
+            let mut w =
+                PendingCsv::create(&path, self.replace).map_err(|e| Self::io_error(&path, e))?;
             let mut header = vec![
                 "line".to_string(),
                 "column".to_string(),
@@ -261,12 +265,12 @@ pub fn run(a: &FitArgs, out: &mut String) -> anyhow::Result<ExitCode> {
                 })
             })?;
             let size = file.metadata().ok().map(|m| m.len());
-            let mut obs = Observer::new(req.rejects.clone(), size);
+            let mut obs = Observer::new(req.rejects.clone(), a.force, size);
             let name = path.display().to_string();
             (fit_reader(file, &name, &req.options, &mut obs), obs)
         }
         None => {
-            let mut obs = Observer::new(req.rejects.clone(), None);
+            let mut obs = Observer::new(req.rejects.clone(), a.force, None);
             let r = fit_reader(
                 PAPER_COHORT_CSV.as_bytes(),
                 PAPER_COHORT_NAME,
@@ -294,11 +298,11 @@ pub fn run(a: &FitArgs, out: &mut String) -> anyhow::Result<ExitCode> {
     }
     let model = ErrorModel::from_fit(&fit);
     if let Some(path) = &req.out {
-        write_atomic(path, model.to_json().as_bytes())?;
+        write_atomic(path, model.to_json().as_bytes(), a.force)?;
     }
     if let Some(path) = &req.svg {
         let title = format!("error models of {} ({} rows)", fit.source, fit.rows);
-        draw_fit(path, &fit, &title)?;
+        write_atomic(path, draw_fit(&fit, &title)?.as_bytes(), a.force)?;
     }
     if a.json {
         let doc = report_json(&fit, &model, req.out.as_deref(), rejects_file.as_deref());

@@ -51,39 +51,39 @@ pub fn remove_stale(rejects: &Path, force: bool) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// A fresh temporary path in the same folder as `path` (so that the final rename is atomic);
-/// unique within the process, so that two outputs never share one.
-fn temp_beside(path: &Path) -> PathBuf {
-    static NEXT: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
-    let k = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+/// A new temporary file in the folder of `path` (so that the final rename is atomic), named
+/// after it and hidden; removed when dropped unpersisted.
+fn temp_beside(path: &Path) -> std::io::Result<tempfile::NamedTempFile> {
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
-    folder_of(path).join(format!(".{name}.tmp-{}-{k}", std::process::id()))
+    tempfile::Builder::new()
+        .prefix(&format!(".{name}.tmp-"))
+        .tempfile_in(folder_of(path))
 }
 
-/// Creates `tmp`, refusing to open a file that already exists.
-fn create_new(tmp: &Path) -> std::io::Result<std::fs::File> {
-    std::fs::OpenOptions::new()
-        .write(true)
-        .create_new(true)
-        .open(tmp)
+/// Syncs `tmp` and moves it to `path`: over an existing file only if `replace` (the user's
+/// `--force`), otherwise refusing to replace one that appeared since the check.
+fn persist(tmp: tempfile::NamedTempFile, path: &Path, replace: bool) -> std::io::Result<()> {
+    tmp.as_file().sync_all()?;
+    let done = if replace {
+        tmp.persist(path)
+    } else {
+        tmp.persist_noclobber(path)
+    };
+    done.map(drop).map_err(|e| e.error)
 }
 
-/// Writes `bytes` to a temporary file beside `path`, then renames it over `path`.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    let tmp = temp_beside(path);
-    let result = (|| {
-        let mut f = create_new(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result.with_context(|| format!("cannot write {}", path.display()))
+/// Writes `bytes` to a temporary file beside `path`, then moves it to `path` (replacing a file
+/// there only if `replace`).
+pub fn write_atomic(path: &Path, bytes: &[u8], replace: bool) -> anyhow::Result<()> {
+    (|| {
+        let mut tmp = temp_beside(path)?;
+        tmp.write_all(bytes)?;
+        persist(tmp, path, replace)
+    })()
+    .with_context(|| format!("cannot write {}", path.display()))
 }
 
 /// Degrees with two decimals, for tables.
@@ -91,26 +91,26 @@ pub fn deg(x: f64) -> String {
     format!("{:.2}", x.to_degrees())
 }
 
-/// A CSV file being written: rows go to a temporary file beside `path`, which replaces `path`
+/// A CSV file being written: rows go to a temporary file beside `path`, which becomes `path`
 /// only on [`PendingCsv::commit`]; dropped uncommitted, the temporary file is removed.
 pub struct PendingCsv {
     path: PathBuf,
-    tmp: PathBuf,
-    writer: Option<csv::Writer<std::io::BufWriter<std::fs::File>>>,
+    replace: bool,
+    writer: csv::Writer<std::io::BufWriter<tempfile::NamedTempFile>>,
 }
 
 impl PendingCsv {
-    /// Starts writing `path` (flexible: rows may differ in length).
-    pub fn create(path: &Path) -> anyhow::Result<PendingCsv> {
-        let tmp = temp_beside(path);
-        let file = create_new(&tmp).with_context(|| format!("cannot write {}", path.display()))?;
+    /// Starts writing `path` (flexible: rows may differ in length); `replace` lets the commit
+    /// replace an existing file (the user's `--force`).
+    pub fn create(path: &Path, replace: bool) -> anyhow::Result<PendingCsv> {
+        let tmp = temp_beside(path).with_context(|| format!("cannot write {}", path.display()))?;
         let writer = csv::WriterBuilder::new()
             .flexible(true)
-            .from_writer(std::io::BufWriter::new(file));
+            .from_writer(std::io::BufWriter::new(tmp));
         Ok(PendingCsv {
             path: path.to_path_buf(),
-            tmp,
-            writer: Some(writer),
+            replace,
+            writer,
         })
     }
 
@@ -120,37 +120,23 @@ impl PendingCsv {
         I: IntoIterator<Item = T>,
         T: AsRef<[u8]>,
     {
-        let w = self
-            .writer
-            .as_mut()
-            .expect("a pending file is written until committed");
-        w.write_record(record)
+        self.writer
+            .write_record(record)
             .with_context(|| format!("cannot write {}", self.path.display()))
     }
 
-    /// Flushes, syncs and renames the temporary file over the final path.
-    pub fn commit(mut self) -> anyhow::Result<()> {
-        let w = self.writer.take().expect("committed once");
-        let result = (|| -> std::io::Result<()> {
-            let file = w
+    /// Flushes, syncs and moves the temporary file to the final path.
+    pub fn commit(self) -> anyhow::Result<()> {
+        let (path, replace) = (self.path, self.replace);
+        (|| -> std::io::Result<()> {
+            let tmp = self
+                .writer
                 .into_inner()
                 .map_err(|e| e.into_error())?
                 .into_inner()
                 .map_err(|e| e.into_error())?;
-            file.sync_all()?;
-            std::fs::rename(&self.tmp, &self.path)
-        })();
-        if result.is_err() {
-            let _ = std::fs::remove_file(&self.tmp);
-        }
-        result.with_context(|| format!("cannot write {}", self.path.display()))
-    }
-}
-
-impl Drop for PendingCsv {
-    fn drop(&mut self) {
-        if self.writer.is_some() {
-            let _ = std::fs::remove_file(&self.tmp);
-        }
+            persist(tmp, &path, replace)
+        })()
+        .with_context(|| format!("cannot write {}", path.display()))
     }
 }

@@ -12,7 +12,7 @@ use rehabplan_planner::report::{peak_entries, EvaluateReport, PlanReport};
 use rehabplan_planner::{evaluate, plan, Plan, PlanRequest, PlanStatus, Sense};
 
 use super::args::PlanArgs;
-use super::output::check_new_output;
+use super::output::{check_new_output, write_atomic};
 use super::plots::draw_plane;
 use super::report::json_document;
 
@@ -68,7 +68,7 @@ pub fn run_plan(a: &PlanCmdArgs, out: &mut String) -> anyhow::Result<ExitCode> {
             s.weight_kg,
             req.params.focus.as_str()
         );
-        draw_plane(path, &grid, &p, &title)?;
+        write_atomic(path, draw_plane(&grid, &p, &title)?.as_bytes(), a.force)?;
     }
     if a.json {
         say!(out, "{}", json_document(&PlanReport::of(&req, &p))?);

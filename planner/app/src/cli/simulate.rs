@@ -183,7 +183,7 @@ pub fn run(a: &SimulateArgs, out: &mut String) -> anyhow::Result<ExitCode> {
         for r in &rows {
             w.write_record(r.iter().map(|v| format!("{v:.9}")))?;
         }
-        write_atomic(path, &w.into_inner()?)?;
+        write_atomic(path, &w.into_inner()?, a.force)?;
     }
     if let Some(path) = &a.svg {
         let s = &req.subject;
@@ -195,7 +195,8 @@ pub fn run(a: &SimulateArgs, out: &mut String) -> anyhow::Result<ExitCode> {
             req.cycle.period_s,
             req.device.distance_m * 1000.0
         );
-        draw_cycle(path, &model.link, &analysis.samples, &title)?;
+        let svg = draw_cycle(&model.link, &analysis.samples, &title)?;
+        write_atomic(path, svg.as_bytes(), a.force)?;
     }
 
     if a.json {

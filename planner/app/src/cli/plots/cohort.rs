@@ -1,13 +1,11 @@
 //! `fit --svg`: each joint's error against height, weight and BMI, with the least-squares line
 //! and its 95 % confidence band (the article's Figs 14–15, panels c–e).
 
-use std::path::Path;
-
 use plotters::prelude::*;
 use rehabplan_fits::stats::feature_column;
 use rehabplan_fits::CohortFit;
 
-use super::{bounds, box_key, legend_at, line_key, plot_error, write_svg, FONT, SERIES};
+use super::{bounds, box_key, legend_at, line_key, plot_error, render_svg, FONT, SERIES};
 
 const JOINTS: [&str; 2] = ["hip", "knee"];
 /// Each regressor's name and unit.
@@ -17,8 +15,8 @@ const FEATURES: [(&str, &str); 3] = [("height", "cm"), ("weight", "kg"), ("BMI",
 const LINE_POINTS: usize = 60;
 
 /// Writes the figure of a cohort fit to `path`.
-pub fn draw_fit(path: &Path, fit: &CohortFit, title: &str) -> anyhow::Result<()> {
-    write_svg(path, (1200, 760), |root| {
+pub fn draw_fit(fit: &CohortFit, title: &str) -> anyhow::Result<String> {
+    render_svg((1200, 760), |root| {
         let root = root.titled(title, (FONT, 20)).map_err(plot_error)?;
         let panels = root.split_evenly((2, 3));
         for (j, joint) in JOINTS.iter().enumerate() {

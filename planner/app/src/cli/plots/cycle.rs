@@ -1,13 +1,11 @@
 //! `simulate --svg`: joint angles, rates and accelerations over the cycle, and the linkage drawn
 //! at 8 poses.
 
-use std::path::Path;
-
 use plotters::prelude::*;
 use rehabplan_model::cycle::Sample;
 use rehabplan_model::kinematics::{Linkage, ANKLE, HIP, KNEE};
 
-use super::{legend, line_key, line_panel, plot_error, write_svg, Area, Line, FONT, SERIES};
+use super::{legend, line_key, line_panel, plot_error, render_svg, Area, Line, FONT, SERIES};
 
 /// Poses of the linkage drawn, evenly spaced over the cycle.
 pub const POSES: usize = 8;
@@ -17,14 +15,9 @@ type Series = Vec<Vec<(f64, f64)>>;
 
 const JOINTS: [(usize, &str); 3] = [(HIP, "hip"), (KNEE, "knee"), (ANKLE, "ankle")];
 
-/// Writes the figure of one simulated cycle to `path`.
-pub fn draw_cycle(
-    path: &Path,
-    link: &Linkage,
-    samples: &[Sample],
-    title: &str,
-) -> anyhow::Result<()> {
-    write_svg(path, (1200, 900), |root| {
+/// The figure of one simulated cycle (SVG).
+pub fn draw_cycle(link: &Linkage, samples: &[Sample], title: &str) -> anyhow::Result<String> {
+    render_svg((1200, 900), |root| {
         let root = root.titled(title, (FONT, 20)).map_err(plot_error)?;
         let panels = root.split_evenly((2, 2));
         let series = |f: &dyn Fn(&Sample, usize) -> f64| -> Series {

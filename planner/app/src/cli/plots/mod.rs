@@ -9,16 +9,12 @@ mod contour;
 mod cycle;
 mod plane;
 
-use std::path::Path;
-
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
 pub use cohort::draw_fit;
 pub use cycle::draw_cycle;
 pub use plane::draw_plane;
-
-use super::output::write_atomic;
 
 /// The drawing area of one figure.
 pub type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
@@ -40,12 +36,11 @@ pub fn blend(a: RGBColor, b: RGBColor, s: f64) -> RGBColor {
 /// Font of titles and labels.
 pub const FONT: &str = "sans-serif";
 
-/// Draws a figure of `size` pixels into a string with `draw`, then writes it to `path` whole.
-pub fn write_svg(
-    path: &Path,
+/// Draws a figure of `size` pixels with `draw`: the SVG document.
+pub fn render_svg(
     size: (u32, u32),
     draw: impl FnOnce(&Area) -> anyhow::Result<()>,
-) -> anyhow::Result<()> {
+) -> anyhow::Result<String> {
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
@@ -53,7 +48,7 @@ pub fn write_svg(
         draw(&root)?;
         root.present().map_err(plot_error)?;
     }
-    write_atomic(path, svg.as_bytes())
+    Ok(svg)
 }
 
 /// plotters' errors borrow the backend's type; the message is what matters here.

@@ -1,21 +1,19 @@
 //! `plan --svg`: the (n, d) plane of one request — the feasible region shaded by the objective,
 //! objective contours, the binding limits' boundaries and the plan.
 
-use std::path::Path;
-
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use rehabplan_planner::plane::PlaneGrid;
 use rehabplan_planner::{Limit, Plan};
 
 use super::contour::level_segments;
-use super::{blend, box_key, legend, line_key, plot_error, write_svg, FONT, SERIES};
+use super::{blend, box_key, legend, line_key, plot_error, render_svg, FONT, SERIES};
 
 /// Number of objective contour levels drawn.
 const CONTOURS: usize = 6;
 
-/// Writes the figure of the planning plane to `path`.
-pub fn draw_plane(path: &Path, grid: &PlaneGrid, plan: &Plan, title: &str) -> anyhow::Result<()> {
+/// The figure of the planning plane (SVG).
+pub fn draw_plane(grid: &PlaneGrid, plan: &Plan, title: &str) -> anyhow::Result<String> {
     let objective = grid.map(|e| e.objective());
     let (ds, ns) = (&grid.ds, &grid.ns);
     // shade on a log scale over the feasible points (the region the plan chooses from)
@@ -41,7 +39,7 @@ pub fn draw_plane(path: &Path, grid: &PlaneGrid, plan: &Plan, title: &str) -> an
         blend(RGBColor(66, 133, 244), RGBColor(232, 240, 250), s)
     };
 
-    write_svg(path, (1000, 700), |root| {
+    render_svg((1000, 700), |root| {
         let (d0, d1) = (half(ds, 0).0, half(ds, ds.len() - 1).1);
         let (n0, n1) = (half(ns, 0).0, half(ns, ns.len() - 1).1);
         let mut chart = ChartBuilder::on(root)
