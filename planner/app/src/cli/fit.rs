@@ -490,6 +490,38 @@ fn report_text(
     model_out: Option<&Path>,
     rejects: Option<&Path>,
 ) {
+    cohort_text(out, fit);
+    subjects_text(out, fit);
+    disagreements_text(out, fit);
+    univariate_text(out, fit);
+    say!(
+        out,
+        "multivariate model (Bayesian linear, prior {}): error % = intercept + sum of slope x feature",
+        fit.options.prior.as_str()
+    );
+    for p in &fit.posteriors {
+        posterior_text(out, p);
+    }
+    prediction_text(out, fit, model);
+    match model_out {
+        Some(path) => say!(out, "model written to {}", path.display()),
+        None => say!(
+            out,
+            "(--out FILE writes the model; --json prints everything)"
+        ),
+    }
+    if let Some(r) = rejects {
+        say!(
+            out,
+            "{} skipped rows written to {}",
+            fit.rejected,
+            r.display()
+        );
+    }
+}
+
+/// Where the cohort came from, how many rows, the metric, the notes.
+fn cohort_text(out: &mut String, fit: &CohortFit) {
     let o = &fit.options;
     say!(
         out,
@@ -514,6 +546,10 @@ fn report_text(
         say!(out, "note      {n}");
     }
     say!(out);
+}
+
+/// Each subject's computed errors against the stated ones (the first 50).
+fn subjects_text(out: &mut String, fit: &CohortFit) {
     let shown = fit.subjects.len().min(50);
     say!(
         out,
@@ -544,6 +580,10 @@ fn report_text(
         );
     }
     say!(out);
+}
+
+/// The stated errors the ranges do not give (the first 20).
+fn disagreements_text(out: &mut String, fit: &CohortFit) {
     say!(
         out,
         "stated values that disagree with the computed ones by more than 0.005: {}",
@@ -564,6 +604,10 @@ fn report_text(
         say!(out, "  ... and {} more", fit.disagreement_count - 20);
     }
     say!(out);
+}
+
+/// The univariate fits of each joint (Figs 14-15).
+fn univariate_text(out: &mut String, fit: &CohortFit) {
     say!(
         out,
         "univariate fits: error % = intercept + slope x (least squares; Figs 14-15)"
@@ -598,14 +642,10 @@ fn report_text(
         }
     }
     say!(out);
-    say!(
-        out,
-        "multivariate model (Bayesian linear, prior {}): error % = intercept + sum of slope x feature",
-        o.prior.as_str()
-    );
-    for p in &fit.posteriors {
-        posterior_text(out, p);
-    }
+}
+
+/// The predictive interval of a new patient at the cohort's mean features.
+fn prediction_text(out: &mut String, fit: &CohortFit, model: &ErrorModel) {
     // A new patient at the cohort's mean features, as an example of the predictive interval.
     let c = &fit.moments.mean;
     let patient = PatientFeatures {
@@ -632,21 +672,6 @@ fn report_text(
             p.sd_pct,
             p.interval95_pct.0,
             p.interval95_pct.1
-        );
-    }
-    match model_out {
-        Some(path) => say!(out, "model written to {}", path.display()),
-        None => say!(
-            out,
-            "(--out FILE writes the model; --json prints everything)"
-        ),
-    }
-    if let Some(r) = rejects {
-        say!(
-            out,
-            "{} skipped rows written to {}",
-            fit.rejected,
-            r.display()
         );
     }
 }
