@@ -335,3 +335,58 @@ pub fn plans_record(id: &str, p: &Plan, cautions: &[String]) -> Vec<String> {
     r.push(cautions.join("; "));
     r
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rehabplan_fits::stream::Splitter;
+
+    #[test]
+    fn patients_lines_are_physical_lines_across_batches_crlf_and_quotes() {
+        let text = b"patient,height_cm,weight_kg\r\nA,180,78\r\n\r\n\"B\nwith a line end\",170,65\r\nC,abc,60\r\nD,158\r\n";
+        let mut split = Splitter::new(&text[..], 8, 4);
+        let (h, _) = split.header().unwrap().unwrap();
+        let header = parse_header(&h, "t.csv").unwrap();
+        let (mut rows, mut bad) = (Vec::new(), Vec::new());
+        while let Some(batch) = split.next_batch().unwrap() {
+            let (r, b) = read_batch(&batch, &header);
+            rows.extend(r);
+            bad.extend(b);
+            split.recycle(batch);
+        }
+        let ids: Vec<(&str, u64)> = rows.iter().map(|r| (r.id.as_str(), r.line)).collect();
+        assert_eq!(ids, [("A", 2), ("B\nwith a line end", 4)]);
+        let bad: Vec<(u64, &str)> = bad.iter().map(|r| (r.line, r.reason.as_str())).collect();
+        assert_eq!(bad.len(), 2, "{bad:?}");
+        assert_eq!(bad[0].0, 6);
+        assert!(
+            bad[0].1.starts_with("line 6, column height_cm"),
+            "{}",
+            bad[0].1
+        );
+        assert_eq!(
+            bad[1],
+            (7, "line 7: the row has 2 fields, the header has 3")
+        );
+    }
+
+    #[test]
+    fn the_header_is_checked_and_unknown_columns_are_listed() {
+        let h = parse_header(
+            b"\xef\xbb\xbfpatient, height_cm,weight_kg,colour\n",
+            "p.csv",
+        )
+        .unwrap();
+        assert_eq!(h.columns.get(1), Some("height_cm"));
+        assert_eq!(h.unknown, ["colour"]);
+        let msg = |b: &[u8]| parse_header(b, "p.csv").unwrap_err().to_string();
+        assert_eq!(
+            msg(b"height_cm,height_cm,weight_kg\n"),
+            "patients = p.csv: line 1, column height_cm: the column appears twice"
+        );
+        assert_eq!(
+            msg(b"patient,height_cm\n"),
+            "patients = p.csv: line 1: the required column weight_kg is missing"
+        );
+    }
+}

@@ -228,32 +228,3 @@ fn read_all(bytes: &[u8]) -> Result<(), TestCaseError> {
         split.recycle(batch);
     }
 }
-
-#[test]
-fn patients_lines_are_physical_lines_across_batches_crlf_and_quotes() {
-    let text = b"patient,height_cm,weight_kg\r\nA,180,78\r\n\r\n\"B\nwith a line end\",170,65\r\nC,abc,60\r\nD,158\r\n";
-    let mut split = Splitter::new(&text[..], 8, 4);
-    let (h, _) = split.header().unwrap().unwrap();
-    let header = parse_header(&h, "t.csv").unwrap();
-    let (mut rows, mut bad) = (Vec::new(), Vec::new());
-    while let Some(batch) = split.next_batch().unwrap() {
-        let (r, b) = read_batch(&batch, &header);
-        rows.extend(r);
-        bad.extend(b);
-        split.recycle(batch);
-    }
-    let ids: Vec<(&str, u64)> = rows.iter().map(|r| (r.id.as_str(), r.line)).collect();
-    assert_eq!(ids, [("A", 2), ("B\nwith a line end", 4)]);
-    let bad: Vec<(u64, &str)> = bad.iter().map(|r| (r.line, r.reason.as_str())).collect();
-    assert_eq!(bad.len(), 2, "{bad:?}");
-    assert_eq!(bad[0].0, 6);
-    assert!(
-        bad[0].1.starts_with("line 6, column height_cm"),
-        "{}",
-        bad[0].1
-    );
-    assert_eq!(
-        bad[1],
-        (7, "line 7: the row has 2 fields, the header has 3")
-    );
-}
