@@ -13,6 +13,7 @@ pub mod plane;
 pub mod problem;
 pub mod qp;
 pub mod report;
+pub mod reproduce;
 pub mod request;
 pub mod solve;
 pub mod sqp;
