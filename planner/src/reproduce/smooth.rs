@@ -44,7 +44,7 @@ fn broken_limit(limits: &SmoothnessLimits, a: Option<&CycleAnalysis>) -> Broken 
         .into_iter()
         .filter(|c| c.excess() > 0.0)
         .max_by(|x, y| (x.excess() / x.limit.abs()).total_cmp(&(y.excess() / y.limit.abs())))
-        .map(|c| c.name)
+        .map(|c| c.quantity.name())
 }
 
 /// `verdicts` (amplitude [deg], increasing) grouped into runs of one verdict.
