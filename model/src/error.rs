@@ -2,6 +2,8 @@
 
 use std::fmt;
 
+use crate::integrator::IntegrationFailure;
+
 /// What can go wrong when building or evaluating the model.
 ///
 /// Every message is one line naming the field, the value and what is allowed.
@@ -34,6 +36,9 @@ pub enum ModelError {
     /// Calibration found no geometry at all that closes the loop.
     #[error("calibration failed: {0}")]
     Calibration(String),
+    /// Forward dynamics stopped before its end time (the motion left the closable set).
+    #[error("{0}")]
+    Integration(IntegrationFailure),
 }
 
 /// Where and why the loop failed to close.

@@ -7,9 +7,9 @@ use proptest::prelude::*;
 use rehabplan_model::bodies::{Bodies, Body};
 use rehabplan_model::cycle::{closing_distances, sample_at, simulate, Cycle};
 use rehabplan_model::dynamics::{
-    bias, com_motion, energy, forward_dynamics, inverse_dynamics, mass_matrix, DynamicModel,
-    IntegratorSettings, State,
+    bias, com_motion, energy, inverse_dynamics, mass_matrix, DynamicModel, State,
 };
+use rehabplan_model::integrator::{forward_dynamics, IntegratorSettings};
 use rehabplan_model::kinematics::{
     close_loop, segment_derivatives, singularity_margin, Linkage, FOOT, SHANK,
 };
