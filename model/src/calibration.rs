@@ -17,7 +17,7 @@ use nalgebra::DMatrix;
 
 use crate::cycle::{sampled_ranges, simulate_into, Cycle, Ranges, Sample};
 use crate::device::{CrankDirection, DeviceParams};
-use crate::error::{ModelError, Result};
+use crate::error::{check_open, check_ordered, check_positive, check_range, ModelError, Result};
 use crate::kinematics::{wrap, Linkage, ANKLE, KNEE};
 use crate::subject::Subject;
 
@@ -27,9 +27,11 @@ const NO_CLOSURE_COST: f64 = 1e6;
 /// Target joint ranges [deg]: knee and ankle (min, max). Default: the article's Fig. 6.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RangeTarget {
-    /// Knee interior angle range [deg]. Default (62.62, 109.05).
+    /// Knee interior angle range (min, max) [deg]; each end in (0, 180), min < max.
+    /// Default (62.62, 109.05).
     pub knee_deg: (f64, f64),
-    /// Ankle interior angle range [deg]. Default (51.24, 101.47).
+    /// Ankle interior angle range (min, max) [deg]; each end in (0, 180), min < max.
+    /// Default (51.24, 101.47).
     pub ankle_deg: (f64, f64),
 }
 
@@ -43,6 +45,20 @@ impl Default for RangeTarget {
 }
 
 impl RangeTarget {
+    /// Checks every field against the range its doc gives.
+    pub fn validate(&self) -> Result<()> {
+        for (lo_field, hi_field, (lo, hi)) in [
+            ("knee_deg.0", "knee_deg.1", self.knee_deg),
+            ("ankle_deg.0", "ankle_deg.1", self.ankle_deg),
+        ] {
+            check_open(lo_field, lo, 0.0, 180.0)?;
+            check_open(hi_field, hi, 0.0, 180.0)?;
+            check_ordered((lo_field, lo), (hi_field, hi))?;
+        }
+        Ok(())
+    }
+
+    /// The four range ends in the residuals' order: knee min, knee max, ankle min, ankle max.
     fn as_array(&self) -> [f64; 4] {
         [
             self.knee_deg.0,
@@ -56,15 +72,20 @@ impl RangeTarget {
 /// Settings of the calibration.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CalibrationSettings {
-    /// Box of man-machine distances searched [mm]. Default (400, 900), the device travel.
+    /// Box of man-machine distances searched (min, max) [mm]; each end in [100, 2000] (the
+    /// device's travel limits), min < max. Default (400, 900), the device travel.
     pub distance_mm: (f64, f64),
-    /// Box of crank heights searched [mm]. Default (−700, 100).
+    /// Box of crank heights searched (min, max) [mm]; each end in [-1000, 1000], min < max.
+    /// Default (-700, 100).
     pub crank_height_mm: (f64, f64),
-    /// Crank direction (not identifiable from ranges: (cw, φ₀ + 180°) gives the ranges of (ccw, φ₀)).
+    /// Crank direction (not identifiable from ranges: (cw, φ₀ + 180°) gives the ranges of
+    /// (ccw, φ₀)). Default ccw.
     pub direction: CrankDirection,
-    /// Number of Nelder–Mead starts taken from the best points of the scan; must be ≥ 1. Default 12.
+    /// Number of Nelder–Mead starts taken from the best points of the scan; must be in
+    /// [1, 200]. Default 12.
     pub starts: usize,
-    /// Largest residual [deg] for a solution to count as matching. Default 0.5.
+    /// Largest residual [deg] for a solution to count as matching; must be in (0, 180].
+    /// Default 0.5.
     pub tolerance_deg: f64,
 }
 
@@ -80,26 +101,131 @@ impl Default for CalibrationSettings {
     }
 }
 
+impl CalibrationSettings {
+    /// Checks every field against the range its doc gives.
+    pub fn validate(&self) -> Result<()> {
+        for (lo_field, hi_field, (lo, hi), (min, max)) in [
+            (
+                "distance_mm.0",
+                "distance_mm.1",
+                self.distance_mm,
+                (100.0, 2000.0),
+            ),
+            (
+                "crank_height_mm.0",
+                "crank_height_mm.1",
+                self.crank_height_mm,
+                (-1000.0, 1000.0),
+            ),
+        ] {
+            check_range(lo_field, lo, min, max)?;
+            check_range(hi_field, hi, min, max)?;
+            check_ordered((lo_field, lo), (hi_field, hi))?;
+        }
+        if !(1..=200).contains(&self.starts) {
+            return Err(ModelError::OutOfRange {
+                field: "starts",
+                value: self.starts as f64,
+                allowed: "must be a whole number in [1, 200]".to_string(),
+            });
+        }
+        check_positive("tolerance_deg", self.tolerance_deg, 180.0)?;
+        Ok(())
+    }
+}
+
+/// The three device unknowns calibration fits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Geometry {
+    /// Man-machine distance d: crank axis ahead of the hip [mm].
+    pub distance_mm: f64,
+    /// Crank axis height h relative to the hip (negative = below) [mm].
+    pub crank_height_mm: f64,
+    /// Crank angle φ₀ from +x at the start of the cycle, in (−180, 180] [deg].
+    pub crank_phase_deg: f64,
+}
+
+impl Geometry {
+    /// The optimiser's point x = (d, h, φ₀), phase wrapped.
+    fn from_point(x: &[f64]) -> Geometry {
+        Geometry {
+            distance_mm: x[0],
+            crank_height_mm: x[1],
+            crank_phase_deg: wrap(x[2].to_radians()).to_degrees(),
+        }
+    }
+
+    /// `base` with this geometry; the travel widened to include the distance.
+    fn device(&self, base: &DeviceParams) -> DeviceParams {
+        DeviceParams {
+            distance_mm: self.distance_mm,
+            crank_height_mm: self.crank_height_mm,
+            crank_phase_deg: self.crank_phase_deg,
+            travel_min_mm: base.travel_min_mm.min(self.distance_mm),
+            travel_max_mm: base.travel_max_mm.max(self.distance_mm),
+            ..*base
+        }
+    }
+}
+
+/// Simulated minus target range ends [deg].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RangeResiduals {
+    /// Smallest knee angle, simulated − target [deg].
+    pub knee_min_deg: f64,
+    /// Largest knee angle, simulated − target [deg].
+    pub knee_max_deg: f64,
+    /// Smallest ankle angle, simulated − target [deg].
+    pub ankle_min_deg: f64,
+    /// Largest ankle angle, simulated − target [deg].
+    pub ankle_max_deg: f64,
+}
+
+impl RangeResiduals {
+    fn from_array([knee_min_deg, knee_max_deg, ankle_min_deg, ankle_max_deg]: [f64; 4]) -> Self {
+        RangeResiduals {
+            knee_min_deg,
+            knee_max_deg,
+            ankle_min_deg,
+            ankle_max_deg,
+        }
+    }
+
+    /// The four residuals in the order knee min, knee max, ankle min, ankle max [deg].
+    pub fn to_array(&self) -> [f64; 4] {
+        [
+            self.knee_min_deg,
+            self.knee_max_deg,
+            self.ankle_min_deg,
+            self.ankle_max_deg,
+        ]
+    }
+}
+
 /// One converged start.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Solution {
-    /// (d [mm], h [mm], φ₀ [deg]).
-    pub x: [f64; 3],
+    /// The fitted geometry.
+    pub geometry: Geometry,
     /// Simulated minus target range ends [deg].
-    pub residuals_deg: [f64; 4],
+    pub residuals: RangeResiduals,
 }
 
 impl Solution {
     /// Largest absolute residual [deg].
     pub fn max_residual(&self) -> f64 {
-        self.residuals_deg.iter().fold(0.0, |m, r| m.max(r.abs()))
+        self.residuals
+            .to_array()
+            .iter()
+            .fold(0.0, |m, r| m.max(r.abs()))
     }
 }
 
 /// What calibration found.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CalibrationReport {
-    /// The best geometry as device parameters (crank length and travel as given).
+    /// The best geometry as device parameters (crank length kept; the travel widened, if need
+    /// be, to include the distance).
     pub device: DeviceParams,
     /// The best solution.
     pub best: Solution,
@@ -113,6 +239,8 @@ pub struct CalibrationReport {
     pub solutions: Vec<Solution>,
 }
 
+/// The least-squares problem on x = (d [mm], h [mm], φ₀ [deg]), argmin's parameter.
+#[derive(Clone, Copy)]
 struct RangeFit<'a> {
     subject: &'a Subject,
     base: DeviceParams,
@@ -121,17 +249,10 @@ struct RangeFit<'a> {
 }
 
 impl RangeFit<'_> {
+    /// Residuals at x (knee min, knee max, ankle min, ankle max [deg]); `None` when the
+    /// geometry is invalid or the loop does not close somewhere on the cycle.
     fn residuals(&self, x: &[f64], buf: &mut Vec<Sample>) -> Option<[f64; 4]> {
-        let device = DeviceParams {
-            distance_mm: x[0],
-            crank_height_mm: x[1],
-            crank_phase_deg: wrap(x[2].to_radians()).to_degrees(),
-            travel_min_mm: self.base.travel_min_mm.min(x[0]),
-            travel_max_mm: self.base.travel_max_mm.max(x[0]),
-            ..self.base
-        }
-        .build()
-        .ok()?;
+        let device = Geometry::from_point(x).device(&self.base).build().ok()?;
         let link = Linkage::new(self.subject, &device);
         simulate_into(&link, self.cycle, buf).ok()?;
         let r = sampled_ranges(buf);
@@ -154,8 +275,13 @@ impl CostFunction for RangeFit<'_> {
     }
 }
 
-/// Fits (d, h, φ₀) so that `subject` on the device `base` (its crank length and travel kept)
-/// sees the `target` ranges over `cycle`.
+/// Fits (d, h, φ₀) so that `subject` on the device `base` (its crank length and travel kept,
+/// its distance, height and phase replaced) sees the `target` ranges over `cycle`.
+///
+/// Steps: a coarse scan of the settings' box, starts spread over the best scan points,
+/// Nelder–Mead from each, then the report at the best solution. Errors: invalid `settings`,
+/// `target` or `base` ([`ModelError::OutOfRange`]); no closing geometry in the box or no start
+/// converging ([`ModelError::Calibration`]).
 pub fn calibrate(
     subject: &Subject,
     base: &DeviceParams,
@@ -163,17 +289,50 @@ pub fn calibrate(
     target: &RangeTarget,
     settings: &CalibrationSettings,
 ) -> Result<CalibrationReport> {
-    let base = DeviceParams {
-        crank_direction: settings.direction,
-        ..*base
-    };
+    settings.validate()?;
+    target.validate()?;
+    base.build()?;
     let fit = RangeFit {
         subject,
-        base,
+        base: DeviceParams {
+            crank_direction: settings.direction,
+            ..*base
+        },
         cycle,
         target: target.as_array(),
     };
-    // coarse scan: 25 mm × 25 mm × 15°
+    let scan = scan_box(&fit, settings)?;
+    let mut solutions = Vec::new();
+    for x in &spread_starts(&scan, settings.starts) {
+        if let Some(s) = refine(&fit, x)? {
+            solutions.push(s);
+        }
+    }
+    solutions.sort_by(|a, b| a.max_residual().total_cmp(&b.max_residual()));
+    let best = *solutions.first().ok_or_else(|| {
+        ModelError::Calibration("no start converged to a closing geometry".to_string())
+    })?;
+    let device = best.geometry.device(&fit.base);
+    let link = Linkage::new(subject, &device.build()?);
+    let mut buf = Vec::new();
+    simulate_into(&link, cycle, &mut buf)?;
+    let g = best.geometry;
+    Ok(CalibrationReport {
+        device,
+        best,
+        ranges: sampled_ranges(&buf),
+        condition_number: condition_number(
+            &fit,
+            &[g.distance_mm, g.crank_height_mm, g.crank_phase_deg],
+        ),
+        solutions_found: count_distinct(&solutions, settings.tolerance_deg),
+        solutions,
+    })
+}
+
+/// Step 1: the costs on a 25 mm × 25 mm × 15° grid over the box, best first, without the
+/// points whose loop does not close.
+fn scan_box(fit: &RangeFit, settings: &CalibrationSettings) -> Result<Vec<(f64, [f64; 3])>> {
     let (d0, d1) = settings.distance_mm;
     let (h0, h1) = settings.crank_height_mm;
     let grid = |lo: f64, hi: f64, step: f64| {
@@ -197,11 +356,15 @@ pub fn calibrate(
         ));
     }
     scan.sort_by(|a, b| a.0.total_cmp(&b.0));
-    // starts: the best scan points, each at least 50 mm or 30° away from those already taken,
-    // so that the starts explore different basins rather than one
+    Ok(scan)
+}
+
+/// Step 2: up to `n` of the best scan points, each at least 50 mm or 30° away from those
+/// already taken, so that the starts explore different basins rather than one.
+fn spread_starts(scan: &[(f64, [f64; 3])], n: usize) -> Vec<[f64; 3]> {
     let mut starts: Vec<[f64; 3]> = Vec::new();
-    for (_, x) in &scan {
-        if starts.len() == settings.starts.max(1) {
+    for (_, x) in scan {
+        if starts.len() == n {
             break;
         }
         let apart = |o: &[f64; 3]| {
@@ -213,77 +376,61 @@ pub fn calibrate(
             starts.push(*x);
         }
     }
-    let mut solutions = Vec::new();
-    for x in &starts {
-        let simplex = vec![
-            x.to_vec(),
-            vec![x[0] + 12.0, x[1], x[2]],
-            vec![x[0], x[1] + 12.0, x[2]],
-            vec![x[0], x[1], x[2] + 7.0],
-        ];
-        let solver = NelderMead::new(simplex)
-            .with_sd_tolerance(1e-9)
-            .map_err(|e| ModelError::Calibration(e.to_string()))?;
-        let run = Executor::new(
-            RangeFit {
-                subject,
-                base,
-                cycle,
-                target: fit.target,
-            },
-            solver,
-        )
+    starts
+}
+
+/// Step 3: Nelder–Mead from `x` (a simplex of 12 mm, 12 mm, 7° edges); `None` when the best
+/// point found does not close the loop.
+fn refine(fit: &RangeFit, x: &[f64; 3]) -> Result<Option<Solution>> {
+    let simplex = vec![
+        x.to_vec(),
+        vec![x[0] + 12.0, x[1], x[2]],
+        vec![x[0], x[1] + 12.0, x[2]],
+        vec![x[0], x[1], x[2] + 7.0],
+    ];
+    let solver = NelderMead::new(simplex)
+        .with_sd_tolerance(1e-9)
+        .map_err(|e| ModelError::Calibration(e.to_string()))?;
+    let run = Executor::new(*fit, solver)
         .configure(|s| s.max_iters(3000))
         .run()
         .map_err(|e| ModelError::Calibration(e.to_string()))?;
-        let Some(best) = run.state().get_best_param() else {
-            continue;
-        };
-        let x = [best[0], best[1], wrap(best[2].to_radians()).to_degrees()];
-        if let Some(r) = fit.residuals(&x, &mut Vec::new()) {
-            solutions.push(Solution {
-                x,
-                residuals_deg: r,
-            });
-        }
-    }
-    solutions.sort_by(|a, b| a.max_residual().total_cmp(&b.max_residual()));
-    let best = *solutions.first().ok_or_else(|| {
-        ModelError::Calibration("no start converged to a closing geometry".to_string())
-    })?;
-    let mut distinct: Vec<[f64; 3]> = Vec::new();
+    let Some(best) = run.state().get_best_param() else {
+        return Ok(None);
+    };
+    let geometry = Geometry::from_point(best);
+    let x = [
+        geometry.distance_mm,
+        geometry.crank_height_mm,
+        geometry.crank_phase_deg,
+    ];
+    Ok(fit.residuals(&x, &mut Vec::new()).map(|r| Solution {
+        geometry,
+        residuals: RangeResiduals::from_array(r),
+    }))
+}
+
+/// Step 4: how many geometries within `tolerance_deg` are more than 2 mm or 1° apart.
+fn count_distinct(solutions: &[Solution], tolerance_deg: f64) -> usize {
+    let mut distinct: Vec<Geometry> = Vec::new();
     for s in solutions
         .iter()
-        .filter(|s| s.max_residual() <= settings.tolerance_deg)
+        .filter(|s| s.max_residual() <= tolerance_deg)
     {
-        let far = |o: &[f64; 3]| {
-            (s.x[0] - o[0]).abs() > 2.0
-                || (s.x[1] - o[1]).abs() > 2.0
-                || wrap((s.x[2] - o[2]).to_radians()).abs().to_degrees() > 1.0
+        let g = &s.geometry;
+        let far = |o: &Geometry| {
+            (g.distance_mm - o.distance_mm).abs() > 2.0
+                || (g.crank_height_mm - o.crank_height_mm).abs() > 2.0
+                || wrap((g.crank_phase_deg - o.crank_phase_deg).to_radians())
+                    .abs()
+                    .to_degrees()
+                    > 1.0
         };
         if distinct.iter().all(far) {
-            distinct.push(s.x);
+            distinct.push(*g);
         }
     }
-    let device = DeviceParams {
-        distance_mm: best.x[0],
-        crank_height_mm: best.x[1],
-        crank_phase_deg: best.x[2],
-        travel_min_mm: base.travel_min_mm.min(best.x[0]),
-        travel_max_mm: base.travel_max_mm.max(best.x[0]),
-        ..base
-    };
-    let link = Linkage::new(subject, &device.build()?);
-    let mut buf = Vec::new();
-    simulate_into(&link, cycle, &mut buf)?;
-    Ok(CalibrationReport {
-        device,
-        best,
-        ranges: sampled_ranges(&buf),
-        condition_number: condition_number(&fit, &best.x),
-        solutions_found: distinct.len(),
-        solutions,
-    })
+    distinct.len()
 }
 
 /// σmax/σmin of the residual Jacobian by central differences (0.01 mm, 0.01°).
@@ -331,5 +478,107 @@ mod tests {
         assert!(report.best.max_residual() <= 0.5, "{:?}", report.best);
         assert!(report.solutions_found >= 1);
         assert!(report.condition_number.is_finite() && report.condition_number >= 1.0);
+    }
+
+    fn message(s: CalibrationSettings) -> String {
+        s.validate().unwrap_err().to_string()
+    }
+
+    #[test]
+    fn defaults_are_valid() {
+        assert_eq!(CalibrationSettings::default().validate(), Ok(()));
+        assert_eq!(RangeTarget::default().validate(), Ok(()));
+        let d = CalibrationSettings::default();
+        assert_eq!(d.starts, 12);
+        assert_eq!(d.direction, CrankDirection::Ccw);
+    }
+
+    #[test]
+    fn each_bad_setting_is_refused_by_name() {
+        let d = CalibrationSettings::default();
+        assert_eq!(
+            message(CalibrationSettings {
+                distance_mm: (50.0, 900.0),
+                ..d
+            }),
+            "distance_mm.0 = 50 is not allowed: must be a finite number in [100, 2000]"
+        );
+        assert_eq!(
+            message(CalibrationSettings {
+                distance_mm: (400.0, 400.0),
+                ..d
+            }),
+            "distance_mm.1 = 400 is not allowed: must be greater than distance_mm.0 = 400"
+        );
+        assert_eq!(
+            message(CalibrationSettings {
+                crank_height_mm: (-700.0, f64::INFINITY),
+                ..d
+            }),
+            "crank_height_mm.1 = inf is not allowed: must be a finite number in [-1000, 1000]"
+        );
+        assert_eq!(
+            message(CalibrationSettings { starts: 0, ..d }),
+            "starts = 0 is not allowed: must be a whole number in [1, 200]"
+        );
+        assert_eq!(
+            message(CalibrationSettings {
+                tolerance_deg: 0.0,
+                ..d
+            }),
+            "tolerance_deg = 0 is not allowed: must be a finite number in (0, 180]"
+        );
+    }
+
+    #[test]
+    fn each_bad_target_is_refused_by_name() {
+        let d = RangeTarget::default();
+        let e = RangeTarget {
+            knee_deg: (0.0, 100.0),
+            ..d
+        };
+        assert_eq!(
+            e.validate().unwrap_err().to_string(),
+            "knee_deg.0 = 0 is not allowed: must be a finite number in (0, 180)"
+        );
+        let e = RangeTarget {
+            ankle_deg: (101.0, 51.0),
+            ..d
+        };
+        assert_eq!(
+            e.validate().unwrap_err().to_string(),
+            "ankle_deg.1 = 51 is not allowed: must be greater than ankle_deg.0 = 101"
+        );
+    }
+
+    #[test]
+    fn calibrate_checks_its_inputs_before_searching() {
+        let run = |target: &RangeTarget, settings: &CalibrationSettings| {
+            calibrate(
+                &Subject::reference(),
+                &DeviceParams::default(),
+                &CycleParams::default().build().unwrap(),
+                target,
+                settings,
+            )
+            .unwrap_err()
+            .to_string()
+        };
+        let bad_settings = CalibrationSettings {
+            starts: 201,
+            ..CalibrationSettings::default()
+        };
+        assert_eq!(
+            run(&RangeTarget::default(), &bad_settings),
+            "starts = 201 is not allowed: must be a whole number in [1, 200]"
+        );
+        let bad_target = RangeTarget {
+            knee_deg: (62.0, 190.0),
+            ..RangeTarget::default()
+        };
+        assert_eq!(
+            run(&bad_target, &CalibrationSettings::default()),
+            "knee_deg.1 = 190 is not allowed: must be a finite number in (0, 180)"
+        );
     }
 }

@@ -104,6 +104,35 @@ pub(crate) fn check_positive(field: &'static str, value: f64, max: f64) -> Resul
     }
 }
 
+/// Checks that `value` is finite and in the open interval `(min, max)`.
+pub(crate) fn check_open(field: &'static str, value: f64, min: f64, max: f64) -> Result<f64> {
+    if value.is_finite() && min < value && value < max {
+        Ok(value)
+    } else {
+        Err(ModelError::OutOfRange {
+            field,
+            value,
+            allowed: format!("must be a finite number in ({min}, {max})"),
+        })
+    }
+}
+
+/// Checks that an interval's upper end `hi` lies above its lower end `lo` (both already checked).
+pub(crate) fn check_ordered(
+    (lo_field, lo): (&'static str, f64),
+    (hi_field, hi): (&'static str, f64),
+) -> Result<()> {
+    if lo < hi {
+        Ok(())
+    } else {
+        Err(ModelError::OutOfRange {
+            field: hi_field,
+            value: hi,
+            allowed: format!("must be greater than {lo_field} = {lo}"),
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -94,7 +94,7 @@ pub fn run(a: &CalibrateArgs, out: &mut String) -> anyhow::Result<ExitCode> {
     let r = calibrate(&subject, &base, &cycle, &target, &settings)?;
     let dev = &r.device;
     if a.json {
-        let [knee_min, knee_max, ankle_min, ankle_max] = r.best.residuals_deg;
+        let [knee_min, knee_max, ankle_min, ankle_max] = r.best.residuals.to_array();
         let report = CalibrationReportDoc {
             distance_mm: dev.distance_mm,
             crank_height_mm: dev.crank_height_mm,
@@ -125,7 +125,7 @@ pub fn run(a: &CalibrateArgs, out: &mut String) -> anyhow::Result<ExitCode> {
         );
         say!(out, "residuals [deg] (simulated - target)");
         let names = ["knee min", "knee max", "ankle min", "ankle max"];
-        for (n, v) in names.iter().zip(r.best.residuals_deg) {
+        for (n, v) in names.iter().zip(r.best.residuals.to_array()) {
             say!(out, "  {n:<10} {v:>+8.3}");
         }
         say!(out, "max residual     {:.3} deg", r.best.max_residual());
