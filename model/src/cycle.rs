@@ -37,10 +37,12 @@ impl Default for CycleParams {
 }
 
 impl CycleParams {
-    /// Validates every field and builds the cycle.
-    pub fn build(&self) -> Result<Cycle> {
-        let n = check_positive("n", self.n_deg, MAX_AMPLITUDE_DEG)?;
-        let period_s = check_positive("period_s", self.period_s, 600.0)?;
+    /// Checks every field against the range its doc gives.
+    ///
+    /// The amplitude's errors name it `n`, the article's (and the planner's) symbol.
+    pub fn validate(&self) -> Result<()> {
+        check_positive("n", self.n_deg, MAX_AMPLITUDE_DEG)?;
+        check_positive("period_s", self.period_s, 600.0)?;
         if !(1..=1_000_000).contains(&self.samples) {
             return Err(ModelError::OutOfRange {
                 field: "samples",
@@ -48,9 +50,15 @@ impl CycleParams {
                 allowed: "must be a whole number in [1, 1000000]".to_string(),
             });
         }
+        Ok(())
+    }
+
+    /// Validates every field ([`CycleParams::validate`]) and builds the cycle.
+    pub fn build(&self) -> Result<Cycle> {
+        self.validate()?;
         Ok(Cycle {
-            amplitude_rad: n.to_radians(),
-            period_s,
+            amplitude_rad: self.n_deg.to_radians(),
+            period_s: self.period_s,
             steps: self.samples,
         })
     }
@@ -330,6 +338,16 @@ mod tests {
         assert_eq!(
             e.to_string(),
             "n = 0 is not allowed: must be a finite number in (0, 45]"
+        );
+        let e = CycleParams {
+            period_s: f64::INFINITY,
+            ..p
+        }
+        .validate()
+        .unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "period_s = inf is not allowed: must be a finite number in (0, 600]"
         );
         let e = CycleParams { samples: 0, ..p }.build().unwrap_err();
         assert_eq!(

@@ -7,7 +7,7 @@
 
 use serde::Deserialize;
 
-use crate::error::{check_range, ModelError, Result};
+use crate::error::{check_ordered, check_range, ModelError, Result};
 
 /// The embedded reference device, as data (calibrated; see its `provenance` field).
 pub const REFERENCE_DEVICE_JSON: &str = include_str!("../data/reference_device.json");
@@ -55,22 +55,28 @@ impl std::str::FromStr for CrankDirection {
     }
 }
 
-/// Device inputs in clinical units. `Default` is the embedded reference device.
+/// Device inputs in clinical units. `Default` is the embedded reference device
+/// (`data/reference_device.json`, calibrated; DESIGN.md §4.4).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 pub struct DeviceParams {
-    /// Man-machine distance: crank axis ahead of the hip [mm]; must lie in the travel.
+    /// Man-machine distance: crank axis ahead of the hip [mm]; must be in
+    /// [`travel_min_mm`, `travel_max_mm`]. Default 581.9656 (calibrated).
     pub distance_mm: f64,
-    /// Crank axis height relative to the hip (negative = below) [mm]; must be in [-1000, 1000].
+    /// Crank axis height relative to the hip (negative = below) [mm]; must be in
+    /// [-1000, 1000]. Default -363.2072 (calibrated).
     pub crank_height_mm: f64,
-    /// Crank length, axis to pedal joint [mm]; must be in [50, 300]. Article: 131.
+    /// Crank length, axis to pedal joint [mm]; must be in [50, 300]. Default 131 (the article).
     pub crank_mm: f64,
     /// Crank angle from +x at the start of the cycle [deg]; must be in [-360, 360].
+    /// Default 7.059 (calibrated).
     pub crank_phase_deg: f64,
-    /// Sense of the crank rotation.
+    /// Sense of the crank rotation. Default ccw (the article's "counterclockwise").
     pub crank_direction: CrankDirection,
     /// Smallest man-machine distance the seat travel allows [mm]; must be in [100, 2000].
+    /// Default 400.
     pub travel_min_mm: f64,
-    /// Largest man-machine distance the seat travel allows [mm]; must be in [100, 2000].
+    /// Largest man-machine distance the seat travel allows [mm]; must be in [100, 2000] and
+    /// greater than `travel_min_mm`. Default 900.
     pub travel_max_mm: f64,
 }
 
@@ -91,27 +97,35 @@ impl Default for DeviceParams {
 }
 
 impl DeviceParams {
-    /// Validates every field and builds the device.
-    pub fn build(&self) -> Result<Device> {
+    /// Checks every field against the range its doc gives (the travel first: the distance
+    /// must lie in it).
+    ///
+    /// The travel's errors name it `distance_min_mm` / `distance_max_mm`, the planner's words
+    /// for the same bounds.
+    pub fn validate(&self) -> Result<()> {
         let travel_min = check_range("distance_min_mm", self.travel_min_mm, 100.0, 2000.0)?;
         let travel_max = check_range("distance_max_mm", self.travel_max_mm, 100.0, 2000.0)?;
-        if travel_min >= travel_max {
-            return Err(ModelError::OutOfRange {
-                field: "distance_max_mm",
-                value: travel_max,
-                allowed: format!("must be greater than distance_min_mm = {travel_min}"),
-            });
-        }
-        let distance = check_range("distance_mm", self.distance_mm, travel_min, travel_max)?;
+        check_ordered(
+            ("distance_min_mm", travel_min),
+            ("distance_max_mm", travel_max),
+        )?;
+        check_range("distance_mm", self.distance_mm, travel_min, travel_max)?;
+        check_range("crank_height_mm", self.crank_height_mm, -1000.0, 1000.0)?;
+        check_range("crank_mm", self.crank_mm, 50.0, 300.0)?;
+        check_range("crank_phase_deg", self.crank_phase_deg, -360.0, 360.0)?;
+        Ok(())
+    }
+
+    /// Validates every field ([`DeviceParams::validate`]) and builds the device.
+    pub fn build(&self) -> Result<Device> {
+        self.validate()?;
         Ok(Device {
-            distance_m: distance / 1000.0,
-            crank_height_m: check_range("crank_height_mm", self.crank_height_mm, -1000.0, 1000.0)?
-                / 1000.0,
-            crank_m: check_range("crank_mm", self.crank_mm, 50.0, 300.0)? / 1000.0,
-            crank_phase_rad: check_range("crank_phase_deg", self.crank_phase_deg, -360.0, 360.0)?
-                .to_radians(),
+            distance_m: self.distance_mm / 1000.0,
+            crank_height_m: self.crank_height_mm / 1000.0,
+            crank_m: self.crank_mm / 1000.0,
+            crank_phase_rad: self.crank_phase_deg.to_radians(),
             direction: self.crank_direction,
-            travel_m: (travel_min / 1000.0, travel_max / 1000.0),
+            travel_m: (self.travel_min_mm / 1000.0, self.travel_max_mm / 1000.0),
         })
     }
 }
@@ -168,6 +182,64 @@ mod tests {
         assert_eq!(
             err.to_string(),
             "crank_direction = \"up\" is not allowed: must be ccw or cw"
+        );
+    }
+
+    #[test]
+    fn defaults_are_the_embedded_device() {
+        let d = DeviceParams::default();
+        assert_eq!(d.validate(), Ok(()));
+        assert_eq!(
+            (
+                d.distance_mm,
+                d.crank_height_mm,
+                d.crank_mm,
+                d.crank_phase_deg
+            ),
+            (581.9656, -363.2072, 131.0, 7.059)
+        );
+        assert_eq!((d.travel_min_mm, d.travel_max_mm), (400.0, 900.0));
+        assert_eq!(d.crank_direction, CrankDirection::Ccw);
+    }
+
+    #[test]
+    fn each_bad_field_is_refused_by_name() {
+        let d = DeviceParams::default();
+        let message = |p: DeviceParams| p.validate().unwrap_err().to_string();
+        assert_eq!(
+            message(DeviceParams {
+                travel_min_mm: 50.0,
+                ..d
+            }),
+            "distance_min_mm = 50 is not allowed: must be a finite number in [100, 2000]"
+        );
+        assert_eq!(
+            message(DeviceParams {
+                travel_max_mm: 400.0,
+                ..d
+            }),
+            "distance_max_mm = 400 is not allowed: must be greater than distance_min_mm = 400"
+        );
+        assert_eq!(
+            message(DeviceParams {
+                crank_height_mm: -1500.0,
+                ..d
+            }),
+            "crank_height_mm = -1500 is not allowed: must be a finite number in [-1000, 1000]"
+        );
+        assert_eq!(
+            message(DeviceParams {
+                crank_mm: 40.0,
+                ..d
+            }),
+            "crank_mm = 40 is not allowed: must be a finite number in [50, 300]"
+        );
+        assert_eq!(
+            message(DeviceParams {
+                crank_phase_deg: f64::NAN,
+                ..d
+            }),
+            "crank_phase_deg = NaN is not allowed: must be a finite number in [-360, 360]"
         );
     }
 

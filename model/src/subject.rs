@@ -72,20 +72,29 @@ impl Default for SubjectParams {
 }
 
 impl SubjectParams {
-    /// Validates every field and builds the subject.
-    pub fn build(&self) -> Result<Subject> {
-        let height_m = check_range("height_cm", self.height_cm, 100.0, 230.0)? / 100.0;
-        let weight_kg = check_range("weight_kg", self.weight_kg, 20.0, 250.0)?;
-        let scale = height_m / TABLE_I_HEIGHT_M;
-        let length = |field, given: Option<f64>, min, max, table: f64| -> Result<f64> {
-            match given {
-                Some(mm) => Ok(check_range(field, mm, min, max)? / 1000.0),
-                None => Ok(table * scale),
+    /// Checks every field against the range its doc gives (lengths only when given).
+    pub fn validate(&self) -> Result<()> {
+        check_range("height_cm", self.height_cm, 100.0, 230.0)?;
+        check_range("weight_kg", self.weight_kg, 20.0, 250.0)?;
+        for (field, given, min, max) in [
+            ("thigh_mm", self.thigh_mm, 200.0, 800.0),
+            ("shank_mm", self.shank_mm, 200.0, 700.0),
+            ("foot_mm", self.foot_mm, 50.0, 300.0),
+        ] {
+            if let Some(mm) = given {
+                check_range(field, mm, min, max)?;
             }
-        };
-        let thigh_m = length("thigh_mm", self.thigh_mm, 200.0, 800.0, TABLE_I_THIGH_M)?;
-        let shank_m = length("shank_mm", self.shank_mm, 200.0, 700.0, TABLE_I_SHANK_M)?;
-        let foot_m = length("foot_mm", self.foot_mm, 50.0, 300.0, TABLE_I_FOOT_M)?;
+        }
+        Ok(())
+    }
+
+    /// Validates every field ([`SubjectParams::validate`]) and builds the subject, scaling
+    /// the lengths not given from height (Table I's ratios).
+    pub fn build(&self) -> Result<Subject> {
+        self.validate()?;
+        let height_m = self.height_cm / 100.0;
+        let scale = height_m / TABLE_I_HEIGHT_M;
+        let length = |given: Option<f64>, table: f64| given.map_or(table * scale, |mm| mm / 1000.0);
         let measured = [self.thigh_mm, self.shank_mm, self.foot_mm]
             .iter()
             .filter(|l| l.is_some())
@@ -99,10 +108,10 @@ impl SubjectParams {
         };
         Ok(Subject {
             height_m,
-            weight_kg,
-            thigh_m,
-            shank_m,
-            foot_m,
+            weight_kg: self.weight_kg,
+            thigh_m: length(self.thigh_mm, TABLE_I_THIGH_M),
+            shank_m: length(self.shank_mm, TABLE_I_SHANK_M),
+            foot_m: length(self.foot_mm, TABLE_I_FOOT_M),
             scaling,
         })
     }
