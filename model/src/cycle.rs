@@ -113,7 +113,8 @@ pub struct Sample {
     pub joints: JointMotion,
 }
 
-/// Evaluates the cycle at time `t`; the error says where it failed to close.
+/// Evaluates the cycle at time `t` [s]; the error is the knee–pedal distance |K − P| [m] where
+/// the loop failed to close.
 pub fn sample_at(link: &Linkage, cycle: &Cycle, t: f64) -> std::result::Result<Sample, f64> {
     let mut out = Sample::default();
     let (s, c) = (TAU / cycle.period_s * t).sin_cos();

@@ -225,7 +225,8 @@ pub struct State {
     pub qd: [f64; 2],
 }
 
-/// q̈ = M⁻¹(τ − h) at a state, closing the loop from q (so the closure cannot drift).
+/// q̈ = M⁻¹(τ − h) [rad/s²] at q [rad], q̇ [rad/s] under τ [N·m], closing the loop from q (so
+/// the closure cannot drift); the error when q does not close.
 pub fn acceleration(
     model: &DynamicModel,
     q: [f64; 2],
