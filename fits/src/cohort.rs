@@ -25,14 +25,16 @@
 
 use std::collections::HashMap;
 
-use csv::ByteRecord;
 use rehabplan_model::cycle::{sampled_ranges, simulate_checked};
 use rehabplan_model::kinematics::{Linkage, HIP, KNEE};
 use rehabplan_model::{CycleParams, DeviceParams, SubjectParams};
 
-use crate::error::{FitsError, Result};
+use crate::csv_input::{Header, Interval, Record, UnknownColumn};
+use crate::error::Result;
 use crate::features::bmi;
-use crate::number::{parse_f64, show, trim};
+use crate::number::show;
+
+pub use crate::csv_input::RowError;
 
 /// A BMI cell may differ from weight / height² by at most this [kg/m²] (Table IV rounds to 0.1).
 pub const BMI_TOLERANCE: f64 = 0.15;
@@ -66,26 +68,10 @@ pub enum Column {
     KneeErrPct,
 }
 
-/// Allowed values of a numeric column: [min, max], or (min, max] when `open_min`.
-#[derive(Debug, Clone, Copy)]
-struct Range {
-    min: f64,
-    max: f64,
-    open_min: bool,
+const fn closed(min: f64, max: f64) -> Option<Interval> {
+    Some(Interval::closed(min, max))
 }
-
-const fn closed(min: f64, max: f64) -> Option<Range> {
-    Some(Range {
-        min,
-        max,
-        open_min: false,
-    })
-}
-const ANGLE: Option<Range> = Some(Range {
-    min: 0.0,
-    max: 180.0,
-    open_min: true,
-});
+const ANGLE: Option<Interval> = Some(Interval::open_min(0.0, 180.0));
 
 impl Column {
     /// Every column of the schema.
@@ -154,7 +140,8 @@ impl Column {
         )
     }
 
-    fn range(self) -> Option<Range> {
+    /// The values a numeric column allows (`None` for the text columns).
+    pub fn range(self) -> Option<Interval> {
         match self {
             Column::Subject | Column::Sex => None,
             Column::Age => closed(0.0, 130.0),
@@ -164,11 +151,7 @@ impl Column {
             Column::ThighMm => closed(200.0, 800.0),
             Column::ShankMm => closed(200.0, 700.0),
             Column::FootMm => closed(50.0, 300.0),
-            Column::N => Some(Range {
-                min: 0.0,
-                max: 45.0,
-                open_min: true,
-            }),
+            Column::N => Some(Interval::open_min(0.0, 45.0)),
             Column::DistanceMm => closed(100.0, 2000.0),
             Column::HipErrPct | Column::KneeErrPct => closed(0.0, 1000.0),
             _ => ANGLE,
@@ -177,33 +160,15 @@ impl Column {
 
     /// The required columns, comma-separated.
     pub fn required_names() -> String {
+        Column::required_list().join(", ")
+    }
+
+    fn required_list() -> Vec<&'static str> {
         Column::ALL
             .into_iter()
             .filter(|c| c.required())
             .map(Column::name)
-            .collect::<Vec<_>>()
-            .join(", ")
-    }
-}
-
-/// A problem in one row: the 1-based column (when one cell is at fault) and the reason.
-#[derive(Debug, Clone, PartialEq)]
-pub struct RowError {
-    /// 1-based column of the file.
-    pub column: Option<usize>,
-    /// What is wrong, naming the field, the value and what is allowed.
-    pub reason: String,
-}
-
-impl RowError {
-    /// The error as a [`FitsError::Csv`] of `file` at `line`.
-    pub fn at(self, file: &str, line: u64) -> FitsError {
-        FitsError::Csv {
-            file: file.to_string(),
-            line,
-            column: self.column,
-            reason: self.reason,
-        }
+            .collect()
     }
 }
 
@@ -215,53 +180,27 @@ pub struct Schema {
     index: [Option<usize>; Column::ALL.len()],
     /// The header names, in file order.
     pub names: Vec<String>,
-    /// Columns that are not in the schema: (1-based column, name). Ignored.
-    pub unknown: Vec<(usize, String)>,
+    /// Columns that are not in the schema, in file order. Ignored.
+    pub unknown: Vec<UnknownColumn>,
+    header: Header,
 }
 
 impl Schema {
-    /// Reads the header record (line `line` of `file`); a UTF-8 BOM must already be removed.
-    pub fn from_header(rec: &ByteRecord, file: &str, line: u64) -> Result<Schema> {
-        let err = |column: Option<usize>, reason: String| FitsError::Csv {
-            file: file.to_string(),
-            line,
-            column,
-            reason,
-        };
+    /// The schema of a header: every required column present (each column once is checked by
+    /// [`Header::read`]).
+    pub fn from_header(header: &Header) -> Result<Schema> {
+        header.require(&Column::required_list())?;
+        let columns = header.columns(&Column::ALL.map(Column::name));
         let mut index = [None; Column::ALL.len()];
-        let mut names: Vec<String> = Vec::with_capacity(rec.len());
-        let mut unknown = Vec::new();
-        for (i, raw) in rec.iter().enumerate() {
-            let name = String::from_utf8_lossy(trim(raw)).into_owned();
-            if let Some(first) = names.iter().position(|n| *n == name) {
-                return Err(err(
-                    Some(i + 1),
-                    format!("duplicate column {name:?} (also column {})", first + 1),
-                ));
-            }
-            match Column::ALL.iter().position(|c| c.name() == name) {
-                Some(k) => index[k] = Some(i),
-                None => unknown.push((i + 1, name.clone())),
-            }
-            names.push(name);
-        }
-        for (k, c) in Column::ALL.iter().enumerate() {
-            if c.required() && index[k].is_none() {
-                return Err(err(
-                    None,
-                    format!(
-                        "missing required column {} (required: {})",
-                        c.name(),
-                        Column::required_names()
-                    ),
-                ));
-            }
+        for (k, slot) in index.iter_mut().enumerate() {
+            *slot = columns.position(k);
         }
         Ok(Schema {
-            fields: rec.len(),
+            fields: header.len(),
             index,
-            names,
-            unknown,
+            names: header.names().to_vec(),
+            unknown: columns.unknown,
+            header: header.clone(),
         })
     }
 
@@ -270,80 +209,28 @@ impl Schema {
         self.index[c as usize]
     }
 
-    /// Parses and validates one data record, given as its fields (not yet the simulated
-    /// ranges: see [`resolve_ranges`]).
+    /// Parses and validates one data record (not yet the simulated ranges: see
+    /// [`resolve_ranges`]).
     pub fn parse_row<'r>(
         &self,
-        rec: &[&'r [u8]],
+        rec: &Record<'r>,
         defaults: &Defaults,
     ) -> std::result::Result<CohortRow<'r>, RowError> {
-        if rec.len() != self.fields {
-            let column = rec.len().min(self.fields) + 1;
-            let missing = if rec.len() < self.fields {
-                format!(" ({} is missing)", self.names[rec.len()])
-            } else {
-                String::new()
-            };
-            return Err(RowError {
-                column: Some(column),
-                reason: format!(
-                    "the row has {} fields but the header has {}{missing}",
-                    rec.len(),
-                    self.fields
-                ),
-            });
-        }
+        self.header.check_width(rec)?;
         let num = |c: Column| -> std::result::Result<Option<f64>, RowError> {
             let Some(i) = self.position(c) else {
                 return Ok(None);
             };
-            let raw = rec[i];
-            let parsed = parse_f64(raw);
-            if parsed.is_none() && trim(raw).is_empty() {
-                if c.required() {
-                    return Err(RowError {
-                        column: Some(i + 1),
-                        reason: format!("{} is empty: a value is required", c.name()),
-                    });
-                }
-                return Ok(None);
+            let allowed = c.range().expect("numeric column");
+            if c.required() {
+                rec.required_number(i, c.name(), allowed).map(Some)
+            } else {
+                rec.number(i, c.name(), allowed)
             }
-            let r = c.range().expect("numeric column");
-            let Some(v) = parsed else {
-                return Err(RowError {
-                    column: Some(i + 1),
-                    reason: format!(
-                        "{} = {:?} is not allowed: must be a number",
-                        c.name(),
-                        String::from_utf8_lossy(trim(raw))
-                    ),
-                });
-            };
-            let low_ok = if r.open_min { v > r.min } else { v >= r.min };
-            if !(v.is_finite() && low_ok && v <= r.max) {
-                let open = if r.open_min { '(' } else { '[' };
-                return Err(RowError {
-                    column: Some(i + 1),
-                    reason: format!(
-                        "{} = {} is not allowed: must be a finite number in {open}{}, {}]",
-                        c.name(),
-                        show(v),
-                        r.min,
-                        r.max
-                    ),
-                });
-            }
-            Ok(Some(v))
         };
         let need = |c: Column| num(c).map(|v| v.expect("required columns are present"));
         let subject_i = self.position(Column::Subject).expect("required");
-        let subject = trim(rec[subject_i]);
-        if subject.is_empty() {
-            return Err(RowError {
-                column: Some(subject_i + 1),
-                reason: "subject is empty: a value is required".to_string(),
-            });
-        }
+        let subject = rec.required_text(subject_i, Column::Subject.name())?;
         let height_cm = need(Column::HeightCm)?;
         let weight_kg = need(Column::WeightKg)?;
         let derived_bmi = bmi(height_cm, weight_kg);
@@ -550,22 +437,25 @@ fn simulate_row(
 mod tests {
     use super::*;
 
-    fn rec(s: &str) -> ByteRecord {
-        ByteRecord::from(s.split(',').collect::<Vec<_>>())
-    }
-
     const HEADER: &str =
         "subject,height_cm,weight_kg,hip_exp_min,hip_exp_max,knee_exp_min,knee_exp_max";
 
     fn schema(h: &str) -> Result<Schema> {
-        Schema::from_header(&rec(h), "c.csv", 1)
+        Schema::from_header(&Header::read(h.as_bytes(), "c.csv", 1)?)
+    }
+
+    fn fields(r: &str) -> Vec<&[u8]> {
+        r.split(',').map(str::as_bytes).collect()
     }
 
     fn row_err(h: &str, r: &str) -> String {
         let s = schema(h).unwrap();
-        let rec = rec(r);
-        let fields: Vec<&[u8]> = rec.iter().collect();
-        s.parse_row(&fields, &Defaults::default())
+        let fields = fields(r);
+        let rec = Record {
+            line: 2,
+            fields: &fields,
+        };
+        s.parse_row(&rec, &Defaults::default())
             .unwrap_err()
             .at("c.csv", 2)
             .to_string()
@@ -586,17 +476,24 @@ mod tests {
             "c.csv: line 1, column 8: duplicate column \"height_cm\" (also column 2)"
         );
         let s = schema(&format!("{HEADER},colour")).unwrap();
-        assert_eq!(s.unknown, vec![(8, "colour".to_string())]);
+        assert_eq!(
+            s.unknown,
+            vec![UnknownColumn {
+                column: 8,
+                name: "colour".to_string()
+            }]
+        );
     }
 
     #[test]
     fn a_valid_row_with_defaults() {
         let s = schema(HEADER).unwrap();
-        let r = rec("7,170,65,72.44,110.19,56.30,113.97");
-        let fields: Vec<&[u8]> = r.iter().collect();
-        let row = s
-            .parse_row(&fields, &Defaults { distance_mm: 580.0 })
-            .unwrap();
+        let fields = fields("7,170,65,72.44,110.19,56.30,113.97");
+        let rec = Record {
+            line: 2,
+            fields: &fields,
+        };
+        let row = s.parse_row(&rec, &Defaults { distance_mm: 580.0 }).unwrap();
         assert_eq!(row.subject, b"7");
         assert!((row.n - 10.0).abs() < 1e-12 && (row.distance_mm - 580.0).abs() < 1e-12);
         assert!((row.bmi - 22.49134948096886).abs() < 1e-12);
@@ -650,9 +547,12 @@ mod tests {
     #[test]
     fn missing_ranges_are_simulated_at_n_10_like_table_v() {
         let s = schema(&format!("{HEADER},thigh_mm,shank_mm,knee_sim_max")).unwrap();
-        let r = rec("1,167,54,78.25,112.26,76.35,110.86,480,390,109.01");
-        let fields: Vec<&[u8]> = r.iter().collect();
-        let row = s.parse_row(&fields, &Defaults::default()).unwrap();
+        let fields = fields("1,167,54,78.25,112.26,76.35,110.86,480,390,109.01");
+        let rec = Record {
+            line: 2,
+            fields: &fields,
+        };
+        let row = s.parse_row(&rec, &Defaults::default()).unwrap();
         let mut cache = SimCache::new();
         let sims = resolve_ranges(&row, &s, &mut cache).unwrap();
         // Table V: the simulated hip range at n = 10 is 80.02–99.98 (sampled).

@@ -38,6 +38,18 @@ pub enum FitsError {
         /// What is allowed, in words.
         allowed: String,
     },
+    /// A numeric setting outside its range.
+    #[error("{field} = {value} is not allowed: {}", range_words(*min, *max))]
+    OutOfRange {
+        /// The setting, by the library's field name (`batch_bytes`).
+        field: &'static str,
+        /// The value given.
+        value: f64,
+        /// Smallest value allowed.
+        min: f64,
+        /// Largest value allowed (`f64::INFINITY`: no upper bound).
+        max: f64,
+    },
     /// The data and the prior together do not determine the model's coefficients.
     #[error("{joint} error model: {reason}")]
     NotIdentifiable {
@@ -72,6 +84,14 @@ impl FitsError {
     /// command-line tool should exit with code 2; false for internal numerical failures.
     pub fn is_bad_input(&self) -> bool {
         !matches!(self, FitsError::Numerical(_))
+    }
+}
+
+fn range_words(min: f64, max: f64) -> String {
+    if max.is_infinite() {
+        format!("must be at least {min}")
+    } else {
+        format!("must be in [{min}, {max}]")
     }
 }
 

@@ -152,6 +152,20 @@ impl PatientFeatures {
         bmi(self.height_cm, self.weight_kg)
     }
 
+    /// The same patient with feature `f` set to `value`; `None` for [`Feature::Bmi`], which
+    /// follows from height and weight.
+    pub fn with_value(&self, f: Feature, value: f64) -> Option<PatientFeatures> {
+        let mut p = *self;
+        match f {
+            Feature::HeightCm => p.height_cm = value,
+            Feature::WeightKg => p.weight_kg = value,
+            Feature::Bmi => return None,
+            Feature::N => p.n = value,
+            Feature::DistanceMm => p.distance_mm = value,
+        }
+        Some(p)
+    }
+
     /// The value of one feature.
     pub fn value(&self, f: Feature) -> f64 {
         match f {

@@ -7,17 +7,17 @@
 
 use std::io::Read;
 
-use csv::ByteRecord;
 use rayon::prelude::*;
 
 use crate::cohort::{resolve_ranges, Column, Defaults, RowError, Schema, SimCache};
+use crate::csv_input::{each_record, Header, Record};
 use crate::error::{FitsError, Result};
-use crate::features::{Feature, Joint};
+use crate::features::{Feature, Joint, PatientFeatures};
 use crate::metrics::{bounded_error_pct, disagrees, Metric};
 use crate::prior::PriorKind;
 use crate::regression::{fit_joint, univariate, Posterior, Univariate, LOO_EXACT_MAX_ROWS};
 use crate::stats::{Moments, DIM};
-use crate::stream::{count_byte, split_line, Piece, SplitError, Splitter};
+use crate::stream::{Piece, SplitError, Splitter};
 
 /// The article's cohort (Tables IV and V) in the cohort schema: the embedded default input.
 pub const PAPER_COHORT_CSV: &str = include_str!("../data/paper_cohort.csv");
@@ -53,19 +53,66 @@ impl BadRowPolicy {
 pub struct FitOptions {
     /// Error metric. Default: the `paper` profile.
     pub metric: Metric,
-    /// Features of the multivariate model, at least one. Default: height_cm, weight_kg, n, distance_mm.
+    /// Features of the multivariate model: at least one, none twice. Default: height_cm,
+    /// weight_kg, n, distance_mm.
     pub features: Vec<Feature>,
     /// Prior of the multivariate model. Default: `paper`.
     pub prior: PriorKind,
     /// Bad rows: fail (default) or skip.
     pub on_bad_row: BadRowPolicy,
-    /// Bytes read per batch; must be ≥ 1; at most [`crate::MAX_RECORD_BYTES`] are used.
-    /// Default 8 MiB.
+    /// Bytes read per batch: must be at least 1; a larger value than
+    /// [`crate::MAX_RECORD_BYTES`] is used as that. Default 8 MiB.
     pub batch_bytes: usize,
-    /// Bytes per parallel piece; must be ≥ 1. Default 512 KiB.
+    /// Bytes per parallel piece: must be at least 1. Default 512 KiB.
     pub piece_bytes: usize,
-    /// Most rows listed in [`CohortFit::subjects`] and [`CohortFit::disagreements`]. Default 1000.
+    /// Most rows listed in [`CohortFit::subjects`] and [`CohortFit::disagreements`]; any
+    /// value, 0 lists none. Default 1000.
     pub list_limit: usize,
+}
+
+impl FitOptions {
+    /// Checks the settings against their documented ranges; the error names the field.
+    /// [`fit_reader`] calls it first.
+    pub fn validate(&self) -> Result<()> {
+        if self.features.is_empty() {
+            return Err(FitsError::Invalid {
+                field: "features",
+                value: String::new(),
+                allowed: format!("must name at least one of {}", Feature::names()),
+            });
+        }
+        if let Some((i, f)) = self
+            .features
+            .iter()
+            .enumerate()
+            .find(|(i, f)| self.features[..*i].contains(f))
+        {
+            return Err(FitsError::Invalid {
+                field: "features",
+                value: self
+                    .features
+                    .iter()
+                    .map(|f| f.as_str())
+                    .collect::<Vec<_>>()
+                    .join(","),
+                allowed: format!("{} is listed twice (entry {})", f.as_str(), i + 1),
+            });
+        }
+        for (field, value) in [
+            ("batch_bytes", self.batch_bytes),
+            ("piece_bytes", self.piece_bytes),
+        ] {
+            if value < 1 {
+                return Err(FitsError::OutOfRange {
+                    field,
+                    value: value as f64,
+                    min: 1.0,
+                    max: f64::INFINITY,
+                });
+            }
+        }
+        Ok(())
+    }
 }
 
 impl Default for FitOptions {
@@ -176,6 +223,63 @@ pub struct CohortFit {
     pub posteriors: [Posterior; 2],
 }
 
+/// One joint's stated errors against the computed ones, over the listed subjects
+/// ([`CohortFit::subjects`]): what the article check of Table V reports.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StatedCheck {
+    /// The joint.
+    pub joint: Joint,
+    /// Listed subjects with a stated value for the joint.
+    pub compared: usize,
+    /// Those whose stated value disagrees ([`disagrees`]), in file order.
+    pub disagreeing: Vec<Disagreement>,
+    /// Computed − stated of largest magnitude [percentage points] (the first of equals; 0
+    /// when nothing is compared).
+    pub largest_difference_pct: f64,
+}
+
+impl CohortFit {
+    /// The stated values of `joint` compared with the computed ones, over the listed subjects.
+    pub fn stated_check(&self, joint: Joint) -> StatedCheck {
+        let j = joint.index();
+        let stated: Vec<(&SubjectErrors, f64)> = self
+            .subjects
+            .iter()
+            .filter_map(|s| s.stated_pct[j].map(|st| (s, st)))
+            .collect();
+        StatedCheck {
+            joint,
+            compared: stated.len(),
+            disagreeing: stated
+                .iter()
+                .filter(|(s, st)| disagrees(*st, s.err_pct[j]))
+                .map(|(s, st)| Disagreement {
+                    line: s.line,
+                    subject: s.subject.clone(),
+                    joint,
+                    stated_pct: *st,
+                    computed_pct: s.err_pct[j],
+                })
+                .collect(),
+            largest_difference_pct: stated
+                .iter()
+                .map(|(s, st)| s.err_pct[j] - st)
+                .fold(0.0_f64, |a, d| if d.abs() > a.abs() { d } else { a }),
+        }
+    }
+
+    /// A patient at the cohort's mean height, weight, n and distance (the rows used).
+    pub fn mean_patient(&self) -> PatientFeatures {
+        let c = &self.moments.mean;
+        PatientFeatures {
+            height_cm: c[Feature::HeightCm.index()],
+            weight_kg: c[Feature::WeightKg.index()],
+            n: c[Feature::N.index()],
+            distance_mm: c[Feature::DistanceMm.index()],
+        }
+    }
+}
+
 /// The regressors of the univariate fits (the article's Figs 14–15).
 pub const UNIVARIATE_FEATURES: [Feature; 3] = [Feature::HeightCm, Feature::WeightKg, Feature::Bmi];
 
@@ -197,7 +301,6 @@ struct Ctx<'a> {
 }
 
 fn process_piece(ctx: &Ctx<'_>, bytes: &[u8], piece: &Piece, list: usize) -> PieceOut {
-    let first_line = piece.first_line;
     let mut out = PieceOut {
         rows: Vec::with_capacity(bytes.len() / 100 + 1),
         moments: Moments::default(),
@@ -208,76 +311,15 @@ fn process_piece(ctx: &Ctx<'_>, bytes: &[u8], piece: &Piece, list: usize) -> Pie
         disagreement_count: 0,
     };
     let mut cache = SimCache::new();
-    if piece.plain {
-        // Fast path: without quotes or carriage returns, records are lines and fields are
-        // split at commas; csv skips empty lines, and so do we.
-        let mut fields: Vec<&[u8]> = Vec::with_capacity(ctx.schema.fields + 1);
-        let (mut start, mut line) = (0, first_line);
-        while start < bytes.len() {
-            fields.clear();
-            start = split_line(bytes, start, &mut fields);
-            let empty = fields.len() == 1 && fields[0].is_empty();
-            if !empty && !handle_row(ctx, &mut out, &mut cache, line, &fields, list) {
-                break;
-            }
-            line += 1;
+    each_record(bytes, piece, ctx.source, |rec| match rec {
+        Ok(rec) => handle_row(ctx, &mut out, &mut cache, &rec, list),
+        Err(e) => {
+            out.error = Some(e);
+            false
         }
-    } else {
-        read_with_csv(ctx, &mut out, &mut cache, bytes, first_line, list);
-    }
+    });
     out.moments = Moments::from_rows(&out.rows);
     out
-}
-
-/// The general path (quoted fields, CRLF): the csv reader, with physical lines counted here
-/// rather than taken from the reader (whose count lags by one after a CRLF): the line of a
-/// record is 1 + the newlines before its first byte.
-fn read_with_csv(
-    ctx: &Ctx<'_>,
-    out: &mut PieceOut,
-    cache: &mut SimCache,
-    bytes: &[u8],
-    first_line: u64,
-    list: usize,
-) {
-    let mut rdr = csv::ReaderBuilder::new()
-        .has_headers(false)
-        .flexible(true)
-        .from_reader(bytes);
-    let mut rec = ByteRecord::new();
-    let (mut counted_to, mut line) = (0usize, first_line);
-    loop {
-        let mut at = |byte: usize| -> u64 {
-            let mut b = byte.min(bytes.len());
-            while b < bytes.len() && (bytes[b] == b'\r' || bytes[b] == b'\n') {
-                b += 1;
-            }
-            if b > counted_to {
-                line += count_byte(&bytes[counted_to..b], b'\n') as u64;
-                counted_to = b;
-            }
-            line
-        };
-        let start_byte = rdr.position().byte() as usize;
-        match rdr.read_byte_record(&mut rec) {
-            Ok(false) => break,
-            Ok(true) => {}
-            Err(e) => {
-                out.error = Some(FitsError::Csv {
-                    file: ctx.source.to_string(),
-                    line: at(start_byte),
-                    column: None,
-                    reason: format!("cannot read the row: {e}"),
-                });
-                break;
-            }
-        }
-        let line = at(rec.position().map_or(start_byte, |p| p.byte() as usize));
-        let fields: Vec<&[u8]> = rec.iter().collect();
-        if !handle_row(ctx, out, cache, line, &fields, list) {
-            break;
-        }
-    }
 }
 
 /// Scores one record into `out`; false when the piece must stop (a bad row under `Fail`).
@@ -285,16 +327,13 @@ fn handle_row(
     ctx: &Ctx<'_>,
     out: &mut PieceOut,
     cache: &mut SimCache,
-    line: u64,
-    fields: &[&[u8]],
+    rec: &Record<'_>,
     list: usize,
 ) -> bool {
-    match score_row(ctx, fields, cache) {
+    let line = rec.line;
+    match score_row(ctx, rec, cache) {
         Ok((z, stated)) => {
-            let subject = || {
-                let i = ctx.schema.position(Column::Subject).expect("required");
-                String::from_utf8_lossy(crate::number::trim(fields[i])).into_owned()
-            };
+            let subject = || rec.text(ctx.schema.position(Column::Subject).expect("required"));
             let mut agrees = true;
             for j in Joint::ALL {
                 if let Some(s) = stated[j.index()] {
@@ -337,7 +376,7 @@ fn handle_row(
                     line,
                     column: e.column,
                     reason: e.reason,
-                    fields: fields.iter().map(|f| f.to_vec()).collect(),
+                    fields: rec.fields.iter().map(|f| f.to_vec()).collect(),
                 });
                 true
             }
@@ -349,7 +388,7 @@ type Scored = ([f64; DIM], [Option<f64>; 2]);
 
 fn score_row(
     ctx: &Ctx<'_>,
-    rec: &[&[u8]],
+    rec: &Record<'_>,
     cache: &mut SimCache,
 ) -> std::result::Result<Scored, RowError> {
     let row = ctx.schema.parse_row(rec, &ctx.defaults)?;
@@ -378,44 +417,70 @@ fn score_row(
 }
 
 /// Runs the job on a CSV stream named `source` (for messages).
+///
+/// The steps: the settings' check ([`FitOptions::validate`]), the header and its notes, the
+/// rows streamed batch by batch into merged statistics, the fits.
 pub fn fit_reader<R: Read + Send>(
     reader: R,
     source: &str,
     opts: &FitOptions,
     observer: &mut dyn FitObserver,
 ) -> Result<CohortFit> {
-    if opts.features.is_empty() {
-        return Err(FitsError::Invalid {
-            field: "features",
-            value: String::new(),
-            allowed: format!("must name at least one of {}", Feature::names()),
-        });
-    }
-    let io = |e: SplitError| e.into_fits(source);
+    opts.validate()?;
     let mut splitter = Splitter::new(reader, opts.batch_bytes, opts.piece_bytes);
-    let Some((header, header_line)) = splitter.header().map_err(io)? else {
+    let (schema, header_line) = read_schema(&mut splitter, source)?;
+    observer.header(&schema.names)?;
+    let defaults = Defaults::default();
+    let notes = input_notes(&schema, &defaults);
+    let ctx = Ctx {
+        schema: &schema,
+        defaults,
+        opts,
+        source,
+    };
+    let s = stream_rows(&ctx, &mut splitter, observer)?;
+    if s.moments.count == 0 {
+        return Err(no_rows(source, header_line, s.rejected));
+    }
+    let univariate = Joint::ALL.map(|j| UNIVARIATE_FEATURES.map(|f| univariate(&s.moments, j, f)));
+    let posteriors = fit_models(&s.moments, opts, s.kept.as_deref())?;
+    Ok(CohortFit {
+        source: source.to_string(),
+        sha256: splitter.sha256_hex(),
+        bytes: splitter.bytes_read(),
+        rows: s.moments.count,
+        rejected: s.rejected,
+        options: opts.clone(),
+        notes,
+        subjects: s.subjects,
+        disagreements: s.disagreements,
+        disagreement_count: s.disagreement_count,
+        moments: s.moments,
+        univariate,
+        posteriors,
+    })
+}
+
+/// The header's schema and line; an empty input is refused naming the required columns.
+fn read_schema<R: Read>(splitter: &mut Splitter<R>, source: &str) -> Result<(Schema, u64)> {
+    let Some((header, header_line)) = splitter.header().map_err(|e| e.into_fits(source))? else {
         return Err(FitsError::Csv {
             file: source.to_string(),
             line: 1,
             column: None,
             reason: format!(
                 "the file is empty: expected a header naming the columns {}",
-                crate::cohort::Column::required_names()
+                Column::required_names()
             ),
         });
     };
-    let mut rdr = csv::ReaderBuilder::new()
-        .has_headers(false)
-        .from_reader(&header[..]);
-    let mut rec = ByteRecord::new();
-    rdr.read_byte_record(&mut rec).map_err(|e| FitsError::Csv {
-        file: source.to_string(),
-        line: header_line,
-        column: None,
-        reason: format!("cannot read the header: {e}"),
-    })?;
-    let schema = Schema::from_header(&rec, source, header_line)?;
-    observer.header(&schema.names)?;
+    let schema = Schema::from_header(&Header::read(&header, source, header_line)?)?;
+    Ok((schema, header_line))
+}
+
+/// Remarks on the input: ignored columns, and the optional columns every row defaults.
+fn input_notes(schema: &Schema, defaults: &Defaults) -> Vec<String> {
+    use crate::cohort::Column as C;
     let mut notes = Vec::new();
     if !schema.unknown.is_empty() {
         notes.push(format!(
@@ -423,13 +488,11 @@ pub fn fit_reader<R: Read + Send>(
             schema
                 .unknown
                 .iter()
-                .map(|(c, n)| format!("{n:?} (column {c})"))
+                .map(|u| format!("{:?} (column {})", u.name, u.column))
                 .collect::<Vec<_>>()
                 .join(", ")
         ));
     }
-    let defaults = Defaults::default();
-    use crate::cohort::Column as C;
     if schema.position(C::N).is_none() {
         notes.push(format!(
             "no n column: every row uses n = {} deg",
@@ -446,28 +509,46 @@ pub fn fit_reader<R: Read + Send>(
     if sims.iter().any(|c| schema.position(*c).is_none()) {
         notes.push("simulated ranges missing from the file are simulated with the model (n, distance and subject of each row; 50 steps of a 5 s cycle)".to_string());
     }
-    let ctx = Ctx {
-        schema: &schema,
-        defaults,
-        opts,
-        source,
-    };
+    notes
+}
 
-    let mut moments = Moments::default();
-    let mut kept: Option<Vec<[f64; DIM]>> = Some(Vec::new());
-    let (mut rejected, mut disagreement_count) = (0u64, 0u64);
-    let mut subjects = Vec::new();
-    let mut disagreements = Vec::new();
-    // Parse batch k while batch k + 1 is read and hashed.
+/// What the rows of the whole file add up to.
+struct Streamed {
+    moments: Moments,
+    /// Every row used, while there are at most [`LOO_EXACT_MAX_ROWS`].
+    kept: Option<Vec<[f64; DIM]>>,
+    rejected: u64,
+    subjects: Vec<SubjectErrors>,
+    disagreements: Vec<Disagreement>,
+    disagreement_count: u64,
+}
+
+/// Reads, scores and summarises every batch (batch k is parsed while batch k + 1 is read and
+/// hashed), merging the pieces in file order; stops at the first error.
+fn stream_rows<R: Read + Send>(
+    ctx: &Ctx<'_>,
+    splitter: &mut Splitter<R>,
+    observer: &mut dyn FitObserver,
+) -> Result<Streamed> {
+    let io = |e: SplitError| e.into_fits(ctx.source);
+    let limit = ctx.opts.list_limit;
+    let mut s = Streamed {
+        moments: Moments::default(),
+        kept: Some(Vec::new()),
+        rejected: 0,
+        subjects: Vec::new(),
+        disagreements: Vec::new(),
+        disagreement_count: 0,
+    };
     let mut current = splitter.next_batch().map_err(io)?;
     while let Some(batch) = current {
-        let list = opts.list_limit.saturating_sub(subjects.len());
+        let list = limit.saturating_sub(s.subjects.len());
         let (outs, next) = rayon::join(
             || {
                 batch
                     .pieces
                     .par_iter()
-                    .map(|p| process_piece(&ctx, &batch.bytes[p.range.clone()], p, list))
+                    .map(|p| process_piece(ctx, &batch.bytes[p.range.clone()], p, list))
                     .collect::<Vec<PieceOut>>()
             },
             || splitter.next_batch(),
@@ -476,20 +557,21 @@ pub fn fit_reader<R: Read + Send>(
             for r in &out.rejects {
                 observer.reject(r)?;
             }
-            rejected += out.rejects.len() as u64;
-            moments.merge(&out.moments);
-            if let Some(k) = kept.as_mut() {
+            s.rejected += out.rejects.len() as u64;
+            s.moments.merge(&out.moments);
+            if let Some(k) = s.kept.as_mut() {
                 if k.len() + out.rows.len() <= LOO_EXACT_MAX_ROWS {
                     k.extend_from_slice(&out.rows);
                 } else {
-                    kept = None;
+                    s.kept = None;
                 }
             }
-            let room = opts.list_limit.saturating_sub(subjects.len());
-            subjects.extend(out.subjects.into_iter().take(room));
-            let room = opts.list_limit.saturating_sub(disagreements.len());
-            disagreements.extend(out.disagreements.into_iter().take(room));
-            disagreement_count += out.disagreement_count;
+            let room = limit.saturating_sub(s.subjects.len());
+            s.subjects.extend(out.subjects.into_iter().take(room));
+            let room = limit.saturating_sub(s.disagreements.len());
+            s.disagreements
+                .extend(out.disagreements.into_iter().take(room));
+            s.disagreement_count += out.disagreement_count;
             if let Some(e) = out.error {
                 return Err(e);
             }
@@ -498,37 +580,23 @@ pub fn fit_reader<R: Read + Send>(
         splitter.recycle(batch);
         current = next.map_err(io)?;
     }
-    if moments.count == 0 {
-        if rejected == 0 {
-            return Err(FitsError::Csv {
-                file: source.to_string(),
-                line: header_line + 1,
-                column: None,
-                reason: "no data rows after the header".to_string(),
-            });
-        }
-        return Err(FitsError::NoRows {
+    Ok(s)
+}
+
+/// The error of a file without a usable row.
+fn no_rows(source: &str, header_line: u64, rejected: u64) -> FitsError {
+    if rejected == 0 {
+        return FitsError::Csv {
             file: source.to_string(),
-            reason: format!("all {rejected} rows were rejected (see the rejects file)"),
-        });
+            line: header_line + 1,
+            column: None,
+            reason: "no data rows after the header".to_string(),
+        };
     }
-    let univariate = Joint::ALL.map(|j| UNIVARIATE_FEATURES.map(|f| univariate(&moments, j, f)));
-    let posteriors = fit_models(&moments, opts, kept.as_deref())?;
-    Ok(CohortFit {
-        source: source.to_string(),
-        sha256: splitter.sha256_hex(),
-        bytes: splitter.bytes_read(),
-        rows: moments.count,
-        rejected,
-        options: opts.clone(),
-        notes,
-        subjects,
-        disagreements,
-        disagreement_count,
-        moments,
-        univariate,
-        posteriors,
-    })
+    FitsError::NoRows {
+        file: source.to_string(),
+        reason: format!("all {rejected} rows were rejected (see the rejects file)"),
+    }
 }
 
 /// The multivariate models of both joints from merged statistics (and, when every row was
@@ -561,6 +629,56 @@ mod tests {
     const TABLE_V_KNEE: [f64; 6] = [1.70, 4.51, 5.79, 3.07, 5.60, 8.17];
 
     #[test]
+    fn default_options_are_valid_and_each_bad_setting_is_named() {
+        assert!(FitOptions::default().validate().is_ok());
+        let bad = |o: FitOptions| o.validate().unwrap_err().to_string();
+        assert_eq!(
+            bad(FitOptions {
+                features: vec![],
+                ..FitOptions::default()
+            }),
+            "features = \"\" is not allowed: must name at least one of height_cm, weight_kg, bmi, n, distance_mm"
+        );
+        assert_eq!(
+            bad(FitOptions {
+                features: vec![Feature::N, Feature::HeightCm, Feature::N],
+                ..FitOptions::default()
+            }),
+            "features = \"n,height_cm,n\" is not allowed: n is listed twice (entry 3)"
+        );
+        assert_eq!(
+            bad(FitOptions {
+                batch_bytes: 0,
+                ..FitOptions::default()
+            }),
+            "batch_bytes = 0 is not allowed: must be at least 1"
+        );
+        assert_eq!(
+            bad(FitOptions {
+                piece_bytes: 0,
+                ..FitOptions::default()
+            }),
+            "piece_bytes = 0 is not allowed: must be at least 1"
+        );
+        // The job refuses them before reading anything.
+        let e = run(
+            "",
+            &FitOptions {
+                piece_bytes: 0,
+                ..FitOptions::default()
+            },
+        )
+        .unwrap_err();
+        assert!(matches!(
+            e,
+            FitsError::OutOfRange {
+                field: "piece_bytes",
+                ..
+            }
+        ));
+    }
+
+    #[test]
     fn the_paper_cohort_reproduces_table_v() {
         let fit = fit_paper_cohort(&FitOptions::default()).unwrap();
         assert_eq!((fit.rows, fit.rejected), (6, 0));
@@ -577,6 +695,15 @@ mod tests {
         assert_eq!(fit.disagreement_count, 1);
         let d = &fit.disagreements[0];
         assert_eq!((d.line, d.subject.as_str(), d.joint), (6, "5", Joint::Knee));
+        let hip = fit.stated_check(Joint::Hip);
+        assert_eq!((hip.compared, hip.disagreeing.len()), (6, 0));
+        assert!(hip.largest_difference_pct.abs() <= 0.005 + 1e-9);
+        let knee = fit.stated_check(Joint::Knee);
+        assert_eq!(knee.compared, 6);
+        assert_eq!(knee.disagreeing, vec![d.clone()]);
+        assert!((knee.largest_difference_pct - (d.computed_pct - d.stated_pct)).abs() < 1e-15);
+        let p = fit.mean_patient();
+        assert!((p.n - 10.0).abs() < 1e-12 && p.height_cm > 160.0 && p.height_cm < 190.0);
         // Figs 14–15: hip error falls with height and weight, knee error rises.
         for f in 0..2 {
             assert!(fit.univariate[0][f].slope.unwrap() < 0.0);

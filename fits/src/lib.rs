@@ -2,10 +2,13 @@
 #![deny(missing_docs)]
 
 pub mod cohort;
+pub mod csv_input;
 pub mod error;
+pub mod error_model;
 pub mod features;
 pub mod job;
 pub mod metrics;
+pub mod model_check;
 pub mod model_file;
 pub mod number;
 pub mod prior;
@@ -15,11 +18,12 @@ pub mod stream;
 pub mod student_t;
 
 pub use error::{FitsError, Result};
+pub use error_model::{ErrorModel, Prediction};
 pub use features::{Feature, Joint, PatientFeatures};
 pub use job::{
     fit_paper_cohort, fit_reader, BadRowPolicy, CohortFit, FitObserver, FitOptions, Reject,
+    StatedCheck,
 };
 pub use metrics::{EndRule, Metric};
-pub use model_file::{EffectSource, ErrorModel, Prediction};
-pub use prior::PriorKind;
+pub use prior::{EffectSource, PriorKind};
 pub use stream::MAX_RECORD_BYTES;

@@ -67,6 +67,42 @@ impl PriorKind {
     }
 }
 
+/// A slope's posterior variance above this fraction of its prior variance means the data
+/// added less information than the prior: the effect is reported as coming from the prior.
+pub const PRIOR_DOMINATED_FRACTION: f64 = 0.5;
+
+/// Where a coefficient's value comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EffectSource {
+    /// The data determine it (the posterior is much narrower than the prior, or the prior is flat).
+    Data,
+    /// The data did not vary the feature: the posterior ≈ the prior.
+    Prior,
+    /// The feature is not in the model.
+    Absent,
+}
+
+impl EffectSource {
+    /// The source of a coefficient with prior sd `prior_sd` (`None`: flat) and posterior
+    /// variance `posterior_var`: [`EffectSource::Prior`] when the posterior variance exceeds
+    /// [`PRIOR_DOMINATED_FRACTION`] of the prior variance, else [`EffectSource::Data`].
+    pub fn of(prior_sd: Option<f64>, posterior_var: f64) -> EffectSource {
+        match prior_sd {
+            Some(sd) if posterior_var > PRIOR_DOMINATED_FRACTION * sd * sd => EffectSource::Prior,
+            _ => EffectSource::Data,
+        }
+    }
+
+    /// Stable word for reports and JSON.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            EffectSource::Data => "data",
+            EffectSource::Prior => "prior",
+            EffectSource::Absent => "absent",
+        }
+    }
+}
+
 /// The prior of one coefficient.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct PriorTerm {
@@ -154,6 +190,14 @@ mod tests {
                 .abs()
                 < 1e-300
         );
+    }
+
+    #[test]
+    fn an_effect_comes_from_the_prior_when_the_data_narrow_it_less_than_half() {
+        assert_eq!(EffectSource::of(Some(2.0), 2.01), EffectSource::Prior);
+        assert_eq!(EffectSource::of(Some(2.0), 2.0), EffectSource::Data);
+        assert_eq!(EffectSource::of(None, 1e9), EffectSource::Data);
+        assert_eq!(EffectSource::Absent.as_str(), "absent");
     }
 
     #[test]

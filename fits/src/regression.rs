@@ -32,7 +32,7 @@ use faer::{Mat, Side};
 
 use crate::error::{FitsError, Result};
 use crate::features::{Feature, Joint};
-use crate::prior::{intercept_prior, slope_prior, PriorKind, PriorTerm};
+use crate::prior::{intercept_prior, slope_prior, EffectSource, PriorKind, PriorTerm};
 use crate::stats::{error_column, feature_column, Moments, DIM};
 use crate::student_t::{two_sided_p, two_sided_quantile};
 
@@ -179,6 +179,17 @@ pub struct Posterior {
     pub diagnostics: Diagnostics,
 }
 
+impl Posterior {
+    /// Whether the slope of `f` comes from the data or from its prior (see
+    /// [`EffectSource::of`]); [`EffectSource::Absent`] if `f` is not in the model.
+    pub fn effect_source(&self, f: Feature) -> EffectSource {
+        match self.features.iter().position(|&g| g == f) {
+            None => EffectSource::Absent,
+            Some(i) => EffectSource::of(self.prior[i + 1].sd, self.covariance[i + 1][i + 1]),
+        }
+    }
+}
+
 fn mat(rows: &[Vec<f64>]) -> Mat<f64> {
     Mat::from_fn(rows.len(), rows.len(), |i, j| rows[i][j])
 }
@@ -210,6 +221,10 @@ fn spd_inverse(a: &[Vec<f64>]) -> Option<Vec<Vec<f64>>> {
 
 /// Fits `joint`'s multivariate model on `features` with the `prior` profile. `rows`, when
 /// given, are all the rows the statistics came from (for the exact leave-one-out RMSE).
+///
+/// The steps: the data's centred statistics ([`CentredData`]), the prior moved to centred
+/// coordinates ([`CentredPrior`]), the identifiability checks of a flat prior, the fixed point
+/// of θ, Σ and σ² ([`solve`]), the map back to raw coordinates, the diagnostics.
 pub fn fit_joint(
     m: &Moments,
     joint: Joint,
@@ -217,173 +232,29 @@ pub fn fit_joint(
     prior: PriorKind,
     rows: Option<&[[f64; DIM]]>,
 ) -> Result<Posterior> {
-    let not_identifiable = |reason: String| FitsError::NotIdentifiable {
-        joint: joint.as_str(),
-        reason,
-    };
     if m.count == 0 {
-        return Err(not_identifiable("no rows to fit".to_string()));
+        return Err(not_identifiable(joint, "no rows to fit".to_string()));
     }
-    let p = features.len();
-    let k = p + 1;
-    let n = m.count as f64;
-    let cols: Vec<usize> = features.iter().map(|&f| feature_column(f)).collect();
-    let yc = error_column(joint);
-    let centre: Vec<f64> = cols.iter().map(|&c| m.mean[c]).collect();
-    let y_mean = m.mean[yc];
-    let cyy = m.comoment[yc][yc];
-    let cxx: Vec<Vec<f64>> = cols
-        .iter()
-        .map(|&a| cols.iter().map(|&b| m.comoment[a][b]).collect())
-        .collect();
-    let cxy: Vec<f64> = cols.iter().map(|&a| m.comoment[a][yc]).collect();
-    let constant: Vec<Feature> = features
-        .iter()
-        .zip(&cols)
-        .filter(|(_, &c)| is_constant(m, c))
-        .map(|(&f, _)| f)
-        .collect();
-
-    // Priors in raw coordinates, then in centred ones: θ = T⁻¹ θ', T⁻¹ = [[1, −x̄ᵀ], [0, I]].
-    let mut terms = vec![intercept_prior(prior, joint)];
-    terms.extend(features.iter().map(|&f| slope_prior(prior, joint, f)));
-    let lambda: Vec<f64> = terms.iter().map(PriorTerm::precision).collect();
-    let tinv = |r: usize, c: usize| -> f64 {
-        if r == c {
-            1.0
-        } else if r == 0 {
-            -centre[c - 1]
-        } else {
-            0.0
-        }
-    };
-    let prior_prec: Vec<Vec<f64>> = (0..k)
-        .map(|a| {
-            (0..k)
-                .map(|b| (0..k).map(|c| tinv(c, a) * lambda[c] * tinv(c, b)).sum())
-                .collect()
-        })
-        .collect();
-    let prior_rhs: Vec<f64> = (0..k)
-        .map(|a| (0..k).map(|c| tinv(c, a) * lambda[c] * terms[c].mean).sum())
-        .collect();
-
+    let data = CentredData::new(m, joint, features);
+    let prior_c = CentredPrior::new(prior, joint, features, &data.centre);
     if prior == PriorKind::None {
-        if let Some(f) = constant.first() {
-            return Err(not_identifiable(format!(
-                "{} does not vary in the data (every row has {} = {}), so with --prior none its effect cannot be estimated: use --prior paper or leave it out of --features",
-                f.as_str(),
-                f.as_str(),
-                m.mean[feature_column(*f)]
-            )));
-        }
-        if m.count < k as u64 {
-            return Err(not_identifiable(format!(
-                "{} rows cannot determine {k} coefficients with --prior none: use --prior paper or fewer --features",
-                m.count
-            )));
-        }
+        check_flat_prior_identifiable(m, joint, features, &data)?;
     }
-
-    // Data part in centred coordinates: diag(N, C) and (N ȳ, c_xy).
-    let data = |a: usize, b: usize| -> f64 {
-        match (a, b) {
-            (0, 0) => n,
-            (0, _) | (_, 0) => 0.0,
-            _ => cxx[a - 1][b - 1],
-        }
-    };
-    let data_rhs = |a: usize| if a == 0 { n * y_mean } else { cxy[a - 1] };
-    let rss_of = |theta: &[f64]| -> f64 {
-        let b = &theta[1..];
-        let mut rss = n * (y_mean - theta[0]).powi(2) + cyy;
-        for i in 0..p {
-            rss -= 2.0 * b[i] * cxy[i];
-            for j in 0..p {
-                rss += b[i] * cxx[i][j] * b[j];
-            }
-        }
-        rss.max(0.0)
-    };
-
-    let floor2 = SIGMA_FLOOR_PCT * SIGMA_FLOOR_PCT;
-    let mut sigma2 = (cyy / n).max(floor2);
-    let mut result = None;
-    for _ in 0..500 {
-        let a: Vec<Vec<f64>> = (0..k)
-            .map(|i| {
-                (0..k)
-                    .map(|j| data(i, j) / sigma2 + prior_prec[i][j])
-                    .collect()
-            })
-            .collect();
-        let cov = spd_inverse(&a).ok_or_else(|| {
-            not_identifiable(format!(
-                "the features {} are collinear in the data, so with --prior none their effects cannot be separated: use --prior paper or fewer --features",
-                features.iter().map(|f| f.as_str()).collect::<Vec<_>>().join(", ")
-            ))
-        })?;
-        let rhs: Vec<f64> = (0..k)
-            .map(|i| data_rhs(i) / sigma2 + prior_rhs[i])
-            .collect();
-        let theta: Vec<f64> = (0..k)
-            .map(|i| (0..k).map(|j| cov[i][j] * rhs[j]).sum())
-            .collect();
-        let p_eff: f64 = (0..k)
-            .map(|i| (0..k).map(|j| cov[i][j] * data(j, i)).sum::<f64>())
-            .sum::<f64>()
-            / sigma2;
-        let rss = rss_of(&theta);
-        let dof = (n - p_eff).max(1.0);
-        let next = (rss / dof).max(floor2);
-        let done = (next - sigma2).abs() <= 1e-13 * sigma2;
-        result = Some((theta, cov, p_eff, dof, rss));
-        sigma2 = next;
-        if done {
-            break;
-        }
-    }
-    let (theta_c, cov_c, p_eff, dof, rss) = result.expect("at least one iteration");
-    if theta_c.iter().any(|v| !v.is_finite()) {
-        return Err(FitsError::Numerical(format!(
-            "{} model: non-finite coefficients",
-            joint.as_str()
-        )));
-    }
-
-    // Back to raw coordinates: θ = T⁻¹θ', Σ = T⁻¹ Σ' T⁻ᵀ.
-    let coefficients: Vec<f64> = (0..k)
-        .map(|r| (0..k).map(|c| tinv(r, c) * theta_c[c]).sum())
-        .collect();
-    let covariance: Vec<Vec<f64>> = (0..k)
-        .map(|r| {
-            (0..k)
-                .map(|s| {
-                    (0..k)
-                        .map(|a| {
-                            (0..k)
-                                .map(|b| tinv(r, a) * cov_c[a][b] * tinv(s, b))
-                                .sum::<f64>()
-                        })
-                        .sum()
-                })
-                .collect()
-        })
-        .collect();
-
+    let s = solve(&data, &prior_c, joint, features)?;
+    let (coefficients, covariance) = to_raw(&data.centre, &s.theta_c, &s.cov_c);
     let diagnostics = diagnose(
         m,
         features,
-        &cols,
-        &constant,
+        &data.cols,
+        &data.constant,
         Residuals {
-            theta_c: &theta_c,
-            cov_c: &cov_c,
-            centre: &centre,
-            sigma2,
-            rss,
-            p_eff,
-            yc,
+            theta_c: &s.theta_c,
+            cov_c: &s.cov_c,
+            centre: &data.centre,
+            sigma2: s.sigma2,
+            rss: s.rss,
+            p_eff: s.p_eff,
+            yc: data.yc,
         },
         rows,
     );
@@ -392,16 +263,273 @@ pub fn fit_joint(
         features: features.to_vec(),
         coefficients,
         covariance,
-        centre,
-        centred_coefficients: theta_c,
-        centred_covariance: cov_c,
-        sigma_pct: sigma2.sqrt(),
-        dof,
-        p_eff,
+        centre: data.centre,
+        centred_coefficients: s.theta_c,
+        centred_covariance: s.cov_c,
+        sigma_pct: s.sigma2.sqrt(),
+        dof: s.dof,
+        p_eff: s.p_eff,
         rows: m.count,
-        prior: terms,
+        prior: prior_c.terms,
         diagnostics,
     })
+}
+
+fn not_identifiable(joint: Joint, reason: String) -> FitsError {
+    FitsError::NotIdentifiable {
+        joint: joint.as_str(),
+        reason,
+    }
+}
+
+/// The data part of the model in centred coordinates: XᵀX = diag(N, C), Xᵀy = (N ȳ, c_xy).
+struct CentredData {
+    /// N.
+    n: f64,
+    /// Columns of z of the features, in coefficient order.
+    cols: Vec<usize>,
+    /// Column of z of the joint's error.
+    yc: usize,
+    /// Feature means x̄ (the centring point).
+    centre: Vec<f64>,
+    /// ȳ.
+    y_mean: f64,
+    /// Σ (y − ȳ)².
+    cyy: f64,
+    /// The features' co-moments C.
+    cxx: Vec<Vec<f64>>,
+    /// The features' co-moments with y.
+    cxy: Vec<f64>,
+    /// Features that do not vary.
+    constant: Vec<Feature>,
+}
+
+impl CentredData {
+    fn new(m: &Moments, joint: Joint, features: &[Feature]) -> CentredData {
+        let cols: Vec<usize> = features.iter().map(|&f| feature_column(f)).collect();
+        let yc = error_column(joint);
+        CentredData {
+            n: m.count as f64,
+            centre: cols.iter().map(|&c| m.mean[c]).collect(),
+            y_mean: m.mean[yc],
+            cyy: m.comoment[yc][yc],
+            cxx: cols
+                .iter()
+                .map(|&a| cols.iter().map(|&b| m.comoment[a][b]).collect())
+                .collect(),
+            cxy: cols.iter().map(|&a| m.comoment[a][yc]).collect(),
+            constant: features
+                .iter()
+                .zip(&cols)
+                .filter(|(_, &c)| is_constant(m, c))
+                .map(|(&f, _)| f)
+                .collect(),
+            cols,
+            yc,
+        }
+    }
+
+    /// Number of coefficients k = features + 1.
+    fn k(&self) -> usize {
+        self.cols.len() + 1
+    }
+
+    /// Entry (a, b) of XᵀX in centred coordinates.
+    fn xtx(&self, a: usize, b: usize) -> f64 {
+        match (a, b) {
+            (0, 0) => self.n,
+            (0, _) | (_, 0) => 0.0,
+            _ => self.cxx[a - 1][b - 1],
+        }
+    }
+
+    /// Entry a of Xᵀy in centred coordinates.
+    fn xty(&self, a: usize) -> f64 {
+        if a == 0 {
+            self.n * self.y_mean
+        } else {
+            self.cxy[a - 1]
+        }
+    }
+
+    /// Residual sum of squares of centred coefficients θ' (at least 0).
+    fn rss(&self, theta: &[f64]) -> f64 {
+        let p = self.cols.len();
+        let b = &theta[1..];
+        let mut rss = self.n * (self.y_mean - theta[0]).powi(2) + self.cyy;
+        for i in 0..p {
+            rss -= 2.0 * b[i] * self.cxy[i];
+            for j in 0..p {
+                rss += b[i] * self.cxx[i][j] * b[j];
+            }
+        }
+        rss.max(0.0)
+    }
+}
+
+/// Entry (r, c) of T⁻¹ = [[1, −x̄ᵀ], [0, I]], the map from centred to raw coordinates.
+fn tinv(centre: &[f64], r: usize, c: usize) -> f64 {
+    if r == c {
+        1.0
+    } else if r == 0 {
+        -centre[c - 1]
+    } else {
+        0.0
+    }
+}
+
+/// The prior in centred coordinates: precision T⁻ᵀΛ₀T⁻¹ and right-hand side T⁻ᵀΛ₀μ₀.
+struct CentredPrior {
+    /// The prior of each raw coefficient (intercept, then the features).
+    terms: Vec<PriorTerm>,
+    /// Precision matrix.
+    precision: Vec<Vec<f64>>,
+    /// Λ₀μ₀ in centred coordinates.
+    rhs: Vec<f64>,
+}
+
+impl CentredPrior {
+    fn new(prior: PriorKind, joint: Joint, features: &[Feature], centre: &[f64]) -> CentredPrior {
+        let k = features.len() + 1;
+        let mut terms = vec![intercept_prior(prior, joint)];
+        terms.extend(features.iter().map(|&f| slope_prior(prior, joint, f)));
+        let lambda: Vec<f64> = terms.iter().map(PriorTerm::precision).collect();
+        let t = |r: usize, c: usize| tinv(centre, r, c);
+        let precision = (0..k)
+            .map(|a| {
+                (0..k)
+                    .map(|b| (0..k).map(|c| t(c, a) * lambda[c] * t(c, b)).sum())
+                    .collect()
+            })
+            .collect();
+        let rhs = (0..k)
+            .map(|a| (0..k).map(|c| t(c, a) * lambda[c] * terms[c].mean).sum())
+            .collect();
+        CentredPrior {
+            terms,
+            precision,
+            rhs,
+        }
+    }
+}
+
+/// With a flat prior every feature must vary and the rows must outnumber the coefficients.
+fn check_flat_prior_identifiable(
+    m: &Moments,
+    joint: Joint,
+    features: &[Feature],
+    data: &CentredData,
+) -> Result<()> {
+    if let Some(f) = data.constant.first() {
+        return Err(not_identifiable(joint, format!(
+            "{} does not vary in the data (every row has {} = {}), so with --prior none its effect cannot be estimated: use --prior paper or leave it out of --features",
+            f.as_str(),
+            f.as_str(),
+            m.mean[feature_column(*f)]
+        )));
+    }
+    let k = features.len() + 1;
+    if m.count < k as u64 {
+        return Err(not_identifiable(joint, format!(
+            "{} rows cannot determine {k} coefficients with --prior none: use --prior paper or fewer --features",
+            m.count
+        )));
+    }
+    Ok(())
+}
+
+/// The fixed point of θ, Σ and σ² in centred coordinates (see the module doc).
+struct Solution {
+    theta_c: Vec<f64>,
+    cov_c: Vec<Vec<f64>>,
+    p_eff: f64,
+    dof: f64,
+    rss: f64,
+    sigma2: f64,
+}
+
+/// Iterates θ = A⁻¹(Xᵀy/σ² + Λ₀μ₀), Σ = A⁻¹, σ² = RSS / max(N − p_eff, 1) (at most 500 times,
+/// until σ² moves by at most 1e-13 of itself).
+fn solve(
+    data: &CentredData,
+    prior: &CentredPrior,
+    joint: Joint,
+    features: &[Feature],
+) -> Result<Solution> {
+    let (k, n) = (data.k(), data.n);
+    let floor2 = SIGMA_FLOOR_PCT * SIGMA_FLOOR_PCT;
+    let mut sigma2 = (data.cyy / n).max(floor2);
+    let mut result = None;
+    for _ in 0..500 {
+        let a: Vec<Vec<f64>> = (0..k)
+            .map(|i| {
+                (0..k)
+                    .map(|j| data.xtx(i, j) / sigma2 + prior.precision[i][j])
+                    .collect()
+            })
+            .collect();
+        let cov = spd_inverse(&a).ok_or_else(|| {
+            not_identifiable(joint, format!(
+                "the features {} are collinear in the data, so with --prior none their effects cannot be separated: use --prior paper or fewer --features",
+                features.iter().map(|f| f.as_str()).collect::<Vec<_>>().join(", ")
+            ))
+        })?;
+        let rhs: Vec<f64> = (0..k)
+            .map(|i| data.xty(i) / sigma2 + prior.rhs[i])
+            .collect();
+        let theta: Vec<f64> = (0..k)
+            .map(|i| (0..k).map(|j| cov[i][j] * rhs[j]).sum())
+            .collect();
+        let p_eff: f64 = (0..k)
+            .map(|i| (0..k).map(|j| cov[i][j] * data.xtx(j, i)).sum::<f64>())
+            .sum::<f64>()
+            / sigma2;
+        let rss = data.rss(&theta);
+        let dof = (n - p_eff).max(1.0);
+        let next = (rss / dof).max(floor2);
+        let done = (next - sigma2).abs() <= 1e-13 * sigma2;
+        result = Some(Solution {
+            theta_c: theta,
+            cov_c: cov,
+            p_eff,
+            dof,
+            rss,
+            sigma2: next,
+        });
+        sigma2 = next;
+        if done {
+            break;
+        }
+    }
+    let s = result.expect("at least one iteration");
+    if s.theta_c.iter().any(|v| !v.is_finite()) {
+        return Err(FitsError::Numerical(format!(
+            "{} model: non-finite coefficients",
+            joint.as_str()
+        )));
+    }
+    Ok(s)
+}
+
+/// Centred coefficients and covariance back in raw coordinates: θ = T⁻¹θ', Σ = T⁻¹ Σ' T⁻ᵀ.
+fn to_raw(centre: &[f64], theta_c: &[f64], cov_c: &[Vec<f64>]) -> (Vec<f64>, Vec<Vec<f64>>) {
+    let k = theta_c.len();
+    let t = |r: usize, c: usize| tinv(centre, r, c);
+    let coefficients = (0..k)
+        .map(|r| (0..k).map(|c| t(r, c) * theta_c[c]).sum())
+        .collect();
+    let covariance = (0..k)
+        .map(|r| {
+            (0..k)
+                .map(|s| {
+                    (0..k)
+                        .map(|a| (0..k).map(|b| t(r, a) * cov_c[a][b] * t(s, b)).sum::<f64>())
+                        .sum()
+                })
+                .collect()
+        })
+        .collect();
+    (coefficients, covariance)
 }
 
 struct Residuals<'a> {
@@ -423,6 +551,33 @@ fn diagnose(
     rows: Option<&[[f64; DIM]]>,
 ) -> Diagnostics {
     let n = m.count as f64;
+    let (condition_number, vif) = collinearity(m, features, cols, constant);
+    let rmse_pct = (r.rss / n).sqrt();
+    let (loo_rmse_pct, loo_method) = match rows {
+        Some(rows) if !rows.is_empty() => (exact_loo_rmse(rows, cols, &r), "exact"),
+        _ => {
+            let shrink = 1.0 - r.p_eff / n;
+            ((shrink > 0.0).then(|| rmse_pct / shrink), "gcv")
+        }
+    };
+    Diagnostics {
+        condition_number,
+        vif,
+        constant_features: constant.to_vec(),
+        rmse_pct,
+        loo_rmse_pct,
+        loo_method,
+    }
+}
+
+/// The condition number of the varying features' correlation matrix and each feature's VIF
+/// (see [`Diagnostics`]).
+fn collinearity(
+    m: &Moments,
+    features: &[Feature],
+    cols: &[usize],
+    constant: &[Feature],
+) -> (Option<f64>, Vec<Option<f64>>) {
     let varying: Vec<usize> = (0..features.len())
         .filter(|&i| !constant.contains(&features[i]))
         .collect();
@@ -455,48 +610,35 @@ fn diagnose(
             vif[i] = Some(inv.as_ref().map_or(f64::INFINITY, |v| v[slot][slot]));
         }
     }
-    let rmse_pct = (r.rss / n).sqrt();
-    let (loo_rmse_pct, loo_method) = match rows {
-        Some(rows) if !rows.is_empty() => {
-            let mut sum = 0.0;
-            let mut ok = true;
-            let k = cols.len() + 1;
-            let mut x = vec![0.0; k];
-            for row in rows {
-                x[0] = 1.0;
-                for (i, &c) in cols.iter().enumerate() {
-                    x[i + 1] = row[c] - r.centre[i];
-                }
-                let fit: f64 = x.iter().zip(r.theta_c).map(|(a, b)| a * b).sum();
-                let mut h = 0.0;
-                for a in 0..k {
-                    for b in 0..k {
-                        h += x[a] * r.cov_c[a][b] * x[b];
-                    }
-                }
-                h /= r.sigma2;
-                if h >= 1.0 - 1e-12 {
-                    ok = false;
-                    break;
-                }
-                let e = (row[r.yc] - fit) / (1.0 - h);
-                sum += e * e;
+    (condition_number, vif)
+}
+
+/// The exact leave-one-out RMSE √(Σ (e_i / (1 − h_ii))² / N) over all `rows`; `None` when a
+/// row has leverage 1.
+fn exact_loo_rmse(rows: &[[f64; DIM]], cols: &[usize], r: &Residuals<'_>) -> Option<f64> {
+    let mut sum = 0.0;
+    let k = cols.len() + 1;
+    let mut x = vec![0.0; k];
+    for row in rows {
+        x[0] = 1.0;
+        for (i, &c) in cols.iter().enumerate() {
+            x[i + 1] = row[c] - r.centre[i];
+        }
+        let fit: f64 = x.iter().zip(r.theta_c).map(|(a, b)| a * b).sum();
+        let mut h = 0.0;
+        for a in 0..k {
+            for b in 0..k {
+                h += x[a] * r.cov_c[a][b] * x[b];
             }
-            (ok.then(|| (sum / rows.len() as f64).sqrt()), "exact")
         }
-        _ => {
-            let shrink = 1.0 - r.p_eff / n;
-            ((shrink > 0.0).then(|| rmse_pct / shrink), "gcv")
+        h /= r.sigma2;
+        if h >= 1.0 - 1e-12 {
+            return None;
         }
-    };
-    Diagnostics {
-        condition_number,
-        vif,
-        constant_features: constant.to_vec(),
-        rmse_pct,
-        loo_rmse_pct,
-        loo_method,
+        let e = (row[r.yc] - fit) / (1.0 - h);
+        sum += e * e;
     }
+    Some((sum / rows.len() as f64).sqrt())
 }
 
 #[cfg(test)]

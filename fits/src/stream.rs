@@ -121,16 +121,13 @@ const BOM: &[u8] = b"\xEF\xBB\xBF";
 /// quotes — searching from `from` ≥ `start`; `None` if `buf` ends first.
 fn record_end(buf: &[u8], start: usize, from: usize, quotes: bool) -> Option<usize> {
     if !quotes {
-        return buf[from..]
-            .iter()
-            .position(|&c| c == b'\n')
-            .map(|i| from + i + 1);
+        return memchr::memchr(b'\n', &buf[from..]).map(|i| from + i + 1);
     }
     let mut open = count_byte(&buf[start..from], b'"') % 2 == 1;
-    for (i, &c) in buf[from..].iter().enumerate() {
-        match c {
+    for i in memchr::memchr2_iter(b'"', b'\n', &buf[from..]) {
+        match buf[from + i] {
             b'"' => open = !open,
-            b'\n' if !open => return Some(from + i + 1),
+            _ if !open => return Some(from + i + 1),
             _ => {}
         }
     }
@@ -141,16 +138,13 @@ fn record_end(buf: &[u8], start: usize, from: usize, quotes: bool) -> Option<usi
 /// outside quotes — or `None` if `buf[start..]` holds no record end.
 fn last_record_end(buf: &[u8], start: usize, quotes: bool) -> Option<usize> {
     if !quotes {
-        return buf[start..]
-            .iter()
-            .rposition(|&c| c == b'\n')
-            .map(|i| start + i + 1);
+        return memchr::memrchr(b'\n', &buf[start..]).map(|i| start + i + 1);
     }
     let (mut open, mut last) = (false, None);
-    for (i, &c) in buf[start..].iter().enumerate() {
-        match c {
+    for i in memchr::memchr2_iter(b'"', b'\n', &buf[start..]) {
+        match buf[start + i] {
             b'"' => open = !open,
-            b'\n' if !open => last = Some(start + i + 1),
+            _ if !open => last = Some(start + i + 1),
             _ => {}
         }
     }
@@ -230,19 +224,9 @@ fn count_lines(bytes: &[u8]) -> u64 {
     scan(bytes).0
 }
 
-/// How many bytes of `bytes` equal `c` (eight at a time: SWAR zero-byte count).
+/// How many bytes of `bytes` equal `c` (memchr's vectorised count).
 pub fn count_byte(bytes: &[u8], c: u8) -> usize {
-    const LOW7: u64 = 0x7f7f_7f7f_7f7f_7f7f;
-    let pattern = u64::from_ne_bytes([c; 8]);
-    let mut words = bytes.chunks_exact(8);
-    let mut total = 0usize;
-    for w in &mut words {
-        let x = u64::from_ne_bytes(w.try_into().expect("8 bytes")) ^ pattern;
-        // High bit of each byte set iff that byte of x is non-zero, i.e. differs from c.
-        let nonzero = ((x & LOW7).wrapping_add(LOW7) | x) & !LOW7;
-        total += 8 - nonzero.count_ones() as usize;
-    }
-    total + words.remainder().iter().filter(|&&b| b == c).count()
+    memchr::memchr_iter(c, bytes).count()
 }
 
 impl<R: Read> Splitter<R> {

@@ -696,15 +696,7 @@ fn posterior_text(out: &mut String, p: &Posterior) {
         let source = if i == 0 {
             ""
         } else {
-            match prior.sd {
-                Some(sd)
-                    if post_var
-                        > rehabplan_fits::model_file::PRIOR_DOMINATED_FRACTION * sd * sd =>
-                {
-                    "prior"
-                }
-                _ => "data",
-            }
+            p.effect_source(p.features[i - 1]).as_str()
         };
         say!(
             out,
