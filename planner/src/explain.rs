@@ -3,7 +3,7 @@
 
 use rehabplan_model::smoothness::{CycleAnalysis, CLINICAL_N_CAP_DEG};
 
-use rehabplan_fits::{EffectSource, Feature, Joint, PatientFeatures};
+use rehabplan_fits::{Feature, PatientFeatures};
 
 use crate::bounds::{Bounds, Interval};
 use crate::check::violations;
@@ -34,10 +34,7 @@ pub fn warnings(req: &PlanRequest, e: &Evaluation) -> Vec<String> {
         (Feature::WeightKg, "weight", "kg"),
         (Feature::Bmi, "BMI", "kg/m2"),
     ] {
-        let learnt = [Joint::Hip, Joint::Knee]
-            .iter()
-            .any(|&j| model.effect_source(j, f) == EffectSource::Data);
-        let (Some((lo, hi)), true) = (model.cohort_range(f), learnt) else {
+        let (Some((lo, hi)), true) = (model.cohort_range(f), model.learnt_from_data(f)) else {
             continue;
         };
         let v = patient.value(f);

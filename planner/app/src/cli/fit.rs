@@ -10,7 +10,7 @@ use rehabplan_fits::job::{PAPER_COHORT_CSV, PAPER_COHORT_NAME, UNIVARIATE_FEATUR
 use rehabplan_fits::regression::{Posterior, Univariate};
 use rehabplan_fits::{
     fit_reader, BadRowPolicy, CohortFit, ErrorModel, Feature, FitObserver, FitOptions, FitsError,
-    Joint, Metric, PatientFeatures, PriorKind, Reject,
+    Joint, Metric, PriorKind, Reject,
 };
 use std::collections::BTreeMap;
 
@@ -647,13 +647,7 @@ fn univariate_text(out: &mut String, fit: &CohortFit) {
 /// The predictive interval of a new patient at the cohort's mean features.
 fn prediction_text(out: &mut String, fit: &CohortFit, model: &ErrorModel) {
     // A new patient at the cohort's mean features, as an example of the predictive interval.
-    let c = &fit.moments.mean;
-    let patient = PatientFeatures {
-        height_cm: c[Feature::HeightCm.index()],
-        weight_kg: c[Feature::WeightKg.index()],
-        n: c[Feature::N.index()],
-        distance_mm: c[Feature::DistanceMm.index()],
-    };
+    let patient = fit.mean_patient();
     say!(
         out,
         "prediction for a new patient of {:.1} cm, {:.1} kg at n = {:.1} deg, d = {:.1} mm (95% interval includes the residual scatter):",
