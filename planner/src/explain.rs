@@ -48,8 +48,7 @@ pub fn warnings(req: &PlanRequest, e: &Evaluation) -> Vec<String> {
     for (joint, p) in ["hip", "knee"].iter().zip(&e.predicted) {
         if p.mean_pct < 0.0 {
             out.push(format!(
-                "the predicted {joint} error is below 0 % ({:.2} %): the linear error model extrapolates here; read it as 'small', not as a value",
-                p.mean_pct
+                "the linear error model predicts less than 0 % for the {joint} here (it extrapolates), so the {joint} error is shown as 0 %: read it as 'small', not as a value"
             ));
         }
     }

@@ -1,9 +1,11 @@
 #![doc = include_str!("../README.md")]
 #![deny(missing_docs)]
 
+pub mod advice;
 pub mod batch;
 pub mod bounds;
 pub mod check;
+pub mod dial;
 pub mod error;
 pub mod explain;
 pub mod limit;
@@ -18,6 +20,7 @@ pub mod request;
 pub mod solve;
 pub mod sqp;
 
+pub use advice::{advise, Advice};
 pub use bounds::{Bounds, Interval};
 pub use check::Violation;
 pub use error::{PlanError, Result};

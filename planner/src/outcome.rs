@@ -63,8 +63,13 @@ pub struct Binding {
 pub struct Plan {
     /// Solved, infeasible or not converged.
     pub status: PlanStatus,
-    /// The setting's full evaluation (for an infeasible plan: the least-violating setting).
+    /// The dialled setting's full evaluation (for an infeasible plan: the least-violating
+    /// setting found, which is no setting to use and is never reported as one).
     pub evaluation: Evaluation,
+    /// The continuous optimum the dialled setting was rounded from (feasible plans only).
+    pub continuous_optimum: Option<Setting>,
+    /// The box around the dialled setting over which every limit holds (dialled plans only).
+    pub tolerance: Option<Bounds>,
     /// The box searched.
     pub bounds: Bounds,
     /// The binding limits with their multipliers and explanations.

@@ -7,9 +7,10 @@ use rehabplan_model::smoothness::CycleAnalysis;
 
 use crate::bounds::Bounds;
 use crate::check::{violations, Violation};
+use crate::dial::dial;
 use crate::error::Result;
 use crate::explain::{binding_constraints, infeasibility};
-use crate::outcome::{Plan, PlanStatus};
+use crate::outcome::{Plan, PlanStatus, Setting};
 use crate::problem::{Evaluation, Problem};
 use crate::qp::QpSolver;
 use crate::request::PlanRequest;
@@ -28,18 +29,36 @@ pub fn plan_with(req: &PlanRequest, settings: &SqpSettings) -> Result<Plan> {
     let bounds = Bounds::of(req);
     let mut qp = QpSolver::default();
     let solution = solve(&problem, &bounds, settings, None, &mut qp)?;
-    let evaluation = solution.evaluation;
-    let (status, binding) = if solution.feasible {
-        let binding = binding_constraints(req, &evaluation, &bounds, settings, &mut qp)?;
-        let status = if solution.converged {
-            PlanStatus::Solved
-        } else {
-            PlanStatus::NotConverged
-        };
-        (status, binding)
-    } else {
-        let status = infeasibility(&problem, &solution.grid, &evaluation, &bounds);
-        (status, Vec::new())
+    let optimum = solution.evaluation;
+    let steps = [req.params.n_step_deg, req.params.distance_step_mm];
+    let mut scratch = CycleAnalysis::default();
+    let dialled = solution
+        .feasible
+        .then(|| dial(&problem, &bounds, steps, optimum.x, &mut scratch))
+        .flatten();
+    let continuous_optimum = solution.feasible.then_some(Setting {
+        n: optimum.x[0],
+        distance_mm: optimum.x[1],
+    });
+    let (status, binding, evaluation, tolerance) = match dialled {
+        Some(d) => {
+            // why the plan is where it is: the limits that bind at the continuous optimum
+            let binding = binding_constraints(req, &optimum, &bounds, settings, &mut qp)?;
+            let status = if solution.converged {
+                PlanStatus::Solved
+            } else {
+                PlanStatus::NotConverged
+            };
+            (status, binding, d.evaluation, Some(d.tolerance))
+        }
+        None if solution.feasible => {
+            let status = too_narrow_to_dial(&optimum, steps);
+            (status, Vec::new(), optimum, None)
+        }
+        None => {
+            let status = infeasibility(&problem, &solution.grid, &optimum, &bounds);
+            (status, Vec::new(), optimum, None)
+        }
     };
     let mut warnings = Vec::new();
     if qp.reduced_accuracy > 0 {
@@ -52,12 +71,34 @@ pub fn plan_with(req: &PlanRequest, settings: &SqpSettings) -> Result<Plan> {
         status,
         violations: violations(&evaluation, &bounds),
         evaluation,
+        continuous_optimum,
+        tolerance,
         bounds,
         binding,
         iterations: solution.iterations,
         warnings,
         solve_us: t0.elapsed().as_micros(),
     })
+}
+
+/// The outcome when settings keep every limit but none can be dialled safely: the feasible
+/// region is narrower than the scales' resolution around the optimum.
+fn too_narrow_to_dial(optimum: &Evaluation, steps: [f64; 2]) -> PlanStatus {
+    let tight = optimum
+        .constraints
+        .iter()
+        .min_by(|a, b| (-a.g() / a.scale()).total_cmp(&(-b.g() / b.scale())))
+        .map(|c| c.limit);
+    PlanStatus::Infeasible {
+        limit: tight,
+        sentence: format!(
+            "settings that keep every limit exist, but none on the device's scales (n in {} deg, distance in {} mm steps) keeps them over its whole tolerance of half a step{}",
+            steps[0],
+            steps[1],
+            tight.map_or(String::new(), |l| format!(": {} leaves too narrow a band", l.words()))
+        ),
+        nearest: None,
+    }
 }
 
 /// A what-if: every metric at (n [deg], d [mm]) and which limits it breaks, by how much.

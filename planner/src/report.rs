@@ -11,6 +11,7 @@ use rehabplan_model::subject::SCALING_TABLE;
 use rehabplan_model::{Device, Subject};
 use serde::{Serialize, Serializer};
 
+use crate::advice::Advice;
 use crate::bounds::Bounds;
 use crate::check::Violation;
 use crate::explain::{plan_warnings, warnings};
@@ -56,8 +57,9 @@ impl SubjectReport {
 /// A device geometry in clinical units.
 #[derive(Debug, Clone, Serialize)]
 pub struct DeviceReport {
-    /// Man-machine distance [mm].
-    pub distance_mm: f64,
+    /// Man-machine distance [mm] (absent for a plan with no setting).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub distance_mm: Option<f64>,
     /// Crank axis height relative to the hip [mm] (negative below).
     pub crank_height_mm: f64,
     /// Crank length [mm].
@@ -72,7 +74,7 @@ impl DeviceReport {
     /// The report of `d`.
     pub fn of(d: &Device) -> DeviceReport {
         DeviceReport {
-            distance_mm: d.distance_m * 1000.0,
+            distance_mm: Some(d.distance_m * 1000.0),
             crank_height_mm: d.crank_height_m * 1000.0,
             crank_mm: d.crank_m * 1000.0,
             crank_phase_deg: d.crank_phase_rad.to_degrees(),
@@ -211,8 +213,9 @@ pub struct ConstraintReport {
     pub kind: &'static str,
     /// The limit's value.
     pub limit: f64,
-    /// The value at the setting (null where the loop does not close).
-    pub value: f64,
+    /// The value at the setting (absent where the loop does not close).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub value: Option<f64>,
 }
 
 /// How far a broken limit is past: a number, or why it could not be evaluated.
@@ -259,47 +262,63 @@ pub struct SettingReport {
     pub distance_mm: f64,
     /// The objective F.
     pub objective: f64,
-    /// The box of the request.
-    pub bounds: Bounds,
-    /// Predicted errors [%].
+    /// Predicted errors [%], never below 0 (a linear model's negative prediction is shown as
+    /// 0, with a warning).
     pub predicted_error_pct: PerJoint<f64>,
-    /// Their 95 % prediction intervals [%].
+    /// Their 95 % prediction intervals [%], cut at 0 the same way.
     pub prediction_interval_pct: PerJoint<[f64; 2]>,
-    /// Sampled joint ranges (null where the loop does not close).
+    /// Sampled joint ranges (absent where the loop does not close).
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub ranges: Option<RangesReport>,
-    /// Peaks (null where the loop does not close).
+    /// Peaks (absent where the loop does not close).
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub peaks: Option<PeaksReport>,
     /// Every constraint of the request at the setting.
     pub constraints: Vec<ConstraintReport>,
-    /// Where the n and d effects came from.
-    pub effects_source: PerJoint<EffectsSource>,
-    /// The patient.
-    pub subject: SubjectReport,
-    /// The device at the setting's distance.
-    pub device: DeviceReport,
+    /// The requested ranges of motion beside what the setting gives.
+    pub targets: TargetsReport,
+}
+
+/// A requested range of motion and what the setting achieves [deg].
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct TargetReport {
+    /// What was asked for (absent: no target).
+    pub requested: Option<f64>,
+    /// What the setting's cycle gives (absent where the loop does not close).
+    pub achieved: Option<f64>,
+}
+
+/// The hip and knee targets.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct TargetsReport {
+    /// Hip range of motion [deg].
+    pub hip_rom_deg: TargetReport,
+    /// Knee range of motion [deg].
+    pub knee_rom_deg: TargetReport,
+}
+
+/// A prediction as shown: never below 0 %.
+fn shown(v: f64) -> f64 {
+    v.max(0.0)
 }
 
 impl SettingReport {
     /// The report of `e` for `req`.
     pub fn of(req: &PlanRequest, e: &Evaluation) -> SettingReport {
-        let problem = Problem::new(req);
-        let sources = |j: Joint| {
-            let s = problem.effect_sources(j);
-            EffectsSource {
-                n: s[0].1.as_str(),
-                distance_mm: s[1].1.as_str(),
-            }
-        };
-        let interval = |p: &Prediction| [p.interval95_pct.0, p.interval95_pct.1];
+        let interval = |p: &Prediction| [shown(p.interval95_pct.0), shown(p.interval95_pct.1)];
         let [h, k] = &e.predicted;
+        let rom = |j: usize| {
+            e.ranges
+                .as_ref()
+                .map(|r| (r.max[j] - r.min[j]).to_degrees())
+        };
         SettingReport {
             n: e.x[0],
             distance_mm: e.x[1],
             objective: e.objective(),
-            bounds: Bounds::of(req),
             predicted_error_pct: PerJoint {
-                hip: h.mean_pct,
-                knee: k.mean_pct,
+                hip: shown(h.mean_pct),
+                knee: shown(k.mean_pct),
             },
             prediction_interval_pct: PerJoint {
                 hip: interval(h),
@@ -314,15 +333,57 @@ impl SettingReport {
                     constraint: c.limit,
                     kind: c.limit.sense().kind(),
                     limit: c.bound,
-                    value: c.value,
+                    value: c.value.is_finite().then_some(c.value),
                 })
                 .collect(),
+            targets: TargetsReport {
+                hip_rom_deg: TargetReport {
+                    requested: Some(req.target_hip_rom_deg),
+                    achieved: rom(HIP),
+                },
+                knee_rom_deg: TargetReport {
+                    requested: req.params.target_knee_rom_deg,
+                    achieved: rom(KNEE),
+                },
+            },
+        }
+    }
+}
+
+/// What a plan or a what-if was asked for: the box, the patient, the device, the error model.
+#[derive(Debug, Clone, Serialize)]
+pub struct RequestReport {
+    /// The box of the request.
+    pub bounds: Bounds,
+    /// Where the n and d effects came from.
+    pub effects_source: PerJoint<EffectsSource>,
+    /// The patient.
+    pub subject: SubjectReport,
+    /// The device (its distance: the setting's, absent when there is no setting).
+    pub device: DeviceReport,
+}
+
+impl RequestReport {
+    /// The report of `req`, with the device at `distance_mm` if there is a setting.
+    pub fn of(req: &PlanRequest, distance_mm: Option<f64>) -> RequestReport {
+        let problem = Problem::new(req);
+        let sources = |j: Joint| {
+            let s = problem.effect_sources(j);
+            EffectsSource {
+                n: s[0].1.as_str(),
+                distance_mm: s[1].1.as_str(),
+            }
+        };
+        let mut device = DeviceReport::of(&req.device);
+        device.distance_mm = distance_mm;
+        RequestReport {
+            bounds: Bounds::of(req),
             effects_source: PerJoint {
                 hip: sources(Joint::Hip),
                 knee: sources(Joint::Knee),
             },
             subject: SubjectReport::of(&req.subject),
-            device: DeviceReport::of(&req.device.at_distance(e.x[1] / 1000.0)),
+            device,
         }
     }
 }
@@ -346,7 +407,8 @@ pub struct ReasonReport {
     pub limit: Option<Limit>,
     /// In words.
     pub sentence: String,
-    /// The nearest setting beyond the box that works, if any.
+    /// The nearest setting beyond the box that works (absent: none).
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub nearest: Option<Setting>,
 }
 
@@ -359,15 +421,28 @@ fn limit_or_limits<S: Serializer>(l: &Option<Limit>, s: S) -> Result<S::Ok, S::E
 pub struct PlanReport {
     /// `solved`, `infeasible` or `not_converged`.
     pub status: &'static str,
-    /// The setting.
+    /// What was asked for.
     #[serde(flatten)]
-    pub setting: SettingReport,
-    /// The binding limits.
+    pub request: RequestReport,
+    /// The dialled setting (absent when no setting works: nothing that looks like one is
+    /// shown).
+    #[serde(flatten)]
+    pub setting: Option<SettingReport>,
+    /// The continuous optimum the dialled setting was rounded from.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub continuous_optimum: Option<Setting>,
+    /// The box around the dialled setting over which every limit holds.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tolerance: Option<Bounds>,
+    /// The binding limits (at the continuous optimum).
     pub binding: Vec<BindingReport>,
     /// Why the plan is infeasible (infeasible plans only).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub reason: Option<ReasonReport>,
-    /// Limits broken at the setting.
+    /// Changes of the device or protocol that make a plan possible, each found by planning
+    /// with it (infeasible plans; empty otherwise).
+    pub advice: Vec<Advice>,
+    /// Limits broken at the setting (a plan with a setting breaks none).
     pub violations: Vec<ViolationReport>,
     /// Cautions.
     pub warnings: Vec<String>,
@@ -378,23 +453,33 @@ pub struct PlanReport {
 }
 
 impl PlanReport {
-    /// The report of plan `p` of `req`.
-    pub fn of(req: &PlanRequest, p: &Plan) -> PlanReport {
-        let reason = match &p.status {
+    /// The report of plan `p` of `req`, with the advice found for it.
+    pub fn of(req: &PlanRequest, p: &Plan, advice: &[Advice]) -> PlanReport {
+        let (reason, setting) = match &p.status {
             PlanStatus::Infeasible {
                 limit,
                 sentence,
                 nearest,
-            } => Some(ReasonReport {
-                limit: *limit,
-                sentence: sentence.clone(),
-                nearest: *nearest,
-            }),
-            _ => None,
+            } => (
+                Some(ReasonReport {
+                    limit: *limit,
+                    sentence: sentence.clone(),
+                    nearest: *nearest,
+                }),
+                None,
+            ),
+            _ => (None, Some(SettingReport::of(req, &p.evaluation))),
+        };
+        let violations = match setting {
+            Some(_) => ViolationReport::all(&p.violations),
+            None => Vec::new(),
         };
         PlanReport {
             status: p.status.as_str(),
-            setting: SettingReport::of(req, &p.evaluation),
+            request: RequestReport::of(req, setting.as_ref().map(|s| s.distance_mm)),
+            setting,
+            continuous_optimum: p.continuous_optimum,
+            tolerance: p.tolerance,
             binding: p
                 .binding
                 .iter()
@@ -405,7 +490,9 @@ impl PlanReport {
                 })
                 .collect(),
             reason,
-            violations: ViolationReport::all(&p.violations),
+            advice: advice.to_vec(),
+            // an infeasible plan's least-violating point is no setting: its numbers stay out
+            violations,
             warnings: plan_warnings(req, p),
             iterations: p.iterations,
             solve_us: p.solve_us as u64,
@@ -416,6 +503,9 @@ impl PlanReport {
 /// The document of `evaluate --json`.
 #[derive(Debug, Clone, Serialize)]
 pub struct EvaluateReport {
+    /// What was asked for.
+    #[serde(flatten)]
+    pub request: RequestReport,
     /// The setting.
     #[serde(flatten)]
     pub setting: SettingReport,
@@ -431,6 +521,7 @@ impl EvaluateReport {
     /// The report of evaluation `e` of `req`, which breaks `violations`.
     pub fn of(req: &PlanRequest, e: &Evaluation, violations: &[Violation]) -> EvaluateReport {
         EvaluateReport {
+            request: RequestReport::of(req, Some(e.x[1])),
             setting: SettingReport::of(req, e),
             feasible: violations.is_empty(),
             violations: ViolationReport::all(violations),

@@ -89,6 +89,11 @@ pub const DEFAULT_N_MIN_DEG: f64 = 3.0;
 /// inside [|a₂ − a₃|, a₂ + a₃].
 pub const DEFAULT_CLOSURE_MARGIN_MM: f64 = 2.0;
 
+/// Default resolution of the seat's distance scale [mm].
+pub const DEFAULT_DISTANCE_STEP_MM: f64 = 5.0;
+/// Default resolution of the hip amplitude's setting [deg].
+pub const DEFAULT_N_STEP_DEG: f64 = 0.1;
+
 /// A plan request in clinical units, with the defaults written next to each field.
 #[derive(Debug, Clone)]
 pub struct PlanParams {
@@ -100,17 +105,18 @@ pub struct PlanParams {
     pub device: DeviceParams,
     /// Training focus (default balanced).
     pub focus: Focus,
-    /// Target knee range of motion [deg], in (0, 135] (default none).
+    /// Target knee range of motion [deg], in [1, 135] (default none).
     pub target_knee_rom_deg: Option<f64>,
-    /// Target hip range of motion [deg], in (0, 14] (default 14, the swing at the cap).
+    /// Target hip range of motion [deg], in [1, 14] (default 14, the swing at the cap).
     pub target_hip_rom_deg: Option<f64>,
-    /// Cycle period [s], in (0, 600] (default 5).
+    /// Cycle period [s], in [0.5, 600] (default 5).
     pub period_s: f64,
-    /// Seat travel: smallest and largest man-machine distance [mm] (default 400, 900).
+    /// Seat travel: smallest and largest man-machine distance [mm], each in [100, 2000], the
+    /// smallest below the largest (default 400, 900).
     pub distance_mm: (f64, f64),
-    /// Smallest hip swing amplitude [deg], in (0, n_max] (default 3).
+    /// Smallest hip swing amplitude [deg], in [0.5, n_max] (default 3).
     pub n_min: f64,
-    /// Largest hip swing amplitude [deg], at most the clinical cap 7 (default 7).
+    /// Largest hip swing amplitude [deg], in (0, 7]: the clinical cap (default 7).
     pub n_max: f64,
     /// Patient ROM limits (defaults: normal ranges, see [`RomLimits`]).
     pub rom: RomLimits,
@@ -118,6 +124,12 @@ pub struct PlanParams {
     pub smoothness: SmoothnessLimits,
     /// Smallest closure margin [mm], in [0, 100] (default 2).
     pub closure_margin_mm: f64,
+    /// Resolution of the seat's distance scale [mm], in [0.1, 50] (default 5): the plan is
+    /// given on it, safe over ± half a step.
+    pub distance_step_mm: f64,
+    /// Resolution of the hip amplitude's setting [deg], in [0.01, 1] (default 0.1): the plan
+    /// is given on it, safe over ± half a step.
+    pub n_step_deg: f64,
     /// The error model (default: the fit of the article's cohort).
     pub model: ErrorModel,
 }
@@ -138,6 +150,8 @@ impl Default for PlanParams {
             rom: RomLimits::default(),
             smoothness: SmoothnessLimits::default(),
             closure_margin_mm: DEFAULT_CLOSURE_MARGIN_MM,
+            distance_step_mm: DEFAULT_DISTANCE_STEP_MM,
+            n_step_deg: DEFAULT_N_STEP_DEG,
             model: ErrorModel::embedded(),
         }
     }
@@ -201,6 +215,8 @@ impl PlanParams {
             check_range("ankle_rom_max_deg", a, 1.0, 180.0)?;
         }
         check_range("closure_margin_mm", self.closure_margin_mm, 0.0, 100.0)?;
+        check_range("distance_step_mm", self.distance_step_mm, 0.1, 50.0)?;
+        check_range("n_step_deg", self.n_step_deg, 0.01, 1.0)?;
         self.smoothness.validate()?;
         let device = DeviceParams {
             distance_mm: self.device.distance_mm.clamp(lo, hi),

@@ -38,10 +38,28 @@ fn plan_json_has_the_documented_keys_and_respects_the_cap() {
 
 #[test]
 fn evaluate_at_the_plan_gives_the_plan_objective() {
-    let plan = run_json(&["plan", "--json"]);
+    let plan = run_json(&[
+        "plan",
+        "--height-cm",
+        "177.5",
+        "--weight-kg",
+        "75",
+        "--json",
+    ]);
     let n = plan["n"].as_f64().unwrap().to_string();
     let d = plan["distance_mm"].as_f64().unwrap().to_string();
-    let e = run_json(&["evaluate", "--n", &n, "--distance-mm", &d, "--json"]);
+    let e = run_json(&[
+        "evaluate",
+        "--height-cm",
+        "177.5",
+        "--weight-kg",
+        "75",
+        "--n",
+        &n,
+        "--distance-mm",
+        &d,
+        "--json",
+    ]);
     let (a, b) = (
         plan["objective"].as_f64().unwrap(),
         e["objective"].as_f64().unwrap(),
@@ -53,7 +71,18 @@ fn evaluate_at_the_plan_gives_the_plan_objective() {
 
 #[test]
 fn evaluate_reports_broken_limits_by_how_much() {
-    let e = run_json(&["evaluate", "--n", "8", "--distance-mm", "600", "--json"]);
+    let e = run_json(&[
+        "evaluate",
+        "--height-cm",
+        "177.5",
+        "--weight-kg",
+        "75",
+        "--n",
+        "8",
+        "--distance-mm",
+        "600",
+        "--json",
+    ]);
     assert_eq!(e["feasible"], false);
     let v = e["violations"].as_array().unwrap();
     let cap = v
@@ -65,7 +94,18 @@ fn evaluate_reports_broken_limits_by_how_much() {
 
 #[test]
 fn plan_refuses_n_max_above_the_clinical_cap() {
-    let err = run_error(&["plan", "--n-max", "8"], 2);
+    let err = run_error(
+        &[
+            "plan",
+            "--height-cm",
+            "177.5",
+            "--weight-kg",
+            "75",
+            "--n-max",
+            "8",
+        ],
+        2,
+    );
     assert!(
         err.contains("n_max = 8 is not allowed") && err.contains("clinical cap"),
         "{err}"
@@ -74,7 +114,16 @@ fn plan_refuses_n_max_above_the_clinical_cap() {
 
 #[test]
 fn an_infeasible_plan_exits_1_with_the_reason() {
-    let out = run(&["plan", "--limit", "foot_acc_dps2=20", "--json"]);
+    let out = run(&[
+        "plan",
+        "--height-cm",
+        "177.5",
+        "--weight-kg",
+        "75",
+        "--limit",
+        "foot_acc_dps2=20",
+        "--json",
+    ]);
     assert_eq!(out.status.code(), Some(1));
     let doc: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(doc["status"], "infeasible");
@@ -89,25 +138,72 @@ fn an_infeasible_plan_exits_1_with_the_reason() {
 fn bad_plan_input_gives_one_line_and_exit_code_2() {
     for (args, want) in [
         (
-            vec!["plan", "--focus", "sideways"],
+            vec![
+                "plan",
+                "--height-cm",
+                "177.5",
+                "--weight-kg",
+                "75",
+                "--focus",
+                "sideways",
+            ],
             "focus = \"sideways\" is not allowed",
         ),
-        (vec!["plan", "--n-min", "0"], "n_min = 0 is not allowed"),
         (
-            vec!["plan", "--crank-direction", "up"],
+            vec![
+                "plan",
+                "--height-cm",
+                "177.5",
+                "--weight-kg",
+                "75",
+                "--n-min",
+                "0",
+            ],
+            "n_min = 0 is not allowed",
+        ),
+        (
+            vec![
+                "plan",
+                "--height-cm",
+                "177.5",
+                "--weight-kg",
+                "75",
+                "--crank-direction",
+                "up",
+            ],
             "crank_direction = \"up\" is not allowed",
         ),
         (
-            vec!["plan", "--crank-height-mm", "-2000"],
+            vec![
+                "plan",
+                "--height-cm",
+                "177.5",
+                "--weight-kg",
+                "75",
+                "--crank-height-mm",
+                "-2000",
+            ],
             "crank_height_mm = -2000 is not allowed",
         ),
         (
-            vec!["plan", "--limit", "foot_acc_dps2"],
+            vec![
+                "plan",
+                "--height-cm",
+                "177.5",
+                "--weight-kg",
+                "75",
+                "--limit",
+                "foot_acc_dps2",
+            ],
             "limit = \"foot_acc_dps2\" is not allowed",
         ),
         (
             vec![
                 "plan",
+                "--height-cm",
+                "177.5",
+                "--weight-kg",
+                "75",
                 "--distance-min-mm",
                 "800",
                 "--distance-max-mm",
@@ -116,16 +212,53 @@ fn bad_plan_input_gives_one_line_and_exit_code_2() {
             "distance_max_mm = 700 is not allowed",
         ),
         (
-            vec!["plan", "--model", "/nonexistent/model.json"],
+            vec![
+                "plan",
+                "--height-cm",
+                "177.5",
+                "--weight-kg",
+                "75",
+                "--model",
+                "/nonexistent/model.json",
+            ],
             "/nonexistent/model.json",
         ),
-        (vec!["evaluate", "--n", "5"], "--distance-mm"),
         (
-            vec!["evaluate", "--n", "50", "--distance-mm", "600"],
+            vec![
+                "evaluate",
+                "--height-cm",
+                "177.5",
+                "--weight-kg",
+                "75",
+                "--n",
+                "5",
+            ],
+            "--distance-mm",
+        ),
+        (
+            vec![
+                "evaluate",
+                "--height-cm",
+                "177.5",
+                "--weight-kg",
+                "75",
+                "--n",
+                "50",
+                "--distance-mm",
+                "600",
+            ],
             "n = 50 is not allowed",
         ),
         (
-            vec!["plan", "--limit", "thigh_zzz_vel_dps=3"],
+            vec![
+                "plan",
+                "--height-cm",
+                "177.5",
+                "--weight-kg",
+                "75",
+                "--limit",
+                "thigh_zzz_vel_dps=3",
+            ],
             "limit = \"thigh_zzz_vel_dps=3\" is not allowed",
         ),
         (
@@ -338,8 +471,24 @@ fn a_fitted_model_file_drives_the_plan() {
     let m = model.to_str().unwrap();
     run_ok(&["fit", "--out", m]);
     // the fit of the embedded cohort with the defaults is the embedded model: same plan
-    let with_file = run_json(&["plan", "--model", m, "--json"]);
-    let embedded = run_json(&["plan", "--json"]);
+    let with_file = run_json(&[
+        "plan",
+        "--height-cm",
+        "177.5",
+        "--weight-kg",
+        "75",
+        "--model",
+        m,
+        "--json",
+    ]);
+    let embedded = run_json(&[
+        "plan",
+        "--height-cm",
+        "177.5",
+        "--weight-kg",
+        "75",
+        "--json",
+    ]);
     for k in ["n", "distance_mm", "objective"] {
         let (a, b) = (
             with_file[k].as_f64().unwrap(),
@@ -359,7 +508,16 @@ fn a_fitted_model_file_drives_the_plan() {
         "--out",
         o,
     ]);
-    let doc = run_json(&["plan", "--model", o, "--json"]);
+    let doc = run_json(&[
+        "plan",
+        "--height-cm",
+        "177.5",
+        "--weight-kg",
+        "75",
+        "--model",
+        o,
+        "--json",
+    ]);
     assert_eq!(doc["effects_source"]["knee"]["distance_mm"], "absent");
 }
 
@@ -382,7 +540,18 @@ fn a_broken_model_file_is_one_line_of_bad_input_for_plan_and_batch() {
             std::fs::write(&path, t).unwrap();
         }
         let m = path.to_str().unwrap();
-        let line = run_error(&["plan", "--model", m], 2);
+        let line = run_error(
+            &[
+                "plan",
+                "--height-cm",
+                "177.5",
+                "--weight-kg",
+                "75",
+                "--model",
+                m,
+            ],
+            2,
+        );
         assert!(line.contains(name), "{line}");
         let plans = dir.path().join("plans.csv");
         let line = run_error(
@@ -493,4 +662,117 @@ fn outputs_spelled_two_ways_are_one_file_and_stale_rejects_go_with_force() {
     std::fs::write(&input, "patient,height_cm,weight_kg\nA,180,78\n").unwrap();
     run_ok(&["batch", i, "--out", o, "--force"]);
     assert!(!rejects.exists());
+}
+
+/// The plan's n and distance as given, and its tolerance box's corners.
+fn dialled_and_corners(doc: &serde_json::Value) -> Vec<[f64; 2]> {
+    let f = |v: &serde_json::Value| v.as_f64().expect("a number");
+    let t = &doc["tolerance"];
+    let mut points = vec![[f(&doc["n"]), f(&doc["distance_mm"])]];
+    for n in [&t["n"][0], &t["n"][1]] {
+        for d in [&t["distance_mm"][0], &t["distance_mm"][1]] {
+            points.push([f(n), f(d)]);
+        }
+    }
+    points
+}
+
+#[test]
+fn a_plan_is_safe_as_dialled_over_its_whole_tolerance_box() {
+    // the example: the continuous optimum sat on the foot's acceleration limit, and
+    // the setting typed back as printed broke it
+    for patient in [
+        ["--height-cm", "200", "--weight-kg", "120", "--focus", "hip"],
+        ["--height-cm", "158", "--weight-kg", "60", "--focus", "hip"],
+        ["--height-cm", "190", "--weight-kg", "77", "--focus", "knee"],
+    ] {
+        let mut args = vec!["plan"];
+        args.extend(patient);
+        args.push("--json");
+        let doc = run_json(&args);
+        assert_eq!(doc["status"], "solved", "{patient:?}");
+        let n = doc["n"].as_f64().unwrap();
+        let d = doc["distance_mm"].as_f64().unwrap();
+        // on the device's scales: 0.1 deg and 5 mm
+        assert!(((n * 10.0).round() - n * 10.0).abs() < 1e-9, "n = {n}");
+        assert!(((d / 5.0).round() - d / 5.0).abs() < 1e-9, "d = {d}");
+        assert!(
+            n + 0.05 <= 7.0 + 1e-9,
+            "the box stays under the clinical cap"
+        );
+        let opt = &doc["continuous_optimum"];
+        assert!((opt["n"].as_f64().unwrap() - n).abs() <= 2.0);
+        for [n, d] in dialled_and_corners(&doc) {
+            let (n, d) = (n.to_string(), d.to_string());
+            let mut e = vec!["evaluate"];
+            e.extend(patient);
+            e.extend(["--n", &n, "--distance-mm", &d, "--json"]);
+            let ev = run_json(&e);
+            assert_eq!(
+                ev["feasible"], true,
+                "{patient:?} at n = {n}, d = {d}: {}",
+                ev["violations"]
+            );
+        }
+    }
+}
+
+/// Whether a text holds a non-finite number (`NaN`, `inf`) as a word.
+fn non_finite(text: &str) -> bool {
+    text.split(|c: char| !c.is_ascii_alphanumeric())
+        .any(|w| matches!(w, "NaN" | "nan" | "inf" | "Infinity"))
+}
+
+#[test]
+fn an_infeasible_patient_gets_advice_that_plans_when_applied_and_no_nan() {
+    let args = ["plan", "--height-cm", "150", "--weight-kg", "48"];
+    let out = run(&[&args[..], &["--json"]].concat());
+    assert_eq!(out.status.code(), Some(1));
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(!non_finite(&text) && !text.contains("null"), "{text}");
+    let doc: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(doc["status"], "infeasible");
+    assert!(
+        doc.get("n").is_none() && doc.get("distance_mm").is_none(),
+        "no setting is shown"
+    );
+    let advice = doc["advice"].as_array().unwrap();
+    assert!(!advice.is_empty(), "{text}");
+    for a in advice {
+        let mut applied: Vec<String> = args.iter().map(|s| s.to_string()).collect();
+        for (k, v) in a["flags"].as_object().unwrap() {
+            applied.push(format!("--{}", k.replace('_', "-")));
+            applied.push(v.as_f64().unwrap().to_string());
+        }
+        applied.push("--json".to_string());
+        let refs: Vec<&str> = applied.iter().map(String::as_str).collect();
+        let again = run_json(&refs);
+        assert_eq!(again["status"], "solved", "{}: {refs:?}", a["sentence"]);
+    }
+    let plain = run(&args);
+    let report = String::from_utf8(plain.stdout).unwrap();
+    assert!(
+        report.contains("nothing to set") && report.contains("advice"),
+        "{report}"
+    );
+    assert!(!non_finite(&report), "{report}");
+}
+
+#[test]
+fn plan_and_evaluate_require_the_patients_height_and_weight() {
+    let err = run_error(&["plan", "--height-cm", "160"], 2);
+    assert!(err.contains("--weight-kg is required"), "{err}");
+    let err = run_error(
+        &[
+            "evaluate",
+            "--weight-kg",
+            "60",
+            "--n",
+            "5",
+            "--distance-mm",
+            "600",
+        ],
+        2,
+    );
+    assert!(err.contains("--height-cm is required"), "{err}");
 }

@@ -253,7 +253,15 @@ fn an_existing_svg_is_never_replaced_without_force() {
     let p = path.to_str().unwrap();
     for args in [
         vec!["simulate", "--svg", p],
-        vec!["plan", "--svg", p],
+        vec![
+            "plan",
+            "--height-cm",
+            "177.5",
+            "--weight-kg",
+            "75",
+            "--svg",
+            p,
+        ],
         vec!["fit", "--svg", p],
     ] {
         let line = run_error(&args, 2);

@@ -82,7 +82,15 @@ const CASES: &[Case] = &[
     },
     Case {
         name: "plan_infeasible",
-        args: &["plan", "--limit", "foot_acc_dps2=20"],
+        args: &[
+            "plan",
+            "--height-cm",
+            "177.5",
+            "--weight-kg",
+            "75",
+            "--limit",
+            "foot_acc_dps2=20",
+        ],
         outputs: &[],
     },
     Case {
@@ -92,12 +100,28 @@ const CASES: &[Case] = &[
     },
     Case {
         name: "plan_svg",
-        args: &["plan", "--svg", "plane.svg"],
+        args: &[
+            "plan",
+            "--height-cm",
+            "177.5",
+            "--weight-kg",
+            "75",
+            "--svg",
+            "plane.svg",
+        ],
         outputs: &["plane.svg"],
     },
     Case {
         name: "plan_bad_input",
-        args: &["plan", "--n-max", "8"],
+        args: &[
+            "plan",
+            "--height-cm",
+            "177.5",
+            "--weight-kg",
+            "75",
+            "--n-max",
+            "8",
+        ],
         outputs: &[],
     },
     Case {
@@ -117,7 +141,18 @@ const CASES: &[Case] = &[
     },
     Case {
         name: "evaluate_broken_json",
-        args: &["evaluate", "--n", "8", "--distance-mm", "600", "--json"],
+        args: &[
+            "evaluate",
+            "--height-cm",
+            "177.5",
+            "--weight-kg",
+            "75",
+            "--n",
+            "8",
+            "--distance-mm",
+            "600",
+            "--json",
+        ],
         outputs: &[],
     },
     Case {

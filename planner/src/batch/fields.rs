@@ -39,6 +39,10 @@ pub struct PlanFields {
     pub ankle_rom_max_deg: Option<f64>,
     /// Limit overrides, `NAME=VALUE`.
     pub limits: Vec<String>,
+    /// Resolution of the seat's distance scale [mm].
+    pub distance_step_mm: Option<f64>,
+    /// Resolution of the hip amplitude's setting [deg].
+    pub n_step_deg: Option<f64>,
 }
 
 impl PlanFields {
@@ -66,6 +70,8 @@ impl PlanFields {
         p.rom.knee_min_deg = self.knee_min_deg.unwrap_or(p.rom.knee_min_deg);
         p.rom.knee_max_deg = self.knee_max_deg.unwrap_or(p.rom.knee_max_deg);
         p.rom.ankle_excursion_deg = self.ankle_rom_max_deg.or(p.rom.ankle_excursion_deg);
+        p.distance_step_mm = self.distance_step_mm.unwrap_or(p.distance_step_mm);
+        p.n_step_deg = self.n_step_deg.unwrap_or(p.n_step_deg);
         for spec in &self.limits {
             let o: LimitOverride = spec.parse()?;
             o.limit.set(&mut p, o.value);

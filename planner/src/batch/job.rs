@@ -9,6 +9,7 @@ use rehabplan_fits::stream::{SplitError, Splitter};
 use rehabplan_fits::ErrorModel;
 
 use super::schema::{empty_file, parse_header, read_batch, PatientsHeader, Rejected, Row};
+use crate::advice::{advise, Advice};
 use crate::error::PlanError;
 use crate::explain::plan_warnings;
 use crate::outcome::{Plan, PlanStatus};
@@ -25,12 +26,23 @@ pub trait BatchObserver {
     fn header(&mut self, _header: &PatientsHeader) -> Result<(), Self::Error> {
         Ok(())
     }
-    /// A planned row with the cautions of its plan, in file order.
-    fn plan(&mut self, row: &Row, plan: &Plan, cautions: &[String]) -> Result<(), Self::Error>;
+    /// A planned row, in file order.
+    fn plan(&mut self, row: &Row, planned: &Planned) -> Result<(), Self::Error>;
     /// A row that cannot be used, in file order within each batch.
     fn reject(&mut self, reject: &Rejected) -> Result<(), Self::Error>;
     /// Bytes of the input read so far, after each batch.
     fn progress(&mut self, _bytes: u64) {}
+}
+
+/// One row's plan with its cautions and, when nothing works, the advice found.
+#[derive(Debug, Clone)]
+pub struct Planned {
+    /// The plan.
+    pub plan: Plan,
+    /// Its cautions.
+    pub cautions: Vec<String>,
+    /// Changes that make a plan possible (infeasible plans only).
+    pub advice: Vec<Advice>,
 }
 
 /// How many rows ended how.
@@ -70,17 +82,17 @@ pub fn plan_patients<R: Read, O: BatchObserver>(
     while let Some(batch) = split.next_batch().map_err(|e| split_error(source, e))? {
         let (rows, mut rejected) = read_batch(&batch, &header);
         split.recycle(batch);
-        let results: Vec<Result<(Plan, Vec<String>), String>> =
+        let results: Vec<Result<Planned, String>> =
             rows.par_iter().map(|row| plan_row(row, model)).collect();
         for (row, result) in rows.into_iter().zip(results) {
             match result {
-                Ok((p, cautions)) => {
-                    match p.status {
+                Ok(planned) => {
+                    match planned.plan.status {
                         PlanStatus::Solved => counts.solved += 1,
                         PlanStatus::Infeasible { .. } => counts.infeasible += 1,
                         PlanStatus::NotConverged => counts.not_converged += 1,
                     }
-                    observer.plan(&row, &p, &cautions)?;
+                    observer.plan(&row, &planned)?;
                 }
                 Err(reason) => rejected.push(Rejected {
                     line: row.line,
@@ -100,11 +112,18 @@ pub fn plan_patients<R: Read, O: BatchObserver>(
     Ok(counts)
 }
 
-/// One row's plan and cautions, or why it cannot be planned (naming its line).
-fn plan_row(row: &Row, model: &ErrorModel) -> Result<(Plan, Vec<String>), String> {
+/// One row's plan, or why it cannot be planned (naming its line).
+fn plan_row(row: &Row, model: &ErrorModel) -> Result<Planned, String> {
     let at = |e: &dyn std::fmt::Display| format!("line {}: {e}", row.line);
     let req = row.fields.request(model.clone()).map_err(|e| at(&e))?;
-    let p = plan(&req).map_err(|e| at(&e))?;
-    let cautions = plan_warnings(&req, &p);
-    Ok((p, cautions))
+    let plan = plan(&req).map_err(|e| at(&e))?;
+    let advice = match plan.status {
+        PlanStatus::Infeasible { .. } => advise(&req).map_err(|e| at(&e))?,
+        _ => Vec::new(),
+    };
+    Ok(Planned {
+        cautions: plan_warnings(&req, &plan),
+        plan,
+        advice,
+    })
 }

@@ -6,7 +6,7 @@ mod job;
 mod schema;
 
 pub use fields::PlanFields;
-pub use job::{plan_patients, split_error, BatchCounts, BatchObserver, BATCH_BYTES};
+pub use job::{plan_patients, split_error, BatchCounts, BatchObserver, Planned, BATCH_BYTES};
 pub use schema::{
     empty_file, parse_header, plans_record, read_batch, PatientsHeader, Rejected, Row,
     NUMERIC_COLUMNS, PLANS_COLUMNS, REQUIRED_COLUMNS, WORD_COLUMNS,

@@ -4,11 +4,12 @@
 use rehabplan_fits::stream::{count_byte, Batch};
 
 use super::fields::PlanFields;
+use super::job::Planned;
 use crate::error::{PlanError, Result};
-use crate::outcome::{Plan, PlanStatus};
+use crate::outcome::PlanStatus;
 
 /// The numeric columns of the patients file.
-pub const NUMERIC_COLUMNS: [&str; 18] = [
+pub const NUMERIC_COLUMNS: [&str; 20] = [
     "height_cm",
     "weight_kg",
     "thigh_mm",
@@ -27,6 +28,8 @@ pub const NUMERIC_COLUMNS: [&str; 18] = [
     "crank_mm",
     "crank_height_mm",
     "crank_phase_deg",
+    "distance_step_mm",
+    "n_step_deg",
 ];
 
 /// The word columns of the patients file.
@@ -36,7 +39,7 @@ pub const WORD_COLUMNS: [&str; 3] = ["patient", "focus", "crank_direction"];
 pub const REQUIRED_COLUMNS: [&str; 2] = ["height_cm", "weight_kg"];
 
 /// Columns of the plans file.
-pub const PLANS_COLUMNS: [&str; 20] = [
+pub const PLANS_COLUMNS: [&str; 21] = [
     "patient",
     "status",
     "n",
@@ -57,6 +60,7 @@ pub const PLANS_COLUMNS: [&str; 20] = [
     "binding",
     "reason",
     "warnings",
+    "advice",
 ];
 
 /// A checked header of a patients file.
@@ -183,6 +187,8 @@ fn parse_row(
                 "crank_mm" => f.device.crank_mm = v,
                 "crank_height_mm" => f.device.crank_height_mm = v,
                 "crank_phase_deg" => f.device.crank_phase_deg = v,
+                "distance_step_mm" => f.distance_step_mm = Some(v),
+                "n_step_deg" => f.n_step_deg = Some(v),
                 _ => f.ankle_rom_max_deg = Some(v),
             }
         } else if name == "focus" {
@@ -294,25 +300,24 @@ fn read_piece(
     }
 }
 
-/// One plans-file record (in [`PLANS_COLUMNS`]' order) for plan `p` of patient `id`.
-pub fn plans_record(id: &str, p: &Plan, cautions: &[String]) -> Vec<String> {
+/// One plans-file record (in [`PLANS_COLUMNS`]' order) for patient `id`. A plan with no
+/// setting has empty numeric cells: nothing that looks like a setting.
+pub fn plans_record(id: &str, planned: &Planned) -> Vec<String> {
+    let p = &planned.plan;
     let e = &p.evaluation;
-    let [h, k] = e.predicted;
     let num = |v: f64| format!("{v:.6}");
     let mut r = vec![id.to_string(), p.status.as_str().to_string()];
-    r.extend([e.x[0], e.x[1], e.objective()].map(num));
-    r.extend(
-        [
-            h.mean_pct,
-            h.interval95_pct.0,
-            h.interval95_pct.1,
-            k.mean_pct,
-            k.interval95_pct.0,
-            k.interval95_pct.1,
-        ]
-        .map(num),
-    );
-    match &e.ranges {
+    let has_setting = !matches!(p.status, PlanStatus::Infeasible { .. });
+    if has_setting {
+        let [h, k] = e
+            .predicted
+            .map(|p| [p.mean_pct, p.interval95_pct.0, p.interval95_pct.1].map(|v| v.max(0.0)));
+        r.extend([e.x[0], e.x[1], e.objective()].map(num));
+        r.extend(h.into_iter().chain(k).map(num));
+    } else {
+        r.extend(std::iter::repeat_n(String::new(), 9));
+    }
+    match e.ranges.as_ref().filter(|_| has_setting) {
         Some(rg) => {
             for j in 0..3 {
                 r.push(num(rg.min[j].to_degrees()));
@@ -332,7 +337,16 @@ pub fn plans_record(id: &str, p: &Plan, cautions: &[String]) -> Vec<String> {
             .collect::<Vec<_>>()
             .join("; "),
     });
-    r.push(cautions.join("; "));
+    r.push(planned.cautions.join("; "));
+    let advice: Vec<String> = planned
+        .advice
+        .iter()
+        .map(|a| {
+            let flags: Vec<String> = a.flags.iter().map(|(k, v)| format!("{k}={v}")).collect();
+            format!("{}: {}", flags.join(" "), a.sentence)
+        })
+        .collect();
+    r.push(advice.join("; "));
     r
 }
 

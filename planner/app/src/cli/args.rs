@@ -167,6 +167,14 @@ pub struct PlanArgs {
     /// (defaults: the article's Fig. 9 peaks at n = 7, a 10° singularity margin, 2 mm).
     #[arg(long = "limit", value_name = "NAME=VALUE")]
     pub limits: Vec<String>,
+    /// Resolution of the seat's distance scale [mm] (default 5): the plan is given on it and
+    /// is safe over half a step either way.
+    #[arg(long, value_name = "MM", allow_negative_numbers = true)]
+    pub distance_step_mm: Option<f64>,
+    /// Resolution of the hip amplitude's setting [deg] (default 0.1): the plan is given on it
+    /// and is safe over half a step either way.
+    #[arg(long, value_name = "DEG", allow_negative_numbers = true)]
+    pub n_step_deg: Option<f64>,
     /// Error model file written by `rehabplan fit --out` (default: the embedded fit of the
     /// article's cohort).
     #[arg(long, value_name = "FILE")]
@@ -174,6 +182,31 @@ pub struct PlanArgs {
 }
 
 impl PlanArgs {
+    /// Refuses a plan or what-if without the patient's height and weight: the predicted
+    /// errors depend on both, and a default patient would silently stand in.
+    pub fn require_patient(&self) -> anyhow::Result<()> {
+        for (flag, given, what) in [
+            (
+                "--height-cm",
+                self.subject.height_cm,
+                "stature in cm, 100-230",
+            ),
+            (
+                "--weight-kg",
+                self.subject.weight_kg,
+                "body weight in kg, 20-250",
+            ),
+        ] {
+            if given.is_none() {
+                return Err(super::BadInput(format!(
+                    "{flag} is required: the patient's {what} (the predicted errors depend on it)"
+                ))
+                .into());
+            }
+        }
+        Ok(())
+    }
+
     /// The fields these flags set.
     pub fn fields(&self) -> rehabplan_model::Result<PlanFields> {
         Ok(PlanFields {
@@ -191,6 +224,8 @@ impl PlanArgs {
             knee_max_deg: self.knee_max_deg,
             ankle_rom_max_deg: self.ankle_rom_max_deg,
             limits: self.limits.clone(),
+            distance_step_mm: self.distance_step_mm,
+            n_step_deg: self.n_step_deg,
         })
     }
 

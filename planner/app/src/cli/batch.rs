@@ -14,10 +14,9 @@ use std::process::ExitCode;
 use clap::Args;
 use rehabplan_fits::ErrorModel;
 use rehabplan_planner::batch::{
-    plan_patients, plans_record, BatchCounts, BatchObserver, PatientsHeader, Rejected, Row,
-    PLANS_COLUMNS,
+    plan_patients, plans_record, BatchCounts, BatchObserver, PatientsHeader, Planned, Rejected,
+    Row, PLANS_COLUMNS,
 };
-use rehabplan_planner::Plan;
 use serde::Serialize;
 
 use super::output::{check_new_output, remove_stale, same_file, PendingCsv};
@@ -80,8 +79,8 @@ impl BatchObserver for Outputs<'_> {
         Ok(())
     }
 
-    fn plan(&mut self, row: &Row, plan: &Plan, cautions: &[String]) -> anyhow::Result<()> {
-        self.plans.write(plans_record(&row.id, plan, cautions))
+    fn plan(&mut self, row: &Row, planned: &Planned) -> anyhow::Result<()> {
+        self.plans.write(plans_record(&row.id, planned))
     }
 
     fn reject(&mut self, r: &Rejected) -> anyhow::Result<()> {

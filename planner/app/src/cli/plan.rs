@@ -9,7 +9,7 @@ use rehabplan_planner::explain::warnings;
 use rehabplan_planner::plane::PlaneGrid;
 use rehabplan_planner::problem::{Evaluation, Problem};
 use rehabplan_planner::report::{peak_entries, EvaluateReport, PlanReport};
-use rehabplan_planner::{evaluate, plan, Plan, PlanRequest, PlanStatus, Sense};
+use rehabplan_planner::{advise, evaluate, plan, Advice, Plan, PlanRequest, PlanStatus, Sense};
 
 use super::args::PlanArgs;
 use super::output::{check_new_output, write_atomic};
@@ -57,8 +57,13 @@ pub fn run_plan(a: &PlanCmdArgs, out: &mut String) -> anyhow::Result<ExitCode> {
     if let Some(path) = &a.svg {
         check_new_output("svg", path, a.force)?;
     }
+    a.plan.require_patient()?;
     let req = a.plan.fields()?.request(a.plan.error_model()?)?;
     let p = plan(&req)?;
+    let advice = match p.status {
+        PlanStatus::Infeasible { .. } => advise(&req)?,
+        _ => Vec::new(),
+    };
     if let Some(path) = &a.svg {
         let grid = PlaneGrid::sample(&req, &p.bounds, PLANE_POINTS);
         let s = &req.subject;
@@ -71,9 +76,13 @@ pub fn run_plan(a: &PlanCmdArgs, out: &mut String) -> anyhow::Result<ExitCode> {
         write_atomic(path, draw_plane(&grid, &p, &title)?.as_bytes(), a.force)?;
     }
     if a.json {
-        say!(out, "{}", json_document(&PlanReport::of(&req, &p))?);
+        say!(
+            out,
+            "{}",
+            json_document(&PlanReport::of(&req, &p, &advice))?
+        );
     } else {
-        print_plan(out, &req, &p);
+        print_plan(out, &req, &p, &advice);
     }
     Ok(match p.status {
         PlanStatus::Solved => ExitCode::SUCCESS,
@@ -81,7 +90,8 @@ pub fn run_plan(a: &PlanCmdArgs, out: &mut String) -> anyhow::Result<ExitCode> {
     })
 }
 
-fn print_setting(out: &mut String, req: &PlanRequest, e: &Evaluation) {
+/// The patient and the device's fixed geometry.
+fn print_patient(out: &mut String, req: &PlanRequest) {
     let s = &req.subject;
     say!(
         out,
@@ -94,13 +104,6 @@ fn print_setting(out: &mut String, req: &PlanRequest, e: &Evaluation) {
         s.scaling.as_str(),
         req.params.focus.as_str()
     );
-    say!(
-        out,
-        "setting  n = {:.2} deg, distance = {:.1} mm (objective {:.3})",
-        e.x[0],
-        e.x[1],
-        e.objective()
-    );
     let d = &req.device;
     say!(
         out,
@@ -112,13 +115,89 @@ fn print_setting(out: &mut String, req: &PlanRequest, e: &Evaluation) {
         d.travel_m.0 * 1000.0,
         d.travel_m.1 * 1000.0
     );
-    let [h, k] = e.predicted;
+}
+
+/// Decimals that show a value on a scale of resolution `step`.
+fn decimals(step: f64) -> usize {
+    (0..4)
+        .find(|&k| (step * 10f64.powi(k as i32)).fract().abs() < 1e-9)
+        .unwrap_or(4)
+}
+
+/// What to set on the machine, in a therapist's words: the opening of a plan with a setting.
+fn print_dial(out: &mut String, req: &PlanRequest, p: &Plan) {
+    let [n, d] = p.evaluation.x;
+    let (nd, dd) = (
+        decimals(req.params.n_step_deg),
+        decimals(req.params.distance_step_mm),
+    );
+    let period = req.params.period_s;
+    say!(out, "set on the machine");
+    say!(
+        out,
+        "  seat distance   {d:.dd$} mm (crank axis ahead of the hip joint, horizontally)"
+    );
+    say!(
+        out,
+        "  hip swing n     {n:.nd$} deg (the thigh swings {n:.nd$} deg either way: a {:.nd$} deg hip range)",
+        2.0 * n
+    );
+    say!(
+        out,
+        "  cadence         one pedal revolution every {period} s ({:.1} per minute)",
+        60.0 / period
+    );
+    if let Some(t) = &p.tolerance {
+        say!(
+            out,
+            "  safe as dialled: every limit holds for n {:.nd2$}-{:.nd2$} deg and distance {:.dd2$}-{:.dd2$} mm (half a step either way)",
+            t.n.lo,
+            t.n.hi,
+            t.distance_mm.lo,
+            t.distance_mm.hi,
+            nd2 = nd + 1,
+            dd2 = dd + 1
+        );
+    }
+    say!(
+        out,
+        "angles   hip: thigh to the downward vertical (90 = thigh horizontal); knee: between thigh and shank (180 = straight); ankle: the model's angle between the shank and the ankle-to-pedal link, not the anatomical foot angle"
+    );
+}
+
+/// The setting's numbers: predicted errors, targets, ranges, every limit, cautions.
+fn print_setting(out: &mut String, req: &PlanRequest, e: &Evaluation, optimum: Option<[f64; 2]>) {
+    let optimum = optimum.map_or(String::new(), |[n, d]| {
+        format!(", continuous optimum n = {n:.2} deg, distance {d:.1} mm")
+    });
+    say!(
+        out,
+        "setting  n = {:.2} deg, distance = {:.1} mm (objective {:.3}{optimum})",
+        e.x[0],
+        e.x[1],
+        e.objective()
+    );
+    let [h, k] = e
+        .predicted
+        .map(|p| [p.mean_pct, p.interval95_pct.0, p.interval95_pct.1].map(|v| v.max(0.0)));
     say!(
         out,
         "predicted error  hip {:.2} % (95 % PI {:.2} to {:.2}), knee {:.2} % (95 % PI {:.2} to {:.2})",
-        h.mean_pct, h.interval95_pct.0, h.interval95_pct.1, k.mean_pct, k.interval95_pct.0, k.interval95_pct.1
+        h[0], h[1], h[2], k[0], k[1], k[2]
     );
     if let Some(r) = &e.ranges {
+        let rom = |j: usize| (r.max[j] - r.min[j]).to_degrees();
+        let knee_target = req
+            .params
+            .target_knee_rom_deg
+            .map_or("no target".to_string(), |t| format!("asked {t:.1}"));
+        say!(
+            out,
+            "targets  hip range {:.1} deg (asked {:.1}), knee range {:.1} deg ({knee_target})",
+            rom(0),
+            req.target_hip_rom_deg,
+            rom(1)
+        );
         say!(
             out,
             "ranges [deg]     hip {:.2}-{:.2}, knee {:.2}-{:.2}, ankle {:.2}-{:.2}",
@@ -133,14 +212,22 @@ fn print_setting(out: &mut String, req: &PlanRequest, e: &Evaluation) {
     say!(out, "limits");
     for c in &e.constraints {
         let (what, unit) = (c.limit.words(), c.limit.unit());
-        let mark = if c.value.is_finite() && c.g() <= 1e-6 * c.scale() {
-            "ok "
-        } else {
-            "BROKEN"
-        };
         let bound = match c.limit.sense() {
             Sense::AtMost => "<=",
             Sense::AtLeast => ">=",
+        };
+        if !c.value.is_finite() {
+            say!(
+                out,
+                "  BROKEN {what}: not evaluated, the loop does not close ({bound} {:.2} {unit})",
+                c.bound
+            );
+            continue;
+        }
+        let mark = if c.g() <= 1e-6 * c.scale() {
+            "ok "
+        } else {
+            "BROKEN"
         };
         say!(
             out,
@@ -152,6 +239,11 @@ fn print_setting(out: &mut String, req: &PlanRequest, e: &Evaluation) {
     for w in warnings(req, e) {
         say!(out, "note     {w}");
     }
+    print_effect_sources(out, req);
+}
+
+/// Where the error model's n and d effects came from.
+fn print_effect_sources(out: &mut String, req: &PlanRequest) {
     let problem = Problem::new(req);
     for j in [Joint::Hip, Joint::Knee] {
         let s = problem.effect_sources(j);
@@ -165,22 +257,39 @@ fn print_setting(out: &mut String, req: &PlanRequest, e: &Evaluation) {
     }
 }
 
-fn print_plan(out: &mut String, req: &PlanRequest, p: &Plan) {
+fn print_plan(out: &mut String, req: &PlanRequest, p: &Plan, advice: &[Advice]) {
     say!(out, "plan     {}", p.status.as_str());
-    print_setting(out, req, &p.evaluation);
-    match &p.status {
-        PlanStatus::Infeasible { sentence, .. } => say!(out, "why      {sentence}"),
-        _ if p.binding.is_empty() => say!(out, "why      no limit binds: the plan balances the predicted errors against the target range of motion"),
-        _ => {
-            for b in &p.binding {
-                say!(out, "why      {}", b.explanation);
-            }
+    if let PlanStatus::Infeasible { sentence, .. } = &p.status {
+        say!(
+            out,
+            "nothing to set: no setting of this device keeps every limit for this patient"
+        );
+        print_patient(out, req);
+        say!(out, "why      {sentence}");
+        if advice.is_empty() {
+            say!(out, "advice   none found: no single change of crank height, crank length, period or smallest n plans this patient");
         }
-    }
-    if let Some(peaks) = &p.evaluation.peaks {
-        say!(out, "peaks");
-        for (name, v) in peak_entries(peaks) {
-            say!(out, "  {name:<24} {v:>10.3}");
+        for a in advice {
+            let flags: Vec<String> = a.flags.iter().map(|(k, v)| format!("{k} = {v}")).collect();
+            say!(out, "advice   {} [{}]", a.sentence, flags.join(", "));
+        }
+        print_effect_sources(out, req);
+    } else {
+        print_dial(out, req, p);
+        print_patient(out, req);
+        let optimum = p.continuous_optimum.map(|s| [s.n, s.distance_mm]);
+        print_setting(out, req, &p.evaluation, optimum);
+        if p.binding.is_empty() {
+            say!(out, "why      no limit binds: the plan balances the predicted errors against the target range of motion");
+        }
+        for b in &p.binding {
+            say!(out, "why      {}", b.explanation);
+        }
+        if let Some(peaks) = &p.evaluation.peaks {
+            say!(out, "peaks");
+            for (name, v) in peak_entries(peaks) {
+                say!(out, "  {name:<24} {v:>10.3}");
+            }
         }
     }
     for w in &p.warnings {
@@ -191,6 +300,7 @@ fn print_plan(out: &mut String, req: &PlanRequest, p: &Plan) {
 
 /// Runs `evaluate`: the metrics at one setting and the limits it breaks (exit 0).
 pub fn run_evaluate(a: &EvaluateArgs, out: &mut String) -> anyhow::Result<ExitCode> {
+    a.plan.require_patient()?;
     let req = a.plan.fields()?.request(a.plan.error_model()?)?;
     // the model's own ranges (a what-if may break the plan's limits, not the model's)
     for (field, v, max) in [
@@ -218,10 +328,15 @@ pub fn run_evaluate(a: &EvaluateArgs, out: &mut String) -> anyhow::Result<ExitCo
                 "NOT feasible"
             }
         );
-        print_setting(out, &req, &e);
+        print_patient(out, &req);
+        print_setting(out, &req, &e, None);
         for v in &violations {
             let (what, unit, amount) = (v.limit.words(), v.limit.unit(), v.amount);
-            say!(out, "breaks   {what} by {amount:.3} {unit}");
+            if amount.is_finite() {
+                say!(out, "breaks   {what} by {amount:.3} {unit}");
+            } else {
+                say!(out, "breaks   {what}: the loop does not close");
+            }
         }
     }
     Ok(ExitCode::SUCCESS)

@@ -1,0 +1,97 @@
+//! The dialled setting (DESIGN §6.1): the plan as the therapist sets it. A seat scale and an
+//! amplitude setting have a resolution; a setting on them is safe only if every limit holds
+//! over its whole tolerance box (± half a step each way), not just at its centre. The
+//! continuous optimum usually sits on a limit, so its rounded value often breaks it.
+
+use rehabplan_model::smoothness::CycleAnalysis;
+
+use crate::bounds::{Bounds, Interval};
+use crate::check::is_feasible;
+use crate::problem::{Evaluation, Problem};
+
+/// Points per side of the tolerance box checked (3: corners, edge midpoints and centre).
+const BOX_POINTS: usize = 3;
+/// Lattice rings searched around the continuous optimum, in steps, widening in turn.
+const RINGS: [i64; 3] = [3, 8, 20];
+
+/// A setting on the device's scales with the box it is safe over.
+#[derive(Debug, Clone)]
+pub struct Dialled {
+    /// The evaluation at the dialled setting.
+    pub evaluation: Evaluation,
+    /// The tolerance box: the dialled setting ± half a step; every limit holds at its
+    /// corners, edge midpoints and centre.
+    pub tolerance: Bounds,
+}
+
+/// The best dialable setting near `optimum`: on the lattice of `steps` (n [deg], d [mm]),
+/// with its tolerance box inside `bounds` and feasible at every checked point, lowest
+/// objective first. `None` if no lattice point within [`RINGS`]' widest ring qualifies.
+pub fn dial(
+    problem: &Problem,
+    bounds: &Bounds,
+    steps: [f64; 2],
+    optimum: [f64; 2],
+    scratch: &mut CycleAnalysis,
+) -> Option<Dialled> {
+    let centre = [0, 1].map(|k| (optimum[k] / steps[k]).round() as i64);
+    // lattice indices whose box stays inside the bounds
+    let (lo, hi) = (bounds.lo(), bounds.hi());
+    let index_range = |k: usize| {
+        let first = ((lo[k] + steps[k] / 2.0) / steps[k] - 1e-9).ceil() as i64;
+        let last = ((hi[k] - steps[k] / 2.0) / steps[k] + 1e-9).floor() as i64;
+        (first, last)
+    };
+    let ranges = [index_range(0), index_range(1)];
+    let mut seen = std::collections::HashSet::new();
+    for ring in RINGS {
+        let mut candidates: Vec<Evaluation> = Vec::new();
+        for i in (centre[0] - ring).max(ranges[0].0)..=(centre[0] + ring).min(ranges[0].1) {
+            for j in (centre[1] - ring).max(ranges[1].0)..=(centre[1] + ring).min(ranges[1].1) {
+                if seen.insert((i, j)) {
+                    let x = [i as f64 * steps[0], j as f64 * steps[1]];
+                    let e = problem.evaluate(x, scratch);
+                    if is_feasible(&e, bounds) {
+                        candidates.push(e);
+                    }
+                }
+            }
+        }
+        candidates.sort_by(|a, b| a.objective().total_cmp(&b.objective()));
+        for e in candidates {
+            let tolerance = tolerance_box(e.x, steps);
+            if box_holds(problem, &tolerance, scratch) {
+                return Some(Dialled {
+                    evaluation: e,
+                    tolerance,
+                });
+            }
+        }
+    }
+    None
+}
+
+/// The box ± half a step around `x`.
+pub fn tolerance_box(x: [f64; 2], steps: [f64; 2]) -> Bounds {
+    let side = |k: usize| Interval {
+        lo: x[k] - steps[k] / 2.0,
+        hi: x[k] + steps[k] / 2.0,
+    };
+    Bounds {
+        n: side(0),
+        distance_mm: side(1),
+    }
+}
+
+/// The points of `tolerance` that are checked: a [`BOX_POINTS`]² grid over it.
+pub fn box_points(tolerance: &Bounds) -> impl Iterator<Item = [f64; 2]> + '_ {
+    let at = |i: &Interval, k: usize| i.lo + (i.hi - i.lo) * k as f64 / (BOX_POINTS - 1) as f64;
+    (0..BOX_POINTS).flat_map(move |a| {
+        (0..BOX_POINTS).map(move |b| [at(&tolerance.n, a), at(&tolerance.distance_mm, b)])
+    })
+}
+
+/// Whether every limit holds at every checked point of `tolerance` (the box is its own bound).
+fn box_holds(problem: &Problem, tolerance: &Bounds, scratch: &mut CycleAnalysis) -> bool {
+    box_points(tolerance).all(|x| is_feasible(&problem.evaluate(x, scratch), tolerance))
+}
