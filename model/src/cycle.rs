@@ -227,6 +227,83 @@ pub fn sampled_ranges(samples: &[Sample]) -> Ranges {
     r
 }
 
+/// The continuous extremes from a cycle's samples: every local extreme of each joint angle
+/// among the samples (the rate changes sign next to it) is refined to the root of the
+/// analytic rate by safeguarded Newton steps (the analytic acceleration is the rate's
+/// derivative) within its two neighbouring intervals. Cheaper than [`continuous_ranges`]
+/// (no fine grid), and never narrower than [`sampled_ranges`].
+pub fn refined_ranges(link: &Linkage, cycle: &Cycle, samples: &[Sample]) -> Ranges {
+    let mut r = sampled_ranges(samples);
+    let n = samples.len();
+    if n < 3 {
+        return r;
+    }
+    for j in 0..3 {
+        for k in 0..n {
+            // the cycle is periodic: the last point is the first
+            let (prev, here, next) = (
+                &samples[(k + n - 2) % (n - 1)],
+                &samples[k],
+                &samples[(k + 1) % (n - 1)],
+            );
+            let a = here.joints.angle[j];
+            let is_max = a >= prev.joints.angle[j] && a >= next.joints.angle[j];
+            let is_min = a <= prev.joints.angle[j] && a <= next.joints.angle[j];
+            if !(is_max || is_min) {
+                continue;
+            }
+            let (lo, hi) = (
+                here.t_s - cycle.period_s / (n - 1) as f64,
+                here.t_s + cycle.period_s / (n - 1) as f64,
+            );
+            if let Some(angle) = extreme_near(link, cycle, j, here.t_s, (lo, hi)) {
+                r.min[j] = r.min[j].min(angle);
+                r.max[j] = r.max[j].max(angle);
+            }
+        }
+    }
+    r
+}
+
+/// Joint `j`'s angle where its rate vanishes near `t0` within `(lo, hi)`, by Newton steps on
+/// the rate (bisection when a step leaves the bracket); `None` if the loop does not close.
+fn extreme_near(
+    link: &Linkage,
+    cycle: &Cycle,
+    j: usize,
+    t0: f64,
+    (mut lo, mut hi): (f64, f64),
+) -> Option<f64> {
+    let at = |t: f64| sample_at(link, cycle, t).ok();
+    let (slo, shi) = (at(lo)?, at(hi)?);
+    if slo.joints.rate[j].signum() == shi.joints.rate[j].signum() {
+        return None;
+    }
+    let rising = slo.joints.rate[j] < 0.0;
+    let mut t = t0;
+    let mut best = at(t)?;
+    for _ in 0..40 {
+        let rate = best.joints.rate[j];
+        if rate.abs() < 1e-13 || hi - lo < 1e-12 * cycle.period_s {
+            break;
+        }
+        // keep the bracket: the rate goes from one sign at lo to the other at hi
+        if (rate < 0.0) == rising {
+            lo = t;
+        } else {
+            hi = t;
+        }
+        let newton = t - rate / best.joints.acc[j];
+        t = if newton > lo && newton < hi {
+            newton
+        } else {
+            0.5 * (lo + hi)
+        };
+        best = at(t)?;
+    }
+    Some(best.joints.angle[j])
+}
+
 /// Points of the grid that brackets the true extremes before they are refined.
 const EXTREMA_GRID: usize = 720;
 
@@ -330,6 +407,31 @@ mod tests {
         assert!((c.min[HIP].to_degrees() - 80.0).abs() < 1e-9);
         assert!((c.max[HIP].to_degrees() - 100.0).abs() < 1e-9);
         assert!(c.min[KNEE] <= r.min[KNEE] && c.max[KNEE] >= r.max[KNEE]);
+    }
+
+    #[test]
+    fn refined_ranges_equal_the_continuous_ones() {
+        let link = Linkage::new(&Subject::reference(), &Device::reference());
+        for (n, samples) in [(10.0, 50), (7.0, 200), (3.0, 200), (5.5, 37)] {
+            let cycle = CycleParams {
+                n_deg: n,
+                samples,
+                ..CycleParams::default()
+            }
+            .build()
+            .unwrap();
+            let s = simulate(&link, &cycle).unwrap();
+            let refined = refined_ranges(&link, &cycle, &s);
+            let exact = continuous_ranges(&link, &cycle).unwrap();
+            for j in 0..3 {
+                for (a, b) in [
+                    (refined.min[j], exact.min[j]),
+                    (refined.max[j], exact.max[j]),
+                ] {
+                    assert!((a - b).abs() < 1e-10, "n = {n}, joint {j}: {a} vs {b}");
+                }
+            }
+        }
     }
 
     #[test]

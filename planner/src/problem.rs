@@ -5,14 +5,17 @@
 //! - r₂ = √w_rom · (2n − target hip ROM), r₃ = √w_rom · (knee ROM(x) − target) when a knee
 //!   target is given [deg], w_rom = 0.25 (a 2° shortfall costs as much as 1 point of error);
 //! - r₄ = √ρ (n − 7°)/1°, r₅ = √ρ (d − d_ref)/50 mm: a small pull (ρ = 0.01) towards the
-//!   reference setting (the article's accepted n = 7 on the calibrated device).
+//!   reference setting (the article's accepted n = 7 on the calibrated device);
+//! - r₆ = √w_rom · max(0, ankle arc − 70°): an ankle arc beyond the normal 70° (AAOS) costs
+//!   like a ROM shortfall, so that of two settings the one kinder to the ankle wins.
 //!
-//! Constraints g(x) ≤ 0 from a simulation of the patient's cycle (200 steps): the smoothness
-//! limits, the ankle's distance from its singular poses, the closure margin, the knee's and the
-//! ankle's ROM limits. Bounds n_min ≤ n ≤ n_max ≤ 7 and the seat travel are kept apart.
+//! Constraints g(x) ≤ 0 from a simulation of the patient's cycle (200 steps, peaks and joint
+//! ranges refined between the samples): the smoothness limits, the ankle's distance from its
+//! singular poses, the closure margin, the knee's and the ankle's ROM limits. Bounds
+//! n_min ≤ n ≤ n_max ≤ 7 and the seat travel are kept apart.
 
 use rehabplan_fits::{Feature, Joint, PatientFeatures, Prediction};
-use rehabplan_model::cycle::{sampled_ranges, Ranges};
+use rehabplan_model::cycle::{refined_ranges, Ranges};
 use rehabplan_model::dynamics::DynamicModel;
 use rehabplan_model::kinematics::{unit, Linkage, ANKLE, KNEE};
 use rehabplan_model::smoothness::{analyse_into, CycleAnalysis, Peaks, CLINICAL_N_CAP_DEG};
@@ -30,7 +33,9 @@ pub const REGULARISER: f64 = 0.01;
 /// Scale of the pull in d [mm].
 pub const REGULARISER_D_MM: f64 = 50.0;
 /// Number of residuals of the objective.
-pub const RESIDUALS: usize = 6;
+pub const RESIDUALS: usize = 7;
+/// The normal ankle arc (AAOS: dorsiflexion 20° + plantarflexion 50°) [deg]; beyond it costs.
+pub const NORMAL_ANKLE_ARC_DEG: f64 = 70.0;
 
 /// One constraint at one setting: `value` against the limit's `bound`, in the limit's sense.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -154,12 +159,16 @@ impl<'a> Problem<'a> {
         let analysed = cycle
             .as_ref()
             .is_some_and(|c| analyse_into(&model, c, scratch).is_ok());
-        let ranges = analysed.then(|| sampled_ranges(&scratch.samples));
+        let ranges = match (&cycle, analysed) {
+            (Some(c), true) => Some(refined_ranges(&model.link, c, &scratch.samples)),
+            _ => None,
+        };
         let peaks = analysed.then_some(scratch.peaks);
 
         let predicted = self.predict(x);
         let (wh, wk) = self.weights;
         let knee_rom = ranges.map(|r| (r.max[KNEE] - r.min[KNEE]).to_degrees());
+        let ankle_arc = ranges.map_or(0.0, |r| (r.max[ANKLE] - r.min[ANKLE]).to_degrees());
         let knee_term = match (p.target_knee_rom_deg, knee_rom) {
             (Some(t), Some(rom)) => ROM_WEIGHT.sqrt() * (rom - t),
             _ => 0.0,
@@ -171,6 +180,7 @@ impl<'a> Problem<'a> {
             knee_term,
             REGULARISER.sqrt() * (x[0] - CLINICAL_N_CAP_DEG),
             REGULARISER.sqrt() * (x[1] - self.reference_distance_mm) / REGULARISER_D_MM,
+            ROM_WEIGHT.sqrt() * (ankle_arc - NORMAL_ANKLE_ARC_DEG).max(0.0),
         ];
 
         let nan = f64::NAN;

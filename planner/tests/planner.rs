@@ -39,6 +39,45 @@ fn grid_best(req: &rehabplan_planner::PlanRequest) -> Option<(f64, [f64; 2])> {
     best
 }
 
+/// A setting on the 0.1° × 5 mm lattice whose whole tolerance box (checked at the same 3 × 3
+/// points as the planner) is feasible and whose objective is below `objective`, if any.
+fn dialable_better_than(req: &rehabplan_planner::PlanRequest, objective: f64) -> Option<[f64; 2]> {
+    use rehabplan_planner::dial::{box_points, tolerance_box};
+    let problem = Problem::new(req);
+    let bx = Bounds::of(req);
+    let mut scratch = CycleAnalysis::default();
+    let lo = [
+        (bx.n.lo / 0.1).ceil() as i64,
+        (bx.distance_mm.lo / 5.0).ceil() as i64,
+    ];
+    let hi = [
+        (bx.n.hi / 0.1).floor() as i64,
+        (bx.distance_mm.hi / 5.0).floor() as i64,
+    ];
+    for i in lo[0]..=hi[0] {
+        for k in lo[1]..=hi[1] {
+            let x = [i as f64 * 0.1, k as f64 * 5.0];
+            let t = tolerance_box(x, [0.1, 5.0]);
+            let inside = t.n.lo >= bx.n.lo - 1e-9
+                && t.n.hi <= bx.n.hi + 1e-9
+                && t.distance_mm.lo >= bx.distance_mm.lo - 1e-9
+                && t.distance_mm.hi <= bx.distance_mm.hi + 1e-9;
+            let e = problem.evaluate(x, &mut scratch);
+            if !inside || e.objective() >= objective - 1e-9 * (1.0 + objective) {
+                continue;
+            }
+            let feasible = |y: [f64; 2]| {
+                let e = problem.evaluate(y, &mut scratch);
+                e.closes() && violations(&e, &t).is_empty()
+            };
+            if box_points(&t).collect::<Vec<_>>().into_iter().all(feasible) {
+                return Some(x);
+            }
+        }
+    }
+    None
+}
+
 #[test]
 fn plans_are_at_least_as_good_as_a_brute_force_grid() {
     for (h, w, focus) in [
@@ -51,12 +90,22 @@ fn plans_are_at_least_as_good_as_a_brute_force_grid() {
         match grid_best(&req) {
             Some((f, x)) => {
                 assert_eq!(p.status, PlanStatus::Solved, "{h} cm");
-                let got = p.evaluation.objective();
+                // the continuous optimum is no worse than any feasible grid point
+                let opt = p.continuous_optimum.expect("a solved plan has one");
+                let (at_opt, v) = evaluate(&req, opt.n, opt.distance_mm);
+                assert!(v.is_empty(), "{h} cm: {v:?}");
+                let got = at_opt.objective();
                 assert!(
                     got <= f + 1e-6 * (1.0 + f),
-                    "{h} cm: plan {got} at {:?}, grid {f} at {x:?}",
-                    p.evaluation.x
+                    "{h} cm: optimum {got} at {opt:?}, grid {f} at {x:?}"
                 );
+                // and no lattice point with a feasible tolerance box beats the dialled one
+                if let Some(better) = dialable_better_than(&req, p.evaluation.objective()) {
+                    panic!(
+                        "{h} cm: dialled {:?} is beaten by {better:?}",
+                        p.evaluation.x
+                    );
+                }
             }
             None => assert!(
                 matches!(p.status, PlanStatus::Infeasible { .. }),
