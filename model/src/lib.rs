@@ -10,6 +10,7 @@ pub mod dynamics;
 pub mod error;
 pub mod integrator;
 pub mod kinematics;
+pub mod peaks;
 pub mod smoothness;
 pub mod subject;
 pub mod workspace;

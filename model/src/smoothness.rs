@@ -1,23 +1,69 @@
 //! Smoothness of a training cycle (DESIGN.md §4.5): the peaks the planner limits.
 //!
-//! Over the N + 1 sample points of a cycle: peak |rate|, |acceleration| and |jerk| of each
-//! clinical joint and of each leg segment (all analytic), peak |τ_hip| and |τ_crank| from the
-//! inverse dynamics and the peaks of their rates (central differences over the periodic cycle,
-//! error O((T/N)²)), and the smallest distance of the ankle from its singular poses.
+//! Quantities ([`PeakQuantity`]): peak |rate|, |acceleration| and |jerk| of each clinical joint
+//! and each leg segment (analytic, from the closed loop's derivatives), peak speed and
+//! acceleration magnitude of each segment's centre of mass ([`com_motion`]), peak |τ_hip| and
+//! |τ_crank| from the inverse dynamics and the peaks of their rates, and the smallest distance
+//! of the ankle from its singular poses.
+//!
+//! **Continuous peaks.** [`analyse_into`] reports the maxima over the whole cycle t ∈ [0, T),
+//! not only over its N + 1 samples, so a limit that holds for [`CycleAnalysis::peaks`] holds
+//! between the samples too. Each quantity is sampled first; every sampled peak that could be
+//! the largest is then refined by a bracketed 1-D maximisation ([`crate::peaks`]) of the
+//! quantity evaluated by the model itself at any t ([`sample_at`], [`inverse_dynamics`],
+//! [`com_motion`]):
+//! - where the next time derivative is analytic (angle → rate → acceleration → jerk; COM
+//!   speed, whose slope is v·a/|v|; the singularity margin, whose slope is the ankle rate), the
+//!   root of the slope, bracketed by a sign change between two samples, by Newton or secant
+//!   steps to [`ROOT_XTOL`]·T;
+//! - otherwise (jerks, COM acceleration, torques, torque rates) Brent's method on the values
+//!   over [t_{k−1}, t_{k+1}] around a sampled local maximum.
+//!
+//! A candidate is refined when its bound is within [`CANDIDATE_SLACK`] (20 %) of the sampled
+//! peak. The bound of a slope bracket is where the tangents at its ends meet, an upper bound of
+//! f there when f is concave between two samples, so the bracket of the global maximum always
+//! qualifies; a sampled local maximum stands for itself. Under-resolved cycles (two extrema of
+//! one quantity within one step) can still hide a peak: the planner samples finely enough that
+//! this does not happen. [`CycleAnalysis::sampled_peaks`] keeps the maxima over the samples.
+//!
+//! Torque rates are fourth-order central differences of τ(t) with step h = [`RATE_STEP`]·T:
+//! truncation (kωh)⁴/30 relative for the cycle's k-th harmonic (~1e-12 up to k = 10), rounding
+//! ~ε/(ωh) ≈ 1e-13. The second-order difference with h = 1e-5·T was measured 4e-8 low at a
+//! sharp peak (T = 2 s), a truncation error the fourth-order one removes for two more
+//! evaluations. An analytic rate would need the inverse dynamics differentiated once more. The
+//! sampled torque rates are second-order differences over the samples (error O((T/N)²)) and
+//! serve only to find candidates.
 //!
 //! The default limits are the article's peaks for its accepted protocol at n = 7 (§4.3, Fig. 9):
 //! segment angular velocity thigh 52, shank 130, foot 150 °/s and angular acceleration thigh 68,
-//! shank 163, foot 219 °/s² — "no rougher than the protocol the article accepts". The clinical
-//! cap n ≤ 7 is [`CLINICAL_N_CAP_DEG`]; nothing may raise it.
+//! shank 163, foot 219 °/s² — "no rougher than the protocol the article accepts" — and an ankle
+//! at least 10° from its singular poses. The clinical cap n ≤ 7 is [`CLINICAL_N_CAP_DEG`];
+//! nothing may raise it.
 
-use crate::cycle::{simulate_into, Cycle, Sample};
-use crate::dynamics::{inverse_dynamics, DynamicModel, DynamicsSample};
-use crate::error::{ModelError, Result};
-use crate::kinematics::{singularity_margin, FOOT, SHANK, THIGH};
+use crate::cycle::{sample_at, simulate_into, Cycle, Sample};
+use crate::dynamics::{com_motion, inverse_dynamics, DynamicModel, DynamicsSample};
+use crate::error::{ClosureFailure, ModelError, Result};
+use crate::kinematics::{wrap, ANKLE, FOOT, HIP, KNEE, SHANK, THIGH};
+use crate::peaks::{maximise_by_slope, maximise_by_value, Slope};
 
 /// The article's clinical cap on the hip swing amplitude n [deg] (§4.3: smooth motion for
 /// n ≤ 7). A hard limit: no plan may exceed it, whatever the model allows.
 pub const CLINICAL_N_CAP_DEG: f64 = 7.0;
+
+/// A sampled peak is refined when its bound is at least (1 − this) × the sampled maximum.
+pub const CANDIDATE_SLACK: f64 = 0.2;
+
+/// Root tolerance of the slope searches, as a fraction of the period T.
+pub const ROOT_XTOL: f64 = 1e-10;
+
+/// Absolute tolerance of the value searches (Brent), as a fraction of the period T.
+pub const VALUE_XTOL: f64 = 1e-9;
+
+/// Step of the central differences of the torques, as a fraction of the period T.
+pub const RATE_STEP: f64 = 1e-4;
+
+/// Most candidates refined per quantity (the largest bounds first).
+const MAX_CANDIDATES: usize = 8;
 
 /// Peaks of one cycle, in clinical units. Joint arrays: hip, knee, ankle; segment arrays:
 /// thigh, shank, foot.
@@ -35,6 +81,10 @@ pub struct Peaks {
     pub segment_acc_dps2: [f64; 3],
     /// Peak |segment angular jerk| [°/s³].
     pub segment_jerk_dps3: [f64; 3],
+    /// Peak speed of each segment's centre of mass [mm/s].
+    pub com_speed_mm_s: [f64; 3],
+    /// Peak acceleration magnitude of each segment's centre of mass [mm/s²].
+    pub com_acc_mm_s2: [f64; 3],
     /// Peak |τ_hip| [N·m].
     pub hip_torque_nm: f64,
     /// Peak |τ_crank| [N·m].
@@ -47,18 +97,25 @@ pub struct Peaks {
     pub singularity_margin_deg: f64,
 }
 
-/// A simulated cycle with its dynamics and peaks.
+/// A simulated cycle with its dynamics and peaks: also the scratch of [`analyse_into`].
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct CycleAnalysis {
     /// The N + 1 kinematic samples.
     pub samples: Vec<Sample>,
     /// Torques and energies at each sample.
     pub dynamics: Vec<DynamicsSample>,
-    /// The peaks.
+    /// The continuous peaks: maxima (the singularity margin: minimum) over the whole cycle.
     pub peaks: Peaks,
+    /// The maxima over the N + 1 samples only (torque rates: central differences over the
+    /// samples). At most [`CycleAnalysis::peaks`] (at least, for the singularity margin).
+    pub sampled_peaks: Peaks,
+    /// One quantity at the N distinct samples (scratch).
+    values: Vec<Slope>,
 }
 
-/// Simulates `cycle` on `model` into `out` (buffers reused) and computes its peaks.
+/// Simulates `cycle` on `model` into `out` (buffers reused) and computes its continuous and
+/// sampled peaks. Fails if the loop does not close at a sample, or at a time the refinement
+/// visits.
 pub fn analyse_into(model: &DynamicModel, cycle: &Cycle, out: &mut CycleAnalysis) -> Result<()> {
     simulate_into(&model.link, cycle, &mut out.samples)?;
     out.dynamics.clear();
@@ -67,7 +124,22 @@ pub fn analyse_into(model: &DynamicModel, cycle: &Cycle, out: &mut CycleAnalysis
             .iter()
             .map(|s| inverse_dynamics(model, &s.pose, &s.segments)),
     );
-    out.peaks = peaks(&out.samples, &out.dynamics, cycle);
+    let CycleAnalysis {
+        samples,
+        dynamics,
+        peaks,
+        sampled_peaks,
+        values,
+    } = out;
+    let mut sampled = [0.0; PeakQuantity::COUNT];
+    let mut continuous = [0.0; PeakQuantity::COUNT];
+    for q in PeakQuantity::all() {
+        let (s, c) = refine(model, cycle, samples, dynamics, q, values)?;
+        sampled[q.index()] = s;
+        continuous[q.index()] = c;
+    }
+    *sampled_peaks = Peaks::from_si(&sampled);
+    *peaks = Peaks::from_si(&continuous);
     Ok(())
 }
 
@@ -78,71 +150,317 @@ pub fn analyse(model: &DynamicModel, cycle: &Cycle) -> Result<CycleAnalysis> {
     Ok(out)
 }
 
-fn peaks(samples: &[Sample], dynamics: &[DynamicsSample], cycle: &Cycle) -> Peaks {
-    let mut p = Peaks {
-        singularity_margin_deg: f64::INFINITY,
-        ..Peaks::default()
-    };
-    let up = |m: &mut f64, v: f64| *m = m.max(v.abs().to_degrees());
-    for s in samples {
-        for j in 0..3 {
-            up(&mut p.joint_vel_dps[j], s.joints.rate[j]);
-            up(&mut p.joint_acc_dps2[j], s.joints.acc[j]);
-            up(&mut p.joint_jerk_dps3[j], s.joints.jerk[j]);
+impl Peaks {
+    /// From each quantity's internal value (SI, a maximum; the margin negated), in index order.
+    fn from_si(v: &[f64; PeakQuantity::COUNT]) -> Peaks {
+        let mut p = Peaks::default();
+        for q in PeakQuantity::all() {
+            let x = v[q.index()];
+            *p.slot(q) = match q.family() {
+                Family::Angular => x.to_degrees(),
+                Family::Linear => x * 1000.0,
+                Family::Torque => x,
+                Family::Margin => (-x).to_degrees(),
+            };
         }
-        for (k, seg) in [THIGH, SHANK, FOOT].into_iter().enumerate() {
-            up(&mut p.segment_vel_dps[k], s.segments.rate[seg]);
-            up(&mut p.segment_acc_dps2[k], s.segments.acc[seg]);
-            up(&mut p.segment_jerk_dps3[k], s.segments.jerk[seg]);
-        }
-        p.singularity_margin_deg = p
-            .singularity_margin_deg
-            .min(singularity_margin(&s.joints).to_degrees());
+        p
     }
-    // the cycle is periodic: point N is point 0, so differences wrap over the N distinct points
-    let n = cycle.steps;
-    let dt = cycle.period_s / n as f64;
-    for k in 0..n {
-        let (prev, next) = (&dynamics[(k + n - 1) % n], &dynamics[k + 1]);
-        let here = &dynamics[k];
-        p.hip_torque_nm = p.hip_torque_nm.max(here.torque_nm[0].abs());
-        p.crank_torque_nm = p.crank_torque_nm.max(here.torque_nm[1].abs());
-        if n >= 2 {
-            let rate = |i: usize| ((next.torque_nm[i] - prev.torque_nm[i]) / (2.0 * dt)).abs();
-            p.hip_torque_rate_nm_s = p.hip_torque_rate_nm_s.max(rate(0));
-            p.crank_torque_rate_nm_s = p.crank_torque_rate_nm_s.max(rate(1));
+
+    fn slot(&mut self, q: PeakQuantity) -> &mut f64 {
+        match q {
+            PeakQuantity::SegmentVel(s) => &mut self.segment_vel_dps[s.index()],
+            PeakQuantity::SegmentAcc(s) => &mut self.segment_acc_dps2[s.index()],
+            PeakQuantity::SegmentJerk(s) => &mut self.segment_jerk_dps3[s.index()],
+            PeakQuantity::HipTorque => &mut self.hip_torque_nm,
+            PeakQuantity::CrankTorque => &mut self.crank_torque_nm,
+            PeakQuantity::SingularityMargin => &mut self.singularity_margin_deg,
+            PeakQuantity::JointVel(j) => &mut self.joint_vel_dps[j.index()],
+            PeakQuantity::JointAcc(j) => &mut self.joint_acc_dps2[j.index()],
+            PeakQuantity::JointJerk(j) => &mut self.joint_jerk_dps3[j.index()],
+            PeakQuantity::ComSpeed(s) => &mut self.com_speed_mm_s[s.index()],
+            PeakQuantity::ComAcc(s) => &mut self.com_acc_mm_s2[s.index()],
+            PeakQuantity::HipTorqueRate => &mut self.hip_torque_rate_nm_s,
+            PeakQuantity::CrankTorqueRate => &mut self.crank_torque_rate_nm_s,
         }
     }
-    p
 }
 
-/// Limits on the peaks of a cycle. `None` means no limit on that figure.
+/// How a quantity's internal value maps to its clinical unit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Family {
+    /// rad-based → degrees.
+    Angular,
+    /// m-based → mm.
+    Linear,
+    /// N·m-based, unchanged.
+    Torque,
+    /// −margin [rad] → margin [deg].
+    Margin,
+}
+
+/// f = |x| with slope sign(x)·x′ (and curvature sign(x)·x″).
+#[inline]
+fn abs_slope(x: f64, dx: f64, d2x: Option<f64>) -> Slope {
+    let s = if x < 0.0 { -1.0 } else { 1.0 };
+    Slope {
+        f: x.abs(),
+        df: s * dx,
+        d2f: d2x.map(|v| s * v),
+    }
+}
+
+/// A quantity at one instant, in the maximised sense (SI; the singularity margin negated),
+/// with its slope where analytic (`df` is NaN where it is not). Not for the torque rates.
+#[inline]
+fn at_sample(model: &DynamicModel, q: PeakQuantity, s: &Sample, d: &DynamicsSample) -> Slope {
+    let value = |f: f64| Slope {
+        f,
+        df: f64::NAN,
+        d2f: None,
+    };
+    let (seg, jm) = (&s.segments, &s.joints);
+    match q {
+        PeakQuantity::SegmentVel(g) => {
+            let k = g.segment();
+            abs_slope(seg.rate[k], seg.acc[k], Some(seg.jerk[k]))
+        }
+        PeakQuantity::SegmentAcc(g) => abs_slope(seg.acc[g.segment()], seg.jerk[g.segment()], None),
+        PeakQuantity::SegmentJerk(g) => value(seg.jerk[g.segment()].abs()),
+        PeakQuantity::JointVel(j) => {
+            let k = j.index();
+            abs_slope(jm.rate[k], jm.acc[k], Some(jm.jerk[k]))
+        }
+        PeakQuantity::JointAcc(j) => abs_slope(jm.acc[j.index()], jm.jerk[j.index()], None),
+        PeakQuantity::JointJerk(j) => value(jm.jerk[j.index()].abs()),
+        PeakQuantity::ComSpeed(g) => {
+            let (v, a) = com_motion(model, &s.pose, seg);
+            let (v, a) = (v[g.segment()], a[g.segment()]);
+            let speed = v.norm();
+            Slope {
+                f: speed,
+                df: if speed > 0.0 {
+                    v.dot(&a) / speed
+                } else {
+                    a.norm()
+                },
+                d2f: None,
+            }
+        }
+        PeakQuantity::ComAcc(g) => value(com_motion(model, &s.pose, seg).1[g.segment()].norm()),
+        PeakQuantity::HipTorque => value(d.torque_nm[0].abs()),
+        PeakQuantity::CrankTorque => value(d.torque_nm[1].abs()),
+        PeakQuantity::SingularityMargin => {
+            // margin = min(a, π − a); maximise −margin
+            let (a, r, acc) = (jm.angle[ANKLE], jm.rate[ANKLE], jm.acc[ANKLE]);
+            if a <= std::f64::consts::FRAC_PI_2 {
+                Slope {
+                    f: -a,
+                    df: -r,
+                    d2f: Some(-acc),
+                }
+            } else {
+                Slope {
+                    f: a - std::f64::consts::PI,
+                    df: r,
+                    d2f: Some(acc),
+                }
+            }
+        }
+        PeakQuantity::HipTorqueRate | PeakQuantity::CrankTorqueRate => {
+            unreachable!("torque rates are differences of two instants")
+        }
+    }
+}
+
+/// The closure failure of a time the refinement visited.
+fn closure_failure(model: &DynamicModel, cycle: &Cycle, t: f64, knee_pedal_m: f64) -> ModelError {
+    let (lo, hi) = model.link.closable_interval();
+    let crank = cycle.input(&model.link, t).crank[0];
+    ModelError::Closure(ClosureFailure {
+        t_s: t,
+        crank_deg: wrap(crank).to_degrees(),
+        knee_pedal_mm: knee_pedal_m * 1000.0,
+        allowed_mm: (lo * 1000.0, hi * 1000.0),
+        closing_distances_mm: None,
+        searched: false,
+    })
+}
+
+/// `q` at any time t [s] through the model (the torque rates by central differences).
+fn at_time(model: &DynamicModel, cycle: &Cycle, q: PeakQuantity, t: f64) -> Result<Slope> {
+    let sample =
+        |t: f64| sample_at(&model.link, cycle, t).map_err(|l| closure_failure(model, cycle, t, l));
+    let torque = |t: f64| -> Result<[f64; 2]> {
+        let s = sample(t)?;
+        Ok(inverse_dynamics(model, &s.pose, &s.segments).torque_nm)
+    };
+    let rate = |i: usize| -> Result<Slope> {
+        let h = RATE_STEP * cycle.period_s;
+        let (m2, m1) = (torque(t - 2.0 * h)?[i], torque(t - h)?[i]);
+        let (p1, p2) = (torque(t + h)?[i], torque(t + 2.0 * h)?[i]);
+        let r = (m2 - 8.0 * m1 + 8.0 * p1 - p2) / (12.0 * h);
+        Ok(Slope {
+            f: r.abs(),
+            df: f64::NAN,
+            d2f: None,
+        })
+    };
+    match q {
+        PeakQuantity::HipTorqueRate => rate(0),
+        PeakQuantity::CrankTorqueRate => rate(1),
+        PeakQuantity::HipTorque | PeakQuantity::CrankTorque => {
+            let s = sample(t)?;
+            let d = inverse_dynamics(model, &s.pose, &s.segments);
+            Ok(at_sample(model, q, &s, &d))
+        }
+        _ => Ok(at_sample(model, q, &sample(t)?, &DynamicsSample::default())),
+    }
+}
+
+/// Whether the model gives `q`'s slope analytically (then it is refined by its root).
+fn has_slope(q: PeakQuantity) -> bool {
+    matches!(
+        q,
+        PeakQuantity::SegmentVel(_)
+            | PeakQuantity::SegmentAcc(_)
+            | PeakQuantity::JointVel(_)
+            | PeakQuantity::JointAcc(_)
+            | PeakQuantity::ComSpeed(_)
+            | PeakQuantity::SingularityMargin
+    )
+}
+
+/// The sampled and the continuous peak of `q` (internal sense and units), `values` scratch.
+fn refine(
+    model: &DynamicModel,
+    cycle: &Cycle,
+    samples: &[Sample],
+    dynamics: &[DynamicsSample],
+    q: PeakQuantity,
+    values: &mut Vec<Slope>,
+) -> Result<(f64, f64)> {
+    // the cycle is periodic: point N is point 0, so the N distinct points wrap around
+    let n = cycle.steps;
+    let dt = cycle.period_s / n as f64;
+    let time = |k: isize| cycle.period_s * k as f64 / n as f64;
+    values.clear();
+    match q {
+        PeakQuantity::HipTorqueRate | PeakQuantity::CrankTorqueRate => {
+            let i = usize::from(q == PeakQuantity::CrankTorqueRate);
+            values.extend((0..n).map(|k| {
+                let (prev, next) = (&dynamics[(k + n - 1) % n], &dynamics[k + 1]);
+                let r = if n >= 2 {
+                    (next.torque_nm[i] - prev.torque_nm[i]) / (2.0 * dt)
+                } else {
+                    0.0
+                };
+                Slope {
+                    f: r.abs(),
+                    df: f64::NAN,
+                    d2f: None,
+                }
+            }));
+        }
+        _ => values.extend((0..n).map(|k| at_sample(model, q, &samples[k], &dynamics[k]))),
+    }
+    let sampled = values.iter().map(|v| v.f).fold(f64::NEG_INFINITY, f64::max);
+    let threshold = sampled - CANDIDATE_SLACK * sampled.abs();
+    let at = |k: usize| &values[k % n];
+
+    // the candidates: (bound, k), the largest bounds kept
+    let mut cands = [(f64::NEG_INFINITY, 0usize); MAX_CANDIDATES];
+    let mut keep = |bound: f64, k: usize| {
+        if bound >= threshold {
+            let low = (0..MAX_CANDIDATES)
+                .min_by(|&a, &b| cands[a].0.total_cmp(&cands[b].0))
+                .expect("non-empty");
+            if bound > cands[low].0 {
+                cands[low] = (bound, k);
+            }
+        }
+    };
+    let slope = has_slope(q);
+    for k in 0..n {
+        let (here, next) = (at(k), at(k + 1));
+        if slope {
+            // a maximum of f in [t_k, t_{k+1}]: f′ falls through 0; bound: the tangents' meet
+            if here.df > 0.0 && next.df <= 0.0 {
+                let bound = here.f.max(next.f) + dt * here.df.max(-next.df);
+                keep(bound, k);
+            }
+        } else {
+            let prev = at(k + n - 1);
+            if here.f >= prev.f && here.f >= next.f {
+                keep(here.f, k);
+            }
+        }
+    }
+
+    let mut best = sampled;
+    let eval = |t: f64| at_time(model, cycle, q, t);
+    for &(bound, k) in &cands {
+        if bound == f64::NEG_INFINITY {
+            continue;
+        }
+        let ki = k as isize;
+        let found = if slope {
+            maximise_by_slope(
+                eval,
+                (time(ki), *at(k)),
+                (time(ki + 1), *at(k + 1)),
+                ROOT_XTOL * cycle.period_s,
+            )?
+        } else {
+            let (t0, t1, t2) = (time(ki - 1), time(ki), time(ki + 1));
+            let (mut f0, mut f1, mut f2) = (at(k + n - 1).f, at(k).f, at(k + 1).f);
+            if matches!(
+                q,
+                PeakQuantity::HipTorqueRate | PeakQuantity::CrankTorqueRate
+            ) {
+                // the sampled rates are coarse differences: seed with the fine ones
+                (f0, f1, f2) = (eval(t0)?.f, eval(t1)?.f, eval(t2)?.f);
+            }
+            // Brent wants the best seed as x
+            let mut pts = [(t1, f1), (t2, f2), (t0, f0)];
+            pts.sort_by(|a, b| b.1.total_cmp(&a.1));
+            maximise_by_value(
+                |t| eval(t).map(|s| s.f),
+                (t0, t2),
+                pts[0],
+                pts[1],
+                pts[2],
+                VALUE_XTOL * cycle.period_s,
+            )?
+        };
+        best = best.max(found);
+    }
+    Ok((sampled, best))
+}
+
+/// Limits on the peaks of a cycle: at most one per [`PeakQuantity`]; a quantity without a
+/// limit is not checked.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SmoothnessLimits {
-    /// Peak segment angular velocity thigh, shank, foot [°/s]. Default 52, 130, 150 (Fig. 9).
-    pub segment_vel_dps: [Option<f64>; 3],
-    /// Peak segment angular acceleration thigh, shank, foot [°/s²]. Default 68, 163, 219 (Fig. 9).
-    pub segment_acc_dps2: [Option<f64>; 3],
-    /// Peak segment angular jerk thigh, shank, foot [°/s³]. Default none.
-    pub segment_jerk_dps3: [Option<f64>; 3],
-    /// Peak |τ_hip| [N·m]. Default none.
-    pub hip_torque_nm: Option<f64>,
-    /// Peak |τ_crank| [N·m]. Default none.
-    pub crank_torque_nm: Option<f64>,
-    /// Smallest allowed ankle distance from a singular pose [°]. Default 10.
-    pub singularity_margin_deg: f64,
+    /// The limit of each quantity, indexed by [`PeakQuantity::index`], in its unit.
+    limits: [Option<f64>; PeakQuantity::COUNT],
 }
 
 impl Default for SmoothnessLimits {
+    /// The article's Fig. 9 peaks as segment limits (velocity thigh 52, shank 130, foot 150 °/s;
+    /// acceleration thigh 68, shank 163, foot 219 °/s²) and a singularity margin of 10°; no
+    /// other limit.
     fn default() -> Self {
-        SmoothnessLimits {
-            segment_vel_dps: [Some(52.0), Some(130.0), Some(150.0)],
-            segment_acc_dps2: [Some(68.0), Some(163.0), Some(219.0)],
-            segment_jerk_dps3: [None; 3],
-            hip_torque_nm: None,
-            crank_torque_nm: None,
-            singularity_margin_deg: 10.0,
+        let mut l = SmoothnessLimits::none();
+        for (s, vel, acc) in [
+            (Segment::Thigh, 52.0, 68.0),
+            (Segment::Shank, 130.0, 163.0),
+            (Segment::Foot, 150.0, 219.0),
+        ] {
+            l.set(PeakQuantity::SegmentVel(s), vel);
+            l.set(PeakQuantity::SegmentAcc(s), acc);
         }
+        l.set(PeakQuantity::SingularityMargin, 10.0);
+        l
     }
 }
 
@@ -158,7 +476,7 @@ pub enum Segment {
 }
 
 impl Segment {
-    /// Thigh, shank, foot: the order of the segment arrays of [`Peaks`] and [`SmoothnessLimits`].
+    /// Thigh, shank, foot: the order of the segment arrays of [`Peaks`].
     pub const ALL: [Segment; 3] = [Segment::Thigh, Segment::Shank, Segment::Foot];
 
     /// Index into the segment arrays.
@@ -169,6 +487,37 @@ impl Segment {
     /// Lower-case name (`thigh`).
     pub fn name(self) -> &'static str {
         ["thigh", "shank", "foot"][self.index()]
+    }
+
+    /// The segment's index in the loop's arrays (`kinematics::THIGH`, …).
+    fn segment(self) -> usize {
+        [THIGH, SHANK, FOOT][self.index()]
+    }
+}
+
+/// A clinical joint whose peak rates are limited.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Joint {
+    /// The hip (its motion is prescribed: θ₁ = n·sin(2πt/T)).
+    Hip,
+    /// The knee.
+    Knee,
+    /// The model's ankle: shank to the ankle→pedal link (not the anatomical foot).
+    Ankle,
+}
+
+impl Joint {
+    /// Hip, knee, ankle: the order of the joint arrays of [`Peaks`].
+    pub const ALL: [Joint; 3] = [Joint::Hip, Joint::Knee, Joint::Ankle];
+
+    /// Index into the joint arrays (`kinematics::HIP`, `KNEE`, `ANKLE`).
+    pub fn index(self) -> usize {
+        [HIP, KNEE, ANKLE][self as usize]
+    }
+
+    /// Lower-case name (`knee`).
+    pub fn name(self) -> &'static str {
+        ["hip", "knee", "ankle"][self as usize]
     }
 }
 
@@ -187,32 +536,122 @@ pub enum PeakQuantity {
     CrankTorque,
     /// Smallest distance of the ankle from a singular pose [°] (a lower limit).
     SingularityMargin,
+    /// Peak |angular velocity| of a joint [°/s].
+    JointVel(Joint),
+    /// Peak |angular acceleration| of a joint [°/s²].
+    JointAcc(Joint),
+    /// Peak |angular jerk| of a joint [°/s³].
+    JointJerk(Joint),
+    /// Peak speed of a segment's centre of mass [mm/s].
+    ComSpeed(Segment),
+    /// Peak acceleration magnitude of a segment's centre of mass [mm/s²].
+    ComAcc(Segment),
+    /// Peak |dτ_hip/dt| [N·m/s].
+    HipTorqueRate,
+    /// Peak |dτ_crank/dt| [N·m/s].
+    CrankTorqueRate,
 }
 
 impl PeakQuantity {
-    /// Every quantity, in the order [`SmoothnessLimits::checks`] reports them.
+    /// How many quantities there are.
+    pub const COUNT: usize = 29;
+
+    /// Every quantity in a stable order, [`PeakQuantity::index`] its position: per segment its
+    /// angular velocity, acceleration and jerk; the hip and crank torques; the singularity
+    /// margin (the first version's quantities); then per joint its angular velocity,
+    /// acceleration and jerk; per segment its COM speed and acceleration; the torque rates.
+    pub const ALL: [PeakQuantity; PeakQuantity::COUNT] = {
+        use PeakQuantity::*;
+        use Segment::{Foot, Shank, Thigh};
+        [
+            SegmentVel(Thigh),
+            SegmentAcc(Thigh),
+            SegmentJerk(Thigh),
+            SegmentVel(Shank),
+            SegmentAcc(Shank),
+            SegmentJerk(Shank),
+            SegmentVel(Foot),
+            SegmentAcc(Foot),
+            SegmentJerk(Foot),
+            HipTorque,
+            CrankTorque,
+            SingularityMargin,
+            JointVel(Joint::Hip),
+            JointAcc(Joint::Hip),
+            JointJerk(Joint::Hip),
+            JointVel(Joint::Knee),
+            JointAcc(Joint::Knee),
+            JointJerk(Joint::Knee),
+            JointVel(Joint::Ankle),
+            JointAcc(Joint::Ankle),
+            JointJerk(Joint::Ankle),
+            ComSpeed(Thigh),
+            ComAcc(Thigh),
+            ComSpeed(Shank),
+            ComAcc(Shank),
+            ComSpeed(Foot),
+            ComAcc(Foot),
+            HipTorqueRate,
+            CrankTorqueRate,
+        ]
+    };
+
+    /// Every quantity, in [`PeakQuantity::ALL`]'s order (the order of
+    /// [`SmoothnessLimits::checks`]).
     pub fn all() -> impl Iterator<Item = PeakQuantity> {
-        Segment::ALL
-            .into_iter()
-            .flat_map(|s| {
-                [
-                    PeakQuantity::SegmentVel(s),
-                    PeakQuantity::SegmentAcc(s),
-                    PeakQuantity::SegmentJerk(s),
-                ]
-            })
-            .chain([
-                PeakQuantity::HipTorque,
-                PeakQuantity::CrankTorque,
-                PeakQuantity::SingularityMargin,
-            ])
+        PeakQuantity::ALL.into_iter()
     }
 
-    /// Stable name with unit (`thigh_vel_dps`), as in reports and `limit NAME=VALUE`.
+    /// Position in [`PeakQuantity::ALL`].
+    pub fn index(self) -> usize {
+        use PeakQuantity::*;
+        match self {
+            SegmentVel(s) => 3 * s.index(),
+            SegmentAcc(s) => 3 * s.index() + 1,
+            SegmentJerk(s) => 3 * s.index() + 2,
+            HipTorque => 9,
+            CrankTorque => 10,
+            SingularityMargin => 11,
+            JointVel(j) => 12 + 3 * (j as usize),
+            JointAcc(j) => 13 + 3 * (j as usize),
+            JointJerk(j) => 14 + 3 * (j as usize),
+            ComSpeed(s) => 21 + 2 * s.index(),
+            ComAcc(s) => 22 + 2 * s.index(),
+            HipTorqueRate => 27,
+            CrankTorqueRate => 28,
+        }
+    }
+
+    fn family(self) -> Family {
+        use PeakQuantity::*;
+        match self {
+            SegmentVel(_) | SegmentAcc(_) | SegmentJerk(_) | JointVel(_) | JointAcc(_)
+            | JointJerk(_) => Family::Angular,
+            ComSpeed(_) | ComAcc(_) => Family::Linear,
+            HipTorque | CrankTorque | HipTorqueRate | CrankTorqueRate => Family::Torque,
+            SingularityMargin => Family::Margin,
+        }
+    }
+
+    /// Stable name with unit (`thigh_vel_dps`, `knee_acc_dps2`, `shank_com_speed_mm_s`), as in
+    /// reports and `limit NAME=VALUE`.
     pub fn name(self) -> &'static str {
         const VEL: [&str; 3] = ["thigh_vel_dps", "shank_vel_dps", "foot_vel_dps"];
         const ACC: [&str; 3] = ["thigh_acc_dps2", "shank_acc_dps2", "foot_acc_dps2"];
         const JERK: [&str; 3] = ["thigh_jerk_dps3", "shank_jerk_dps3", "foot_jerk_dps3"];
+        const JVEL: [&str; 3] = ["hip_vel_dps", "knee_vel_dps", "ankle_vel_dps"];
+        const JACC: [&str; 3] = ["hip_acc_dps2", "knee_acc_dps2", "ankle_acc_dps2"];
+        const JJERK: [&str; 3] = ["hip_jerk_dps3", "knee_jerk_dps3", "ankle_jerk_dps3"];
+        const SPEED: [&str; 3] = [
+            "thigh_com_speed_mm_s",
+            "shank_com_speed_mm_s",
+            "foot_com_speed_mm_s",
+        ];
+        const CACC: [&str; 3] = [
+            "thigh_com_acc_mm_s2",
+            "shank_com_acc_mm_s2",
+            "foot_com_acc_mm_s2",
+        ];
         match self {
             PeakQuantity::SegmentVel(s) => VEL[s.index()],
             PeakQuantity::SegmentAcc(s) => ACC[s.index()],
@@ -220,16 +659,26 @@ impl PeakQuantity {
             PeakQuantity::HipTorque => "hip_torque_nm",
             PeakQuantity::CrankTorque => "crank_torque_nm",
             PeakQuantity::SingularityMargin => "singularity_margin_deg",
+            PeakQuantity::JointVel(j) => JVEL[j as usize],
+            PeakQuantity::JointAcc(j) => JACC[j as usize],
+            PeakQuantity::JointJerk(j) => JJERK[j as usize],
+            PeakQuantity::ComSpeed(s) => SPEED[s.index()],
+            PeakQuantity::ComAcc(s) => CACC[s.index()],
+            PeakQuantity::HipTorqueRate => "hip_torque_rate_nm_s",
+            PeakQuantity::CrankTorqueRate => "crank_torque_rate_nm_s",
         }
     }
 
-    /// The unit as printed (`deg/s2`).
+    /// The unit as printed (`deg/s2`, `mm/s`, `N m/s`).
     pub fn unit(self) -> &'static str {
         match self {
-            PeakQuantity::SegmentVel(_) => "deg/s",
-            PeakQuantity::SegmentAcc(_) => "deg/s2",
-            PeakQuantity::SegmentJerk(_) => "deg/s3",
+            PeakQuantity::SegmentVel(_) | PeakQuantity::JointVel(_) => "deg/s",
+            PeakQuantity::SegmentAcc(_) | PeakQuantity::JointAcc(_) => "deg/s2",
+            PeakQuantity::SegmentJerk(_) | PeakQuantity::JointJerk(_) => "deg/s3",
+            PeakQuantity::ComSpeed(_) => "mm/s",
+            PeakQuantity::ComAcc(_) => "mm/s2",
             PeakQuantity::HipTorque | PeakQuantity::CrankTorque => "N m",
+            PeakQuantity::HipTorqueRate | PeakQuantity::CrankTorqueRate => "N m/s",
             PeakQuantity::SingularityMargin => "deg",
         }
     }
@@ -251,6 +700,31 @@ impl PeakQuantity {
             "the shank's peak angular jerk",
             "the foot's peak angular jerk",
         ];
+        const JVEL: [&str; 3] = [
+            "the hip's peak angular velocity",
+            "the knee's peak angular velocity",
+            "the ankle's peak angular velocity",
+        ];
+        const JACC: [&str; 3] = [
+            "the hip's peak angular acceleration",
+            "the knee's peak angular acceleration",
+            "the ankle's peak angular acceleration",
+        ];
+        const JJERK: [&str; 3] = [
+            "the hip's peak angular jerk",
+            "the knee's peak angular jerk",
+            "the ankle's peak angular jerk",
+        ];
+        const SPEED: [&str; 3] = [
+            "the thigh's peak centre-of-mass speed",
+            "the shank's peak centre-of-mass speed",
+            "the foot's peak centre-of-mass speed",
+        ];
+        const CACC: [&str; 3] = [
+            "the thigh's peak centre-of-mass acceleration",
+            "the shank's peak centre-of-mass acceleration",
+            "the foot's peak centre-of-mass acceleration",
+        ];
         match self {
             PeakQuantity::SegmentVel(s) => VEL[s.index()],
             PeakQuantity::SegmentAcc(s) => ACC[s.index()],
@@ -260,6 +734,13 @@ impl PeakQuantity {
             PeakQuantity::SingularityMargin => {
                 "the ankle's distance from its straight (singular) pose"
             }
+            PeakQuantity::JointVel(j) => JVEL[j as usize],
+            PeakQuantity::JointAcc(j) => JACC[j as usize],
+            PeakQuantity::JointJerk(j) => JJERK[j as usize],
+            PeakQuantity::ComSpeed(s) => SPEED[s.index()],
+            PeakQuantity::ComAcc(s) => CACC[s.index()],
+            PeakQuantity::HipTorqueRate => "the peak rate of change of the hip torque",
+            PeakQuantity::CrankTorqueRate => "the peak rate of change of the crank torque",
         }
     }
 
@@ -270,14 +751,8 @@ impl PeakQuantity {
 
     /// The quantity's value in `peaks`.
     pub fn of(self, peaks: &Peaks) -> f64 {
-        match self {
-            PeakQuantity::SegmentVel(s) => peaks.segment_vel_dps[s.index()],
-            PeakQuantity::SegmentAcc(s) => peaks.segment_acc_dps2[s.index()],
-            PeakQuantity::SegmentJerk(s) => peaks.segment_jerk_dps3[s.index()],
-            PeakQuantity::HipTorque => peaks.hip_torque_nm,
-            PeakQuantity::CrankTorque => peaks.crank_torque_nm,
-            PeakQuantity::SingularityMargin => peaks.singularity_margin_deg,
-        }
+        let mut p = *peaks;
+        *p.slot(self)
     }
 }
 
@@ -319,55 +794,44 @@ impl LimitCheck {
 }
 
 impl SmoothnessLimits {
-    /// Checks every finite limit is positive.
+    /// No limit at all.
+    pub fn none() -> SmoothnessLimits {
+        SmoothnessLimits {
+            limits: [None; PeakQuantity::COUNT],
+        }
+    }
+
+    /// Checks every limit: finite and > 0, the singularity margin in [0, 90] [deg]. The
+    /// error names the quantity (`hip_torque_nm = -1 is not allowed: …`).
     pub fn validate(&self) -> Result<()> {
-        let all = self
-            .segment_vel_dps
-            .iter()
-            .chain(&self.segment_acc_dps2)
-            .chain(&self.segment_jerk_dps3)
-            .chain([&self.hip_torque_nm, &self.crank_torque_nm])
-            .flatten();
-        for &v in all {
-            if !(v.is_finite() && v > 0.0) {
+        for q in PeakQuantity::all() {
+            let Some(v) = self.get(q) else { continue };
+            if q == PeakQuantity::SingularityMargin {
+                crate::error::check_range(q.name(), v, 0.0, 90.0)?;
+            } else if !(v.is_finite() && v > 0.0) {
                 return Err(ModelError::OutOfRange {
-                    field: "smoothness limit",
+                    field: q.name(),
                     value: v,
                     allowed: "must be a finite number > 0".to_string(),
                 });
             }
         }
-        crate::error::check_range(
-            "singularity_margin_deg",
-            self.singularity_margin_deg,
-            0.0,
-            90.0,
-        )?;
         Ok(())
     }
 
-    /// The limit on `q`, if any.
+    /// The limit on `q`, if any, in its unit.
     pub fn get(&self, q: PeakQuantity) -> Option<f64> {
-        match q {
-            PeakQuantity::SegmentVel(s) => self.segment_vel_dps[s.index()],
-            PeakQuantity::SegmentAcc(s) => self.segment_acc_dps2[s.index()],
-            PeakQuantity::SegmentJerk(s) => self.segment_jerk_dps3[s.index()],
-            PeakQuantity::HipTorque => self.hip_torque_nm,
-            PeakQuantity::CrankTorque => self.crank_torque_nm,
-            PeakQuantity::SingularityMargin => Some(self.singularity_margin_deg),
-        }
+        self.limits[q.index()]
     }
 
-    /// Sets the limit on `q` (not validated: call [`SmoothnessLimits::validate`]).
+    /// Sets the limit on `q` in its unit (not validated: call [`SmoothnessLimits::validate`]).
     pub fn set(&mut self, q: PeakQuantity, limit: f64) {
-        match q {
-            PeakQuantity::SegmentVel(s) => self.segment_vel_dps[s.index()] = Some(limit),
-            PeakQuantity::SegmentAcc(s) => self.segment_acc_dps2[s.index()] = Some(limit),
-            PeakQuantity::SegmentJerk(s) => self.segment_jerk_dps3[s.index()] = Some(limit),
-            PeakQuantity::HipTorque => self.hip_torque_nm = Some(limit),
-            PeakQuantity::CrankTorque => self.crank_torque_nm = Some(limit),
-            PeakQuantity::SingularityMargin => self.singularity_margin_deg = limit,
-        }
+        self.limits[q.index()] = Some(limit);
+    }
+
+    /// Removes the limit on `q`.
+    pub fn clear(&mut self, q: PeakQuantity) {
+        self.limits[q.index()] = None;
     }
 
     /// Every limited figure of `peaks` against its limit, in [`PeakQuantity::all`]'s order.
@@ -389,40 +853,421 @@ mod tests {
     use super::*;
     use crate::cycle::CycleParams;
     use crate::{Device, Subject};
+    use proptest::prelude::*;
 
-    #[test]
-    fn peaks_of_the_reference_cycle_are_consistent() {
+    fn reference(n_deg: f64, period_s: f64, samples: usize) -> (DynamicModel, Cycle) {
         let model = DynamicModel::new(&Subject::reference(), &Device::reference());
         let cycle = CycleParams {
-            samples: 200,
-            ..CycleParams::default()
+            n_deg,
+            period_s,
+            samples,
         }
         .build()
         .unwrap();
+        (model, cycle)
+    }
+
+    #[test]
+    fn peaks_of_the_reference_cycle_are_consistent() {
+        let (model, cycle) = reference(10.0, 5.0, 200);
         let a = analyse(&model, &cycle).unwrap();
-        // hip: θ = 10°·sin(ωt): peak rate 10ω, peak acceleration 10ω² (in deg)
+        // hip: θ = 10°·sin(ωt): peak rate 10ω, acceleration 10ω², jerk 10ω³ (in deg)
         let omega = std::f64::consts::TAU / 5.0;
-        assert!((a.peaks.joint_vel_dps[0] - 10.0 * omega).abs() < 1e-9);
-        assert!((a.peaks.joint_acc_dps2[0] - 10.0 * omega * omega).abs() < 1e-2);
-        assert!(a.peaks.singularity_margin_deg > 0.0 && a.peaks.singularity_margin_deg < 90.0);
-        assert!(a.peaks.hip_torque_nm > 0.0);
+        let p = &a.peaks;
+        assert!((p.joint_vel_dps[0] - 10.0 * omega).abs() < 1e-12 * p.joint_vel_dps[0]);
+        assert!((p.joint_acc_dps2[0] - 10.0 * omega.powi(2)).abs() < 1e-12 * p.joint_acc_dps2[0]);
+        assert!((p.joint_jerk_dps3[0] - 10.0 * omega.powi(3)).abs() < 1e-12 * p.joint_jerk_dps3[0]);
+        assert!(p.singularity_margin_deg > 0.0 && p.singularity_margin_deg < 90.0);
+        assert!(p.hip_torque_nm > 0.0);
+        // the hip is the thigh
+        assert_eq!(p.joint_vel_dps[0].to_bits(), p.segment_vel_dps[0].to_bits());
+    }
+
+    #[test]
+    fn hip_velocity_peak_is_the_prescribed_2_pi_n_over_t() {
+        // at 7 steps the samples miss the peak of cos(ωt) at t = T/2 (7 is odd) and more
+        for (n_deg, period_s, samples) in [(7.0, 5.0, 7), (3.3, 2.7, 13), (10.0, 9.0, 50)] {
+            let (model, cycle) = reference(n_deg, period_s, samples);
+            let a = analyse(&model, &cycle).unwrap();
+            let want = std::f64::consts::TAU * n_deg / period_s;
+            let got = PeakQuantity::JointVel(Joint::Hip).of(&a.peaks);
+            assert!((got - want).abs() <= 1e-13 * want, "{got} vs {want}");
+        }
+    }
+
+    /// Position of each segment's centre of mass, from the pose alone [m].
+    fn com_positions(model: &DynamicModel, t: f64, cycle: &Cycle) -> [nalgebra::Vector2<f64>; 3] {
+        let s = sample_at(&model.link, cycle, t).unwrap();
+        let b = &model.bodies.0;
+        let p = &s.pose;
+        [
+            b[THIGH].com_m * p.dirs[THIGH],
+            p.knee + b[SHANK].com_m * p.dirs[SHANK],
+            p.ankle + b[FOOT].com_m * p.dirs[FOOT],
+        ]
+    }
+
+    #[test]
+    fn new_quantities_match_finite_differences_of_the_pose() {
+        let (model, cycle) = reference(7.0, 5.0, 50);
+        let at = |q: PeakQuantity, t: f64| at_time(&model, &cycle, q, t).unwrap().f;
+        let h = 1e-4;
+        for t in [0.3, 1.7, 2.9, 4.4] {
+            let pos = |t: f64| com_positions(&model, t, &cycle);
+            let (m, z, p) = (pos(t - h), pos(t), pos(t + h));
+            for s in Segment::ALL {
+                let i = s.index();
+                let v = (p[i] - m[i]) / (2.0 * h);
+                let a = (p[i] - 2.0 * z[i] + m[i]) / (h * h);
+                let speed = at(PeakQuantity::ComSpeed(s), t);
+                let acc = at(PeakQuantity::ComAcc(s), t);
+                assert!((speed - v.norm()).abs() < 1e-7 * speed, "{s:?} {speed} {v}");
+                assert!((acc - a.norm()).abs() < 1e-5 * acc, "{s:?} {acc} {a}");
+            }
+            // joint rates by differences of the joint angles and of each other
+            let joints = |t: f64| sample_at(&model.link, &cycle, t).unwrap().joints;
+            let (jm, jp) = (joints(t - h), joints(t + h));
+            for j in Joint::ALL {
+                let k = j.index();
+                let fd = [
+                    (jp.angle[k] - jm.angle[k]) / (2.0 * h),
+                    (jp.rate[k] - jm.rate[k]) / (2.0 * h),
+                    (jp.acc[k] - jm.acc[k]) / (2.0 * h),
+                ];
+                let got = [
+                    at(PeakQuantity::JointVel(j), t),
+                    at(PeakQuantity::JointAcc(j), t),
+                    at(PeakQuantity::JointJerk(j), t),
+                ];
+                for (g, f) in got.iter().zip(fd) {
+                    assert!((g - f.abs()).abs() < 1e-6 * g.max(1e-3), "{j:?} {g} {f}");
+                }
+            }
+            // torque rates: Richardson extrapolation of two coarser differences
+            let tau = |t: f64| {
+                let s = sample_at(&model.link, &cycle, t).unwrap();
+                inverse_dynamics(&model, &s.pose, &s.segments).torque_nm
+            };
+            for (i, q) in [PeakQuantity::HipTorqueRate, PeakQuantity::CrankTorqueRate]
+                .into_iter()
+                .enumerate()
+            {
+                let d = |h: f64| (tau(t + h)[i] - tau(t - h)[i]) / (2.0 * h);
+                let rich = (4.0 * d(1e-3) - d(2e-3)) / 3.0;
+                let got = at(q, t);
+                // rounding of τ (~1e-15 relative) over the step 2h: an absolute floor
+                assert!(
+                    (got - rich.abs()).abs() < 1e-7 * got.max(1.0),
+                    "{q} {got} {rich}"
+                );
+            }
+        }
+    }
+
+    /// The ratio (continuous − reference) / |reference|, per quantity, in the sense of the
+    /// limit (> 0: the continuous peak is the more extreme).
+    fn relative_gap(p: &Peaks, reference: &Peaks) -> [f64; PeakQuantity::COUNT] {
+        let mut out = [0.0; PeakQuantity::COUNT];
+        for q in PeakQuantity::all() {
+            let (c, r) = (q.of(p), q.of(reference));
+            let gap = if q.is_lower_limit() { r - c } else { c - r };
+            out[q.index()] = gap / r.abs().max(1e-9);
+        }
+        out
+    }
+
+    /// The dense samples' maxima, raw and corrected by the parabola through the sampled
+    /// maximum and its neighbours (error O(Δt³) instead of O(Δt²)); torque rates by
+    /// fourth-order differences of the dense torques.
+    fn dense_reference(model: &DynamicModel, cycle: &Cycle) -> (Peaks, Peaks) {
+        let a = analyse(model, cycle).unwrap();
+        let n = cycle.steps;
+        let dt = cycle.period_s / n as f64;
+        let (mut raw, mut corrected) = ([0.0; PeakQuantity::COUNT], [0.0; PeakQuantity::COUNT]);
+        for q in PeakQuantity::all() {
+            let f: Vec<f64> = (0..n)
+                .map(|k| match q {
+                    PeakQuantity::HipTorqueRate | PeakQuantity::CrankTorqueRate => {
+                        let i = usize::from(q == PeakQuantity::CrankTorqueRate);
+                        // fourth-order central difference: error O(Δt⁴), not the
+                        // samples' O(Δt²)
+                        let tau = |j: usize| a.dynamics[(k + n + j - 2) % n].torque_nm[i];
+                        ((tau(0) - 8.0 * tau(1) + 8.0 * tau(3) - tau(4)) / (12.0 * dt)).abs()
+                    }
+                    _ => at_sample(model, q, &a.samples[k], &a.dynamics[k]).f,
+                })
+                .collect();
+            let k = (0..n).max_by(|&i, &j| f[i].total_cmp(&f[j])).unwrap();
+            let (m, z, p) = (f[(k + n - 1) % n], f[k], f[(k + 1) % n]);
+            let curv = 2.0 * z - m - p;
+            raw[q.index()] = z;
+            corrected[q.index()] = if curv > 0.0 {
+                z + (p - m).powi(2) / (8.0 * curv)
+            } else {
+                z
+            };
+        }
+        (Peaks::from_si(&raw), Peaks::from_si(&corrected))
+    }
+
+    fn model_at(dd_m: f64) -> DynamicModel {
+        let device = Device::reference();
+        DynamicModel::new(
+            &Subject::reference(),
+            &device.at_distance(device.distance_m + dd_m),
+        )
+    }
+
+    #[test]
+    #[ignore = "prints the accuracy against dense sampling; run by hand"]
+    fn accuracy_against_dense_sampling_report() {
+        let mut worst = [[0.0_f64; 2]; PeakQuantity::COUNT];
+        for (n_deg, period_s, samples, dd) in [
+            (7.0, 5.0, 200, 0.0),
+            (10.0, 5.0, 50, 0.0),
+            (4.2, 2.0, 40, 0.0),
+            (4.0, 3.0, 80, 0.03),
+            (7.0, 8.0, 120, -0.03),
+        ] {
+            let model = model_at(dd);
+            let cycle = CycleParams {
+                n_deg,
+                period_s,
+                samples,
+            }
+            .build()
+            .unwrap();
+            let c = analyse(&model, &cycle).unwrap();
+            let (raw, corrected) = dense_reference(
+                &model,
+                &Cycle {
+                    steps: 20_000,
+                    ..cycle
+                },
+            );
+            let gaps = [
+                relative_gap(&c.peaks, &raw),
+                relative_gap(&c.peaks, &corrected),
+            ];
+            for q in 0..PeakQuantity::COUNT {
+                for r in 0..2 {
+                    if gaps[r][q].abs() > worst[q][r].abs() {
+                        worst[q][r] = gaps[r][q];
+                    }
+                }
+            }
+        }
+        println!("quantity                     vs dense max  vs dense + parabola");
+        for q in PeakQuantity::all() {
+            let [r, c] = worst[q.index()];
+            println!("{:28} {r:+.2e}     {c:+.2e}", q.name());
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 12, ..ProptestConfig::default() })]
+
+        #[test]
+        fn continuous_peaks_bound_the_samples_and_equal_dense_sampling(
+            n_deg in 2.0..10.0_f64,
+            period_s in 2.0..8.0_f64,
+            samples in 40usize..240,
+            dd_m in -0.04..0.04_f64,
+        ) {
+            let model = model_at(dd_m);
+            let cycle = CycleParams { n_deg, period_s, samples }.build().unwrap();
+            let Ok(a) = analyse(&model, &cycle) else { return Ok(()) };
+            for (q, g) in PeakQuantity::all().zip(relative_gap(&a.peaks, &a.sampled_peaks)) {
+                prop_assert!(g >= -1e-12, "{q}: continuous below sampled by {g:e}");
+            }
+            let (raw, corrected) = dense_reference(&model, &Cycle { steps: 20_000, ..cycle });
+            let raw = relative_gap(&a.peaks, &raw);
+            let corrected = relative_gap(&a.peaks, &corrected);
+            for q in PeakQuantity::all() {
+                let (r, c) = (raw[q.index()], corrected[q.index()]);
+                // torque rates: differences on both sides
+                let rate = matches!(q, PeakQuantity::HipTorqueRate | PeakQuantity::CrankTorqueRate);
+                let (floor, tight) = if rate { (-1e-9, 1e-9) } else { (-1e-12, 1e-9) };
+                prop_assert!(r >= floor, "{q}: continuous below the dense maximum by {r:e}");
+                // (above it, by up to ~1e-6 at sharp peaks of short cycles: the dense grid's own
+                // error, which the parabola through its top removes)
+                prop_assert!(c.abs() <= tight, "{q}: continuous vs dense + parabola {c:e}");
+            }
+        }
     }
 
     #[test]
     fn default_limits_are_the_article_fig9_peaks() {
         let l = SmoothnessLimits::default();
-        assert_eq!(l.segment_vel_dps, [Some(52.0), Some(130.0), Some(150.0)]);
-        assert_eq!(l.segment_acc_dps2, [Some(68.0), Some(163.0), Some(219.0)]);
+        let seg = |q: fn(Segment) -> PeakQuantity| Segment::ALL.map(|s| l.get(q(s)));
+        assert_eq!(
+            seg(PeakQuantity::SegmentVel),
+            [Some(52.0), Some(130.0), Some(150.0)]
+        );
+        assert_eq!(
+            seg(PeakQuantity::SegmentAcc),
+            [Some(68.0), Some(163.0), Some(219.0)]
+        );
+        assert_eq!(l.get(PeakQuantity::SingularityMargin), Some(10.0));
         let checks = l.checks(&Peaks::default());
         assert_eq!(checks.len(), 7);
+        let names: Vec<&str> = checks.iter().map(|c| c.quantity.name()).collect();
+        assert_eq!(
+            names,
+            [
+                "thigh_vel_dps",
+                "thigh_acc_dps2",
+                "shank_vel_dps",
+                "shank_acc_dps2",
+                "foot_vel_dps",
+                "foot_acc_dps2",
+                "singularity_margin_deg"
+            ]
+        );
         assert!(l.validate().is_ok());
-        let bad = SmoothnessLimits {
-            hip_torque_nm: Some(-1.0),
-            ..l
+        assert_eq!(SmoothnessLimits::none().checks(&Peaks::default()), []);
+    }
+
+    #[test]
+    fn every_limit_is_validated_with_its_name() {
+        let bad = |q: PeakQuantity, v: f64| {
+            let mut l = SmoothnessLimits::default();
+            l.set(q, v);
+            l.validate().unwrap_err().to_string()
         };
         assert_eq!(
-            bad.validate().unwrap_err().to_string(),
-            "smoothness limit = -1 is not allowed: must be a finite number > 0"
+            bad(PeakQuantity::HipTorque, -1.0),
+            "hip_torque_nm = -1 is not allowed: must be a finite number > 0"
+        );
+        assert_eq!(
+            bad(PeakQuantity::JointVel(Joint::Knee), 0.0),
+            "knee_vel_dps = 0 is not allowed: must be a finite number > 0"
+        );
+        assert_eq!(
+            bad(PeakQuantity::ComAcc(Segment::Foot), f64::NAN),
+            "foot_com_acc_mm_s2 = NaN is not allowed: must be a finite number > 0"
+        );
+        assert_eq!(
+            bad(PeakQuantity::CrankTorqueRate, f64::INFINITY),
+            "crank_torque_rate_nm_s = inf is not allowed: must be a finite number > 0"
+        );
+        assert_eq!(
+            bad(PeakQuantity::SingularityMargin, 95.0),
+            "singularity_margin_deg = 95 is not allowed: must be a finite number in [0, 90]"
+        );
+        let mut l = SmoothnessLimits::default();
+        l.set(PeakQuantity::SingularityMargin, 0.0);
+        l.set(PeakQuantity::ComSpeed(Segment::Shank), 900.0);
+        assert!(l.validate().is_ok());
+        l.clear(PeakQuantity::SingularityMargin);
+        assert_eq!(l.get(PeakQuantity::SingularityMargin), None);
+    }
+
+    #[test]
+    fn quantities_keep_the_old_order_first_and_their_names() {
+        let names: Vec<&str> = PeakQuantity::all().map(PeakQuantity::name).collect();
+        assert_eq!(
+            names,
+            [
+                "thigh_vel_dps",
+                "thigh_acc_dps2",
+                "thigh_jerk_dps3",
+                "shank_vel_dps",
+                "shank_acc_dps2",
+                "shank_jerk_dps3",
+                "foot_vel_dps",
+                "foot_acc_dps2",
+                "foot_jerk_dps3",
+                "hip_torque_nm",
+                "crank_torque_nm",
+                "singularity_margin_deg",
+                "hip_vel_dps",
+                "hip_acc_dps2",
+                "hip_jerk_dps3",
+                "knee_vel_dps",
+                "knee_acc_dps2",
+                "knee_jerk_dps3",
+                "ankle_vel_dps",
+                "ankle_acc_dps2",
+                "ankle_jerk_dps3",
+                "thigh_com_speed_mm_s",
+                "thigh_com_acc_mm_s2",
+                "shank_com_speed_mm_s",
+                "shank_com_acc_mm_s2",
+                "foot_com_speed_mm_s",
+                "foot_com_acc_mm_s2",
+                "hip_torque_rate_nm_s",
+                "crank_torque_rate_nm_s",
+            ]
+        );
+        for (i, q) in PeakQuantity::all().enumerate() {
+            assert_eq!(q.index(), i);
+            assert_eq!(q.name().parse::<PeakQuantity>(), Ok(q));
+        }
+        assert_eq!("knee".parse::<PeakQuantity>(), Err(()));
+    }
+
+    #[test]
+    fn new_quantities_have_units_words_and_values() {
+        use PeakQuantity::*;
+        let cases = [
+            (
+                JointVel(Joint::Knee),
+                "deg/s",
+                "the knee's peak angular velocity",
+            ),
+            (
+                JointAcc(Joint::Ankle),
+                "deg/s2",
+                "the ankle's peak angular acceleration",
+            ),
+            (
+                JointJerk(Joint::Hip),
+                "deg/s3",
+                "the hip's peak angular jerk",
+            ),
+            (
+                ComSpeed(Segment::Shank),
+                "mm/s",
+                "the shank's peak centre-of-mass speed",
+            ),
+            (
+                ComAcc(Segment::Thigh),
+                "mm/s2",
+                "the thigh's peak centre-of-mass acceleration",
+            ),
+            (
+                HipTorqueRate,
+                "N m/s",
+                "the peak rate of change of the hip torque",
+            ),
+            (
+                CrankTorqueRate,
+                "N m/s",
+                "the peak rate of change of the crank torque",
+            ),
+        ];
+        for (q, unit, words) in cases {
+            assert_eq!((q.unit(), q.words()), (unit, words), "{q}");
+            assert!(!q.is_lower_limit());
+        }
+        let p = Peaks {
+            joint_acc_dps2: [1.0, 2.0, 3.0],
+            com_speed_mm_s: [4.0, 5.0, 6.0],
+            com_acc_mm_s2: [7.0, 8.0, 9.0],
+            crank_torque_rate_nm_s: 10.0,
+            ..Peaks::default()
+        };
+        let got = [
+            JointAcc(Joint::Knee),
+            ComSpeed(Segment::Foot),
+            ComAcc(Segment::Thigh),
+            CrankTorqueRate,
+        ]
+        .map(|q| q.of(&p));
+        assert_eq!(
+            got.map(f64::to_bits),
+            [2.0, 6.0, 7.0, 10.0].map(f64::to_bits)
         );
     }
 }

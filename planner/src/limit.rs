@@ -126,8 +126,8 @@ impl Limit {
         let mut p = params.clone();
         let s = &mut p.smoothness;
         match self {
-            Limit::Peak(PeakQuantity::SingularityMargin) => {
-                s.singularity_margin_deg = (s.singularity_margin_deg - 1.0).max(0.0)
+            Limit::Peak(q @ PeakQuantity::SingularityMargin) => {
+                s.set(q, (s.get(q)? - 1.0).max(0.0))
             }
             Limit::Peak(q) => s.set(q, s.get(q)? + 1.0),
             Limit::ClosureMargin => p.closure_margin_mm = (p.closure_margin_mm - 1.0).max(0.0),
@@ -268,9 +268,10 @@ mod tests {
     #[test]
     fn relaxing_moves_each_limit_by_one_unit_the_right_way() {
         let p = PlanParams::default();
-        let foot_acc = Limit::Peak(PeakQuantity::SegmentAcc(Segment::Foot));
+        let foot_acc_q = PeakQuantity::SegmentAcc(Segment::Foot);
+        let foot_acc = Limit::Peak(foot_acc_q);
         let r = foot_acc.relaxed(&p).unwrap();
-        assert_eq!(r.smoothness.segment_acc_dps2[2], Some(220.0));
+        assert_eq!(r.smoothness.get(foot_acc_q), Some(220.0));
         let r = Limit::KneeMin.relaxed(&p).unwrap();
         assert!((r.rom.knee_min_deg - 44.0).abs() < 1e-12);
         // the cap is never relaxed; a limit the request does not have cannot be

@@ -1,7 +1,7 @@
 //! The planner against a brute-force grid, the clinical cap, re-checks at the plan, outcomes.
 
 use proptest::prelude::*;
-use rehabplan_model::smoothness::{CycleAnalysis, CLINICAL_N_CAP_DEG};
+use rehabplan_model::smoothness::{CycleAnalysis, PeakQuantity, Segment, CLINICAL_N_CAP_DEG};
 use rehabplan_planner::check::violations;
 use rehabplan_planner::problem::Problem;
 use rehabplan_planner::{evaluate, plan, Bounds, Focus, Limit, PlanParams, PlanStatus};
@@ -166,7 +166,8 @@ fn evaluate_names_the_broken_limits() {
 #[test]
 fn an_impossible_limit_is_an_infeasible_outcome_naming_it() {
     let mut p = PlanParams::default();
-    p.smoothness.segment_acc_dps2[2] = Some(20.0);
+    p.smoothness
+        .set(PeakQuantity::SegmentAcc(Segment::Foot), 20.0);
     let req = p.build().unwrap();
     let plan = plan(&req).unwrap();
     match &plan.status {

@@ -1,0 +1,200 @@
+//! Bracketed 1-D maximisation of a smooth function of time: the refinement step of the
+//! continuous peaks in [`crate::smoothness`].
+//!
+//! Two methods, chosen by what the model gives at a time t:
+//! - [`maximise_by_slope`]: f and its analytic slope f′ (and f″ where it is analytic). The
+//!   maximiser is the root of f′ in a bracket [a, b] with f′(a) > 0 ≥ f′(b), found by Newton
+//!   (with f″) or secant steps, falling back to bisection whenever a step would leave the
+//!   bracket. The root is located to `xtol` in t.
+//! - [`maximise_by_value`]: f only. Brent's method (parabolic interpolation safeguarded by
+//!   golden sections, Brent 1973, ch. 5), seeded with three known points. From values alone a
+//!   maximiser is located only to about √ε·|t|, but the value there is within f″·δt²/2 of the
+//!   maximum: a relative error of order (ω δt)², ~1e-14 for δt ~ 1e-8·T.
+//!
+//! Both return the largest value they evaluated, never less than the seeds': a refined peak is
+//! never below the sampled one. Both are free of allocation.
+
+/// A function value with its analytic time derivatives, where known.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Slope {
+    /// f(t).
+    pub f: f64,
+    /// f′(t).
+    pub df: f64,
+    /// f″(t), if analytic.
+    pub d2f: Option<f64>,
+}
+
+/// Most evaluations either method spends on one bracket (a guard; both converge in far fewer).
+const MAX_EVALUATIONS: usize = 80;
+
+/// The largest value of f on [a, b], where f′(a) > 0 ≥ f′(b) (`fa`, `fb` the values at the
+/// ends): the root of f′ by safeguarded Newton/secant steps to `xtol` [s]. `at` evaluates f at
+/// a time; an error stops the search and is passed on.
+pub fn maximise_by_slope<E>(
+    mut at: impl FnMut(f64) -> Result<Slope, E>,
+    (mut a, fa): (f64, Slope),
+    (mut b, fb): (f64, Slope),
+    xtol: f64,
+) -> Result<f64, E> {
+    debug_assert!(a < b && fa.df > 0.0 && fb.df <= 0.0);
+    let mut best = fa.f.max(fb.f);
+    // start from the secant of f′ between the ends; keep the last point for secant steps
+    let (mut prev_t, mut prev_df) = (a, fa.df);
+    let mut t = a + (b - a) * fa.df / (fa.df - fb.df);
+    for _ in 0..MAX_EVALUATIONS {
+        let s = at(t)?;
+        best = best.max(s.f);
+        if s.df == 0.0 {
+            break;
+        }
+        if s.df > 0.0 {
+            a = t;
+        } else {
+            b = t;
+        }
+        let step = match s.d2f {
+            Some(d2f) if d2f < 0.0 => -s.df / d2f,
+            _ if s.df - prev_df != 0.0 => -s.df * (t - prev_t) / (s.df - prev_df),
+            _ => f64::NAN,
+        };
+        let mut next = t + step;
+        if !(next > a && next < b) {
+            next = 0.5 * (a + b);
+        }
+        if (next - t).abs() < xtol || b - a < xtol {
+            break;
+        }
+        (prev_t, prev_df) = (t, s.df);
+        t = next;
+    }
+    Ok(best)
+}
+
+/// The largest value of f on [a, b] by Brent's method, seeded with the best known point `x`
+/// and two others `w`, `v` in [a, b] (pairs of time [s] and value). Stops when the maximiser
+/// is bracketed to 2·(√ε·|x| + `xtol`).
+// `w == x`, `v == w`: Brent's tests of whether two of the points are one and the same
+#[allow(clippy::float_cmp)]
+pub fn maximise_by_value<E>(
+    mut at: impl FnMut(f64) -> Result<f64, E>,
+    (mut a, mut b): (f64, f64),
+    (mut x, fx): (f64, f64),
+    (mut w, fw): (f64, f64),
+    (mut v, fv): (f64, f64),
+    xtol: f64,
+) -> Result<f64, E> {
+    debug_assert!(a <= x && x <= b && fx >= fw && fx >= fv);
+    // minimise g = −f, in Brent's notation
+    let (mut gx, mut gw, mut gv) = (-fx, -fw, -fv);
+    const GOLD: f64 = 0.381_966_011_250_105_1; // (3 − √5)/2
+    let sqrt_eps = f64::EPSILON.sqrt();
+    // the seeds make a parabola at once: allow it as the first step
+    let (mut d, mut e) = (0.0_f64, b - a);
+    for _ in 0..MAX_EVALUATIONS {
+        let m = 0.5 * (a + b);
+        let tol = sqrt_eps * x.abs() + xtol;
+        let tol2 = 2.0 * tol;
+        if (x - m).abs() <= tol2 - 0.5 * (b - a) {
+            break;
+        }
+        let mut parabolic = false;
+        if e.abs() > tol {
+            let r = (x - w) * (gx - gv);
+            let q = (x - v) * (gx - gw);
+            let mut p = (x - v) * q - (x - w) * r;
+            let mut q = 2.0 * (q - r);
+            if q > 0.0 {
+                p = -p;
+            } else {
+                q = -q;
+            }
+            let e_old = e;
+            if p.abs() < (0.5 * q * e_old).abs() && p > q * (a - x) && p < q * (b - x) {
+                e = d;
+                d = p / q;
+                let u = x + d;
+                if u - a < tol2 || b - u < tol2 {
+                    d = if x < m { tol } else { -tol };
+                }
+                parabolic = true;
+            }
+        }
+        if !parabolic {
+            e = if x < m { b - x } else { a - x };
+            d = GOLD * e;
+        }
+        let u = x + if d.abs() >= tol { d } else { tol.copysign(d) };
+        let gu = -at(u)?;
+        if gu <= gx {
+            if u < x {
+                b = x;
+            } else {
+                a = x;
+            }
+            (v, gv) = (w, gw);
+            (w, gw) = (x, gx);
+            (x, gx) = (u, gu);
+        } else {
+            if u < x {
+                a = u;
+            } else {
+                b = u;
+            }
+            if gu <= gw || w == x {
+                (v, gv) = (w, gw);
+                (w, gw) = (u, gu);
+            } else if gu <= gv || v == x || v == w {
+                (v, gv) = (u, gu);
+            }
+        }
+    }
+    Ok(-gx)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn never(_: f64) -> Result<f64, ()> {
+        unreachable!()
+    }
+
+    #[test]
+    fn slope_search_finds_the_top_of_a_cosine_bump() {
+        // f = cos(t − 0.3): maximum 1 at t = 0.3
+        let mut calls = 0;
+        let f = |t: f64| {
+            calls += 1;
+            Ok::<_, ()>(Slope {
+                f: (t - 0.3).cos(),
+                df: -(t - 0.3).sin(),
+                d2f: Some(-(t - 0.3).cos()),
+            })
+        };
+        let s = |t: f64| Slope {
+            f: (t - 0.3).cos(),
+            df: -(t - 0.3).sin(),
+            d2f: None,
+        };
+        let best = maximise_by_slope(f, (0.0, s(0.0)), (1.0, s(1.0)), 1e-12).unwrap();
+        assert!((best - 1.0).abs() < 1e-15, "{best}");
+        assert!(calls <= 6, "{calls} evaluations");
+    }
+
+    #[test]
+    fn value_search_finds_the_top_of_a_cosine_bump() {
+        let mut calls = 0;
+        let f = |t: f64| {
+            calls += 1;
+            Ok::<_, ()>((t - 0.3).cos())
+        };
+        let c = |t: f64| (t, (t - 0.3).cos());
+        let best = maximise_by_value(f, (0.0, 0.5), c(0.25), c(0.5), c(0.0), 1e-9).unwrap();
+        assert!((best - 1.0).abs() < 1e-15, "{best}");
+        assert!(calls <= 12, "{calls} evaluations");
+        // a seed already at the maximum of a tiny bracket needs nothing more
+        let best = maximise_by_value(never, (0.3, 0.3), c(0.3), c(0.3), c(0.3), 1e-9).unwrap();
+        assert!((best - 1.0).abs() < 1e-15);
+    }
+}
