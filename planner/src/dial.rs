@@ -49,7 +49,7 @@ pub fn dial(
         for i in (centre[0] - ring).max(ranges[0].0)..=(centre[0] + ring).min(ranges[0].1) {
             for j in (centre[1] - ring).max(ranges[1].0)..=(centre[1] + ring).min(ranges[1].1) {
                 if seen.insert((i, j)) {
-                    let x = [i as f64 * steps[0], j as f64 * steps[1]];
+                    let x = [on_scale(i, steps[0]), on_scale(j, steps[1])];
                     let e = problem.evaluate(x, scratch);
                     if is_feasible(&e, bounds) {
                         candidates.push(e);
@@ -69,6 +69,12 @@ pub fn dial(
         }
     }
     None
+}
+
+/// The `i`-th mark of a scale of resolution `step`, as the decimal a therapist reads (6.8,
+/// not 6.800000000000001).
+fn on_scale(i: i64, step: f64) -> f64 {
+    (i as f64 * step * 1e9).round() / 1e9
 }
 
 /// The box ± half a step around `x`.

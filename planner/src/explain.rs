@@ -167,7 +167,7 @@ fn explain_binding(
         ));
     }
     let binds = format!("{what} binds at {bound} {unit}");
-    let Some(relaxed) = limit.relaxed(&req.params).and_then(|p| p.build().ok()) else {
+    let Some(relaxed) = limit.relaxed(req).and_then(|p| p.build().ok()) else {
         return Ok(binds);
     };
     let again = solve(

@@ -4,7 +4,7 @@
 
 use rehabplan_model::smoothness::{PeakQuantity, CLINICAL_N_CAP_DEG};
 
-use crate::request::PlanParams;
+use crate::request::{PlanParams, PlanRequest};
 
 /// Whether a value must stay at most or at least its limit.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -113,27 +113,27 @@ impl Limit {
     /// for a limit that `limit NAME=VALUE` does not set (ROM limits and bounds have fields).
     pub fn set(self, params: &mut PlanParams, value: f64) -> Option<()> {
         match self {
-            Limit::Peak(q) => params.smoothness.set(q, value),
+            Limit::Peak(q) => params.limit_overrides.push((q, value)),
             Limit::ClosureMargin => params.closure_margin_mm = value,
             _ => return None,
         }
         Some(())
     }
 
-    /// `params` with this limit relaxed by one of its units; `None` if it cannot be (no such
-    /// limit in the request, or the clinical cap). Bounds move the box with them.
-    pub fn relaxed(self, params: &PlanParams) -> Option<PlanParams> {
-        let mut p = params.clone();
-        let s = &mut p.smoothness;
+    /// The request's parameters with this limit relaxed by one of its units; `None` if it
+    /// cannot be (no such limit in the request, or the clinical cap). Bounds move the box.
+    pub fn relaxed(self, req: &PlanRequest) -> Option<PlanParams> {
+        let mut p = req.params.clone();
         match self {
             Limit::Peak(q @ PeakQuantity::SingularityMargin) => {
-                s.set(q, (s.get(q)? - 1.0).max(0.0))
+                let v = (req.smoothness.get(q)? - 1.0).max(0.0);
+                p.limit_overrides.push((q, v))
             }
-            Limit::Peak(q) => s.set(q, s.get(q)? + 1.0),
+            Limit::Peak(q) => p.limit_overrides.push((q, req.smoothness.get(q)? + 1.0)),
             Limit::ClosureMargin => p.closure_margin_mm = (p.closure_margin_mm - 1.0).max(0.0),
             Limit::KneeMin => p.rom.knee_min_deg = (p.rom.knee_min_deg - 1.0).max(0.0),
             Limit::KneeMax => p.rom.knee_max_deg = (p.rom.knee_max_deg + 1.0).min(180.0),
-            Limit::AnkleRom => *p.rom.ankle_excursion_deg.as_mut()? += 1.0,
+            Limit::AnkleRom => p.rom.ankle_excursion_deg = Some(req.ankle_rom_deg? + 1.0),
             Limit::NMax if p.n_max < CLINICAL_N_CAP_DEG => {
                 p.n_max = (p.n_max + 1.0).min(CLINICAL_N_CAP_DEG)
             }
@@ -196,10 +196,11 @@ impl std::str::FromStr for LimitOverride {
     type Err = crate::PlanError;
     fn from_str(spec: &str) -> crate::Result<LimitOverride> {
         let bad = || -> crate::PlanError {
+            let names: Vec<&str> = Limit::settable().map(Limit::name).collect();
             rehabplan_model::ModelError::Invalid {
                 field: "limit",
                 value: spec.to_string(),
-                allowed: "must be NAME=VALUE with NAME one of {thigh,shank,foot}_{vel_dps,acc_dps2,jerk_dps3}, hip_torque_nm, crank_torque_nm, singularity_margin_deg, closure_margin_mm".to_string(),
+                allowed: format!("must be NAME=VALUE with NAME one of {}", names.join(", ")),
             }
             .into()
         };
@@ -267,16 +268,25 @@ mod tests {
 
     #[test]
     fn relaxing_moves_each_limit_by_one_unit_the_right_way() {
-        let p = PlanParams::default();
+        let p = PlanParams {
+            limit_set: Some(crate::LimitSetName::Article),
+            ..PlanParams::default()
+        };
+        let req = p.build().unwrap();
         let foot_acc_q = PeakQuantity::SegmentAcc(Segment::Foot);
-        let foot_acc = Limit::Peak(foot_acc_q);
-        let r = foot_acc.relaxed(&p).unwrap();
+        let r = Limit::Peak(foot_acc_q)
+            .relaxed(&req)
+            .unwrap()
+            .build()
+            .unwrap();
         assert_eq!(r.smoothness.get(foot_acc_q), Some(220.0));
-        let r = Limit::KneeMin.relaxed(&p).unwrap();
+        let r = Limit::KneeMin.relaxed(&req).unwrap();
         assert!((r.rom.knee_min_deg - 44.0).abs() < 1e-12);
+        let ankle = req.ankle_rom_deg.unwrap();
+        let r = Limit::AnkleRom.relaxed(&req).unwrap();
+        assert_eq!(r.rom.ankle_excursion_deg, Some(ankle + 1.0));
         // the cap is never relaxed; a limit the request does not have cannot be
-        assert!(Limit::NMax.relaxed(&p).is_none());
-        assert!(Limit::AnkleRom.relaxed(&p).is_none());
-        assert!(Limit::Peak(PeakQuantity::HipTorque).relaxed(&p).is_none());
+        assert!(Limit::NMax.relaxed(&req).is_none());
+        assert!(Limit::Peak(PeakQuantity::HipTorque).relaxed(&req).is_none());
     }
 }

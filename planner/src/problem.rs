@@ -184,7 +184,8 @@ impl<'a> Problem<'a> {
         ];
 
         let nan = f64::NAN;
-        let mut constraints: Vec<Constraint> = p
+        let mut constraints: Vec<Constraint> = self
+            .req
             .smoothness
             .checks(&peaks.unwrap_or_default())
             .into_iter()
@@ -218,7 +219,7 @@ impl<'a> Problem<'a> {
             deg(r.map(|r| r.max[KNEE])),
             p.rom.knee_max_deg,
         );
-        if let Some(limit) = p.rom.ankle_excursion_deg {
+        if let Some(limit) = self.req.ankle_rom_deg {
             push(
                 Limit::AnkleRom,
                 deg(r.map(|r| r.max[ANKLE] - r.min[ANKLE])),

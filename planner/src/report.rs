@@ -16,6 +16,7 @@ use crate::bounds::Bounds;
 use crate::check::Violation;
 use crate::explain::{plan_warnings, warnings};
 use crate::limit::Limit;
+use crate::limit_set::limit_source;
 use crate::outcome::{Plan, PlanStatus, Setting};
 use crate::problem::{Evaluation, Problem};
 use crate::request::PlanRequest;
@@ -205,7 +206,7 @@ pub struct EffectsSource {
 }
 
 /// One constraint at a setting.
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Serialize)]
 pub struct ConstraintReport {
     /// The limit.
     pub constraint: Limit,
@@ -216,6 +217,8 @@ pub struct ConstraintReport {
     /// The value at the setting (absent where the loop does not close).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub value: Option<f64>,
+    /// Where the limit comes from.
+    pub source: String,
 }
 
 /// How far a broken limit is past: a number, or why it could not be evaluated.
@@ -334,6 +337,7 @@ impl SettingReport {
                     kind: c.limit.sense().kind(),
                     limit: c.bound,
                     value: c.value.is_finite().then_some(c.value),
+                    source: limit_source(req, c.limit),
                 })
                 .collect(),
             targets: TargetsReport {
@@ -353,6 +357,8 @@ impl SettingReport {
 /// What a plan or a what-if was asked for: the box, the patient, the device, the error model.
 #[derive(Debug, Clone, Serialize)]
 pub struct RequestReport {
+    /// The limit set (`reference`, `article`, `article-linear`; `none`).
+    pub limit_set: &'static str,
     /// The box of the request.
     pub bounds: Bounds,
     /// Where the n and d effects came from.
@@ -377,6 +383,7 @@ impl RequestReport {
         let mut device = DeviceReport::of(&req.device);
         device.distance_mm = distance_mm;
         RequestReport {
+            limit_set: req.params.limit_set.map_or("none", |s| s.as_str()),
             bounds: Bounds::of(req),
             effects_source: PerJoint {
                 hip: sources(Joint::Hip),

@@ -1,10 +1,11 @@
 //! What a therapist asks for: the patient, the training focus, targets and limits.
 
 use rehabplan_fits::ErrorModel;
-use rehabplan_model::smoothness::{SmoothnessLimits, CLINICAL_N_CAP_DEG};
+use rehabplan_model::smoothness::{PeakQuantity, SmoothnessLimits, CLINICAL_N_CAP_DEG};
 use rehabplan_model::{Device, DeviceParams, ModelError, Subject, SubjectParams};
 
 use crate::error::{check_range, PlanError, Result};
+use crate::limit_set::{limits_of, LimitSetName, DEFAULT_ANKLE_ROM_DEG};
 
 /// The training focus: how the predicted hip and knee errors are weighted in the objective.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -58,18 +59,19 @@ impl std::str::FromStr for Focus {
 /// Patient range-of-motion limits. The knee defaults are the normal range of motion of the
 /// American Academy of Orthopaedic Surgeons (Joint Motion: Method of Measuring and Recording,
 /// 1965): knee flexion 0–135°. The ankle's normal arc there is dorsiflexion 20° + plantarflexion
-/// 50° = 70°, but it is not applied by default: on the calibrated device the model's ankle
-/// (shank to the ankle→pedal link of a rigid foot) sweeps more than 70° at every setting for
-/// all six of the article's subjects (at best 70.4°–79.5°), who nevertheless trained on the
-/// device, so the model's ankle arc is not the anatomical one. A therapist may set it
-/// (`--ankle-rom-max-deg 70`).
+/// 50° = 70°; the model's ankle (shank to the ankle→pedal link of a rigid foot) is not the
+/// anatomical one and sweeps more than 70° at every setting for some of the article's
+/// subjects, who trained on the device all the same. So the default ankle limit is the limit
+/// set's rule: the smallest whole degree ≥ 70 that leaves each of them a setting (see
+/// `limit_set`); an arc beyond 70° also costs in the objective.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RomLimits {
     /// Smallest knee interior angle [deg] (180° − largest flexion). Default 45.
     pub knee_min_deg: f64,
     /// Largest knee interior angle [deg] (no hyperextension). Default 180.
     pub knee_max_deg: f64,
-    /// Largest ankle excursion over the cycle [deg]. Default none (see above).
+    /// Largest ankle excursion over the cycle [deg], in [1, 180]. Default none: the limit
+    /// set's rule (see above).
     pub ankle_excursion_deg: Option<f64>,
 }
 
@@ -120,8 +122,11 @@ pub struct PlanParams {
     pub n_max: f64,
     /// Patient ROM limits (defaults: normal ranges, see [`RomLimits`]).
     pub rom: RomLimits,
-    /// Smoothness limits (defaults: the article's Fig. 9 peaks at n = 7).
-    pub smoothness: SmoothnessLimits,
+    /// Where the smoothness limits come from (default the `reference` set; `None`: only
+    /// `limit_overrides` and the singularity margin, for computing the sets themselves).
+    pub limit_set: Option<LimitSetName>,
+    /// Smoothness limits set one by one, over the set's (`limit NAME=VALUE`).
+    pub limit_overrides: Vec<(PeakQuantity, f64)>,
     /// Smallest closure margin [mm], in [0, 100] (default 2).
     pub closure_margin_mm: f64,
     /// Resolution of the seat's distance scale [mm], in [0.1, 50] (default 5): the plan is
@@ -132,6 +137,17 @@ pub struct PlanParams {
     pub n_step_deg: f64,
     /// The error model (default: the fit of the article's cohort).
     pub model: ErrorModel,
+}
+
+impl PlanParams {
+    /// The defaults without a limit set: no smoothness limit but the singularity margin and
+    /// no ankle limit (what the limit sets' own rules start from).
+    pub fn unlimited() -> PlanParams {
+        PlanParams {
+            limit_set: None,
+            ..PlanParams::default()
+        }
+    }
 }
 
 impl Default for PlanParams {
@@ -148,7 +164,8 @@ impl Default for PlanParams {
             n_min: DEFAULT_N_MIN_DEG,
             n_max: CLINICAL_N_CAP_DEG,
             rom: RomLimits::default(),
-            smoothness: SmoothnessLimits::default(),
+            limit_set: Some(LimitSetName::Reference),
+            limit_overrides: Vec::new(),
             closure_margin_mm: DEFAULT_CLOSURE_MARGIN_MM,
             distance_step_mm: DEFAULT_DISTANCE_STEP_MM,
             n_step_deg: DEFAULT_N_STEP_DEG,
@@ -168,6 +185,11 @@ pub struct PlanRequest {
     pub device: Device,
     /// Target hip ROM [deg] (explicit or the swing at the cap).
     pub target_hip_rom_deg: f64,
+    /// The smoothness limits: the set's for this patient, with the overrides.
+    pub smoothness: SmoothnessLimits,
+    /// The ankle-arc limit [deg]: the request's, or the set's default rule (none without a
+    /// set).
+    pub ankle_rom_deg: Option<f64>,
 }
 
 impl PlanParams {
@@ -215,9 +237,24 @@ impl PlanParams {
             check_range("ankle_rom_max_deg", a, 1.0, 180.0)?;
         }
         check_range("closure_margin_mm", self.closure_margin_mm, 0.0, 100.0)?;
+        let mut smoothness = match self.limit_set {
+            Some(set) => limits_of(set, subject.weight_kg),
+            None => {
+                let mut l = SmoothnessLimits::none();
+                l.set(PeakQuantity::SingularityMargin, 10.0);
+                l
+            }
+        };
+        for &(q, v) in &self.limit_overrides {
+            smoothness.set(q, v);
+        }
+        smoothness.validate()?;
+        let ankle_rom_deg = self
+            .rom
+            .ankle_excursion_deg
+            .or_else(|| self.limit_set.map(|_| DEFAULT_ANKLE_ROM_DEG));
         check_range("distance_step_mm", self.distance_step_mm, 0.1, 50.0)?;
         check_range("n_step_deg", self.n_step_deg, 0.01, 1.0)?;
-        self.smoothness.validate()?;
         let device = DeviceParams {
             distance_mm: self.device.distance_mm.clamp(lo, hi),
             travel_min_mm: lo,
@@ -229,6 +266,8 @@ impl PlanParams {
             subject,
             device,
             target_hip_rom_deg: target_hip,
+            smoothness,
+            ankle_rom_deg,
             params: self,
         })
     }

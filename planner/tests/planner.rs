@@ -166,8 +166,8 @@ fn evaluate_names_the_broken_limits() {
 #[test]
 fn an_impossible_limit_is_an_infeasible_outcome_naming_it() {
     let mut p = PlanParams::default();
-    p.smoothness
-        .set(PeakQuantity::SegmentAcc(Segment::Foot), 20.0);
+    p.limit_overrides
+        .push((PeakQuantity::SegmentAcc(Segment::Foot), 20.0));
     let req = p.build().unwrap();
     let plan = plan(&req).unwrap();
     match &plan.status {
@@ -187,8 +187,12 @@ fn an_impossible_limit_is_an_infeasible_outcome_naming_it() {
 
 #[test]
 fn binding_limits_come_with_multipliers_and_explanations() {
-    // the article's subject 6 (190 cm, thigh 550, shank 480 mm): the foot's acceleration binds
-    let mut p = PlanParams::default();
+    // the article's subject 6 (190 cm, thigh 550, shank 480 mm) under the article's Fig. 9
+    // limits: the foot's acceleration binds
+    let mut p = PlanParams {
+        limit_set: Some(rehabplan_planner::LimitSetName::Article),
+        ..PlanParams::default()
+    };
     p.subject.height_cm = 190.0;
     p.subject.weight_kg = 77.0;
     p.subject.thigh_mm = Some(550.0);

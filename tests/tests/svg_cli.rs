@@ -157,13 +157,15 @@ fn simulate_draws_angles_rates_accelerations_and_eight_poses() {
 fn plan_draws_the_region_contours_limits_and_the_plan() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("plane.svg");
-    // a short patient: the closure margin binds (see plan_cli.rs)
+    // a short patient on a 120 mm crank (the advice for her on the default one)
     let out = run(&[
         "plan",
         "--height-cm",
         "158",
         "--weight-kg",
         "60",
+        "--crank-mm",
+        "120",
         "--json",
         "--svg",
         path.to_str().unwrap(),

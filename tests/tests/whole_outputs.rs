@@ -112,6 +112,37 @@ const CASES: &[Case] = &[
         outputs: &["plane.svg"],
     },
     Case {
+        name: "plan_article_limits",
+        args: &[
+            "plan",
+            "--height-cm",
+            "190",
+            "--weight-kg",
+            "77",
+            "--thigh-mm",
+            "550",
+            "--shank-mm",
+            "480",
+            "--limits",
+            "article",
+        ],
+        outputs: &[],
+    },
+    Case {
+        name: "plan_article_linear_json",
+        args: &[
+            "plan",
+            "--height-cm",
+            "180",
+            "--weight-kg",
+            "75",
+            "--limits",
+            "article-linear",
+            "--json",
+        ],
+        outputs: &[],
+    },
+    Case {
         name: "plan_bad_input",
         args: &[
             "plan",

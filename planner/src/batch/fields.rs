@@ -37,6 +37,8 @@ pub struct PlanFields {
     pub knee_max_deg: Option<f64>,
     /// Largest ankle excursion [deg].
     pub ankle_rom_max_deg: Option<f64>,
+    /// The limit set: `reference`, `article` or `article-linear` (default reference).
+    pub limit_set: Option<String>,
     /// Limit overrides, `NAME=VALUE`.
     pub limits: Vec<String>,
     /// Resolution of the seat's distance scale [mm].
@@ -56,6 +58,9 @@ impl PlanFields {
         };
         if let Some(f) = &self.focus {
             p.focus = f.parse()?;
+        }
+        if let Some(s) = &self.limit_set {
+            p.limit_set = Some(s.parse()?);
         }
         p.target_knee_rom_deg = self.target_knee_rom_deg;
         p.target_hip_rom_deg = self.target_hip_rom_deg;

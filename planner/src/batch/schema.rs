@@ -33,7 +33,7 @@ pub const NUMERIC_COLUMNS: [&str; 20] = [
 ];
 
 /// The word columns of the patients file.
-pub const WORD_COLUMNS: [&str; 3] = ["patient", "focus", "crank_direction"];
+pub const WORD_COLUMNS: [&str; 4] = ["patient", "focus", "crank_direction", "limits"];
 
 /// Columns every patients file must have.
 pub const REQUIRED_COLUMNS: [&str; 2] = ["height_cm", "weight_kg"];
@@ -193,6 +193,8 @@ fn parse_row(
             }
         } else if name == "focus" {
             f.focus = Some(cell.to_string());
+        } else if name == "limits" {
+            f.limit_set = Some(cell.to_string());
         } else if name == "crank_direction" {
             f.device.crank_direction = cell
                 .parse()

@@ -157,7 +157,8 @@ mod tests {
         assert!(rows.iter().all(|r| r.verdict == Verdict::Differs));
         assert_eq!(rows[0].model, "8.8 / 32.6 / 61.3");
         assert_eq!(rows[2].model, "36.8 / 87.6 / 186.9");
-        assert_eq!(rows[4].model, "135.2 (the foot); 11.1 / 50.9 / 135.2");
+        // continuous peaks (the sampled maximum was 135.2)
+        assert_eq!(rows[4].model, "135.3 (the foot); 11.1 / 50.9 / 135.3");
         assert!(rows[4]
             .reason
             .ends_with("within 10 % of 54: the model's shank"));

@@ -162,9 +162,13 @@ pub struct PlanArgs {
     /// dorsiflexion 20° + plantarflexion 50°).
     #[arg(long, value_name = "DEG", allow_negative_numbers = true)]
     pub ankle_rom_max_deg: Option<f64>,
-    /// Set a smoothness limit, NAME=VALUE, repeatable: {thigh,shank,foot}_{vel_dps,acc_dps2,
-    /// jerk_dps3}, hip_torque_nm, crank_torque_nm, singularity_margin_deg, closure_margin_mm
-    /// (defaults: the article's Fig. 9 peaks at n = 7, a 10° singularity margin, 2 mm).
+    /// The smoothness limit set: reference (default: the model's peaks at the article's
+    /// accepted motion x an envelope factor), article (Fig. 9 as angular rates) or
+    /// article-linear (Fig. 9 as centre-of-mass speeds).
+    #[arg(long = "limits", value_name = "reference|article|article-linear")]
+    pub limit_set: Option<String>,
+    /// Set one limit, NAME=VALUE, repeatable: any constraint name of `plan --json` that is a
+    /// smoothness limit (e.g. foot_acc_dps2, shank_com_speed_mm_s), or closure_margin_mm.
     #[arg(long = "limit", value_name = "NAME=VALUE")]
     pub limits: Vec<String>,
     /// Resolution of the seat's distance scale [mm] (default 5): the plan is given on it and
@@ -223,6 +227,7 @@ impl PlanArgs {
             knee_min_deg: self.knee_min_deg,
             knee_max_deg: self.knee_max_deg,
             ankle_rom_max_deg: self.ankle_rom_max_deg,
+            limit_set: self.limit_set.clone(),
             limits: self.limits.clone(),
             distance_step_mm: self.distance_step_mm,
             n_step_deg: self.n_step_deg,
