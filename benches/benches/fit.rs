@@ -11,7 +11,7 @@ use rehabplan_fits::job::Quiet;
 use rehabplan_fits::stats::Moments;
 use rehabplan_fits::{fit_reader, Feature, FitOptions, PriorKind};
 
-/// A synthetic cohort in the schema of `../shared/peers/make_cohort.py` (same columns and
+/// A synthetic cohort in the schema of the team's cohort generator (same columns and
 /// ranges, a deterministic xorshift generator instead of NumPy's).
 fn cohort(rows: usize) -> Vec<u8> {
     let mut state: u64 = 0x9E37_79B9_7F4A_7C15;

@@ -3,7 +3,7 @@
 //! Fixture and reference numbers (NumPy 2.4.6, pandas 3.1.2), from the repository root:
 //!
 //! ```text
-//! python3 ../shared/peers/make_cohort.py 300 fits/tests/data/synthetic_300.csv
+//! python3 make_cohort.py 300 fits/tests/data/synthetic_300.csv   # the team's synthetic-cohort generator
 //! python3 - fits/tests/data/synthetic_300.csv <<'PY'
 //! import sys, numpy as np, pandas as pd
 //! df = pd.read_csv(sys.argv[1], float_precision="round_trip")
