@@ -426,6 +426,59 @@ pub fn fit_reader<R: Read + Send>(
     opts: &FitOptions,
     observer: &mut dyn FitObserver,
 ) -> Result<CohortFit> {
+    let read = read_cohort(reader, source, opts, observer)?;
+    let s = read.streamed;
+    if s.moments.count == 0 {
+        return Err(no_rows(source, read.header_line, s.rejected));
+    }
+    let univariate = Joint::ALL.map(|j| UNIVARIATE_FEATURES.map(|f| univariate(&s.moments, j, f)));
+    let posteriors = fit_models(&s.moments, opts, s.kept.as_deref())?;
+    Ok(CohortFit {
+        source: source.to_string(),
+        sha256: read.sha256,
+        bytes: read.bytes,
+        rows: s.moments.count,
+        rejected: s.rejected,
+        options: opts.clone(),
+        notes: read.notes,
+        subjects: s.subjects,
+        disagreements: s.disagreements,
+        disagreement_count: s.disagreement_count,
+        moments: s.moments,
+        univariate,
+        posteriors,
+    })
+}
+
+/// The sufficient statistics of a cohort file, without fitting them: what shards of a cohort
+/// too small to fit on their own still contribute to a merged fit.
+pub fn cohort_moments<R: Read + Send>(
+    reader: R,
+    source: &str,
+    opts: &FitOptions,
+    observer: &mut dyn FitObserver,
+) -> Result<Moments> {
+    Ok(read_cohort(reader, source, opts, observer)?
+        .streamed
+        .moments)
+}
+
+/// A cohort file read into its statistics, with what the report says about the input.
+struct ReadCohort {
+    streamed: Streamed,
+    notes: Vec<String>,
+    sha256: String,
+    bytes: u64,
+    header_line: u64,
+}
+
+/// The settings' check, the header and its notes, the rows streamed batch by batch.
+fn read_cohort<R: Read + Send>(
+    reader: R,
+    source: &str,
+    opts: &FitOptions,
+    observer: &mut dyn FitObserver,
+) -> Result<ReadCohort> {
     opts.validate()?;
     let mut splitter = Splitter::new(reader, opts.batch_bytes, opts.piece_bytes);
     let (schema, header_line) = read_schema(&mut splitter, source)?;
@@ -438,26 +491,13 @@ pub fn fit_reader<R: Read + Send>(
         opts,
         source,
     };
-    let s = stream_rows(&ctx, &mut splitter, observer)?;
-    if s.moments.count == 0 {
-        return Err(no_rows(source, header_line, s.rejected));
-    }
-    let univariate = Joint::ALL.map(|j| UNIVARIATE_FEATURES.map(|f| univariate(&s.moments, j, f)));
-    let posteriors = fit_models(&s.moments, opts, s.kept.as_deref())?;
-    Ok(CohortFit {
-        source: source.to_string(),
+    let streamed = stream_rows(&ctx, &mut splitter, observer)?;
+    Ok(ReadCohort {
+        streamed,
+        notes,
         sha256: splitter.sha256_hex(),
         bytes: splitter.bytes_read(),
-        rows: s.moments.count,
-        rejected: s.rejected,
-        options: opts.clone(),
-        notes,
-        subjects: s.subjects,
-        disagreements: s.disagreements,
-        disagreement_count: s.disagreement_count,
-        moments: s.moments,
-        univariate,
-        posteriors,
+        header_line,
     })
 }
 

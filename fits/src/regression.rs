@@ -241,6 +241,7 @@ pub fn fit_joint(
         check_flat_prior_identifiable(m, joint, features, &data)?;
     }
     let s = solve(&data, &prior_c, joint, features)?;
+    check_scatter_estimable(m.count, joint, s.p_eff)?;
     let (coefficients, covariance) = to_raw(&data.centre, &s.theta_c, &s.cov_c);
     let diagnostics = diagnose(
         m,
@@ -411,6 +412,28 @@ impl CentredPrior {
             rhs,
         }
     }
+}
+
+/// The residual scatter σ needs at least one degree of freedom beyond the coefficients the
+/// data determine (p_eff): a cohort with fewer rows would fit itself exactly and claim a
+/// scatter of the floor (a one-row cohort planned with a ±23,000 % interval).
+fn check_scatter_estimable(rows: u64, joint: Joint, p_eff: f64) -> Result<()> {
+    if (rows as f64) - p_eff < 1.0 - 1e-6 {
+        let needed = (p_eff - 1e-6).ceil() as u64 + 1;
+        let what = if rows == 1 { "1 row" } else { "rows" };
+        let what = if rows == 1 {
+            what.to_string()
+        } else {
+            format!("{rows} {what}")
+        };
+        return Err(not_identifiable(
+            joint,
+            format!(
+                "{what} cannot estimate the residual scatter: the data determine {p_eff:.2} coefficients, so at least {needed} rows are needed (add rows, or fit fewer features)"
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// With a flat prior every feature must vary and the rows must outnumber the coefficients.

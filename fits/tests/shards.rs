@@ -1,7 +1,7 @@
 //! Fitting shards of a file apart and merging their statistics equals fitting the whole file.
 
 use proptest::prelude::*;
-use rehabplan_fits::job::{fit_models, Quiet};
+use rehabplan_fits::job::{cohort_moments, fit_models, Quiet};
 use rehabplan_fits::stats::Moments;
 use rehabplan_fits::{fit_reader, FitOptions, FitsError, PriorKind};
 
@@ -71,16 +71,8 @@ proptest! {
         cuts.dedup();
         let mut merged = Moments::default();
         for w in cuts.windows(2) {
-            let shard = fit_reader(csv(&rows[w[0]..w[1]]).as_bytes(), "shard.csv", &opts, &mut Quiet);
-            // A shard too small for OLS on its own still has valid statistics: read them with the
-            // paper prior (the statistics do not depend on the prior).
-            let m = match shard {
-                Ok(f) => f.moments,
-                Err(_) => {
-                    let loose = FitOptions { prior: PriorKind::Paper, ..opts.clone() };
-                    fit_reader(csv(&rows[w[0]..w[1]]).as_bytes(), "shard.csv", &loose, &mut Quiet).unwrap().moments
-                }
-            };
+            // a shard too small to fit on its own still has valid statistics
+            let m = cohort_moments(csv(&rows[w[0]..w[1]]).as_bytes(), "shard.csv", &opts, &mut Quiet).unwrap();
             merged.merge(&m);
         }
         prop_assert_eq!(merged.count, whole.rows);

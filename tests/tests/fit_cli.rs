@@ -319,3 +319,23 @@ fn other_metrics_and_prior_none_on_varied_data() {
         .unwrap();
     assert!((slope - uni).abs() < 1e-9, "{slope} vs {uni}");
 }
+
+#[test]
+fn a_cohort_too_small_for_its_features_is_refused_with_the_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    let cohort = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../fits/data/paper_cohort.csv"
+    ))
+    .unwrap();
+    for rows in [1, 3] {
+        let path = dir.path().join(format!("c{rows}.csv"));
+        let text: Vec<&str> = cohort.lines().take(rows + 1).collect();
+        std::fs::write(&path, text.join("\n")).unwrap();
+        let err = rehabplan_tests::run_error(&["fit", path.to_str().unwrap()], 2);
+        assert!(
+            err.contains("cannot estimate the residual scatter") && err.contains("rows are needed"),
+            "{err}"
+        );
+    }
+}
