@@ -120,7 +120,8 @@ impl RangesReport {
 }
 
 /// Every peak of a cycle under a name with its unit, in a fixed order: joint then segment
-/// rates, accelerations and jerks, torques, torque rates, the singularity margin.
+/// rates, accelerations and jerks, centre-of-mass speeds and accelerations, torques, torque
+/// rates, the singularity margin. The names are the limits' names.
 pub fn peak_entries(p: &Peaks) -> Vec<(String, f64)> {
     const JOINTS: [&str; 3] = ["hip", "knee", "ankle"];
     const SEGMENTS: [&str; 3] = ["thigh", "shank", "foot"];
@@ -136,6 +137,10 @@ pub fn peak_entries(p: &Peaks) -> Vec<(String, f64)> {
         for (n, v) in names.iter().zip(values) {
             out.push((format!("{n}_{unit}"), *v));
         }
+    }
+    for (k, n) in SEGMENTS.iter().enumerate() {
+        out.push((format!("{n}_com_speed_mm_s"), p.com_speed_mm_s[k]));
+        out.push((format!("{n}_com_acc_mm_s2"), p.com_acc_mm_s2[k]));
     }
     for (n, v) in [
         ("hip_torque_nm", p.hip_torque_nm),

@@ -786,3 +786,42 @@ fn plan_and_evaluate_require_the_patients_height_and_weight() {
     );
     assert!(err.contains("--height-cm is required"), "{err}");
 }
+
+#[test]
+fn a_plans_limits_hold_on_a_densely_sampled_cycle_at_its_setting() {
+    let patient = ["--height-cm", "172", "--weight-kg", "80"];
+    let doc = run_json(&[&["plan"][..], &patient, &["--json"]].concat());
+    assert_eq!(doc["status"], "solved");
+    let (n, d) = (doc["n"].to_string(), doc["distance_mm"].to_string());
+    let sim = run_json(
+        &[
+            &["simulate"][..],
+            &patient,
+            &[
+                "--n",
+                &n,
+                "--distance-mm",
+                &d,
+                "--samples",
+                "5000",
+                "--json",
+            ],
+        ]
+        .concat(),
+    );
+    let peaks = &sim["peaks"];
+    let mut checked = 0;
+    for c in doc["constraints"].as_array().unwrap() {
+        let name = c["constraint"].as_str().unwrap();
+        let Some(peak) = peaks.get(name).and_then(|v| v.as_f64()) else {
+            continue;
+        };
+        let limit = c["limit"].as_f64().unwrap();
+        match c["kind"].as_str().unwrap() {
+            "max" => assert!(peak <= limit * (1.0 + 1e-9), "{name}: {peak} > {limit}"),
+            _ => assert!(peak >= limit * (1.0 - 1e-9), "{name}: {peak} < {limit}"),
+        }
+        checked += 1;
+    }
+    assert!(checked >= 28, "only {checked} limits had a peak to compare");
+}
