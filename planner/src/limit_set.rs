@@ -35,8 +35,6 @@ const FIG9_VEL: [f64; 3] = [52.0, 130.0, 150.0];
 const FIG9_ACC: [f64; 3] = [68.0, 163.0, 219.0];
 /// The smallest distance of the ankle from its singular poses in every set [deg].
 const SINGULARITY_MARGIN_DEG: f64 = 10.0;
-/// The normal ankle arc (AAOS) [deg]: the ankle limit is never below it.
-const NORMAL_ANKLE_ARC_DEG: f64 = 70.0;
 
 /// Which limit set.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -225,40 +223,12 @@ pub fn article_subjects() -> Vec<SubjectParams> {
         .collect()
 }
 
-/// Where `limit` of `req` comes from, in words: the request, the set, or the design's rule.
-pub fn limit_source(req: &crate::PlanRequest, limit: crate::Limit) -> String {
-    use crate::Limit;
-    let p = &req.params;
-    match limit {
-        Limit::Peak(q) if p.limit_overrides.iter().any(|(o, _)| *o == q) => {
-            "the request (limit NAME=VALUE)".to_string()
-        }
-        Limit::Peak(q) => match p.limit_set {
-            Some(set) => source_of(set, q),
-            None => "design default".to_string(),
-        },
-        Limit::AnkleRom if p.rom.ankle_excursion_deg.is_none() => format!(
-            "the ankle rule: the smallest whole degree >= {NORMAL_ANKLE_ARC_DEG} (AAOS normal arc) that leaves each of the article's six subjects a setting"
-        ),
-        Limit::ClosureMargin => {
-            "design: the knee-pedal distance kept inside the loop's closable range".to_string()
-        }
-        Limit::KneeMin if (p.rom.knee_min_deg - 45.0).abs() < 1e-12 => {
-            "AAOS normal range: knee flexion 135 deg".to_string()
-        }
-        Limit::KneeMax if (p.rom.knee_max_deg - 180.0).abs() < 1e-12 => {
-            "no hyperextension".to_string()
-        }
-        Limit::NMax => "the clinical cap n <= 7 deg, or the request".to_string(),
-        _ => "the request".to_string(),
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::outcome::PlanStatus;
     use crate::plan::plan;
+    use crate::problem::NORMAL_ANKLE_ARC_DEG;
     use crate::request::PlanParams;
 
     /// Prints what the rules give, searching by planning (run by hand with --ignored).

@@ -16,9 +16,9 @@ use crate::bounds::Bounds;
 use crate::check::Violation;
 use crate::explain::{plan_warnings, warnings};
 use crate::limit::Limit;
-use crate::limit_set::limit_source;
+use crate::limit_set::source_of;
 use crate::outcome::{Plan, PlanStatus, Setting};
-use crate::problem::{Evaluation, Problem};
+use crate::problem::{Evaluation, Problem, NORMAL_ANKLE_ARC_DEG};
 use crate::request::PlanRequest;
 
 /// A subject in clinical units.
@@ -539,5 +539,33 @@ impl EvaluateReport {
             violations: ViolationReport::all(violations),
             warnings: warnings(req, e),
         }
+    }
+}
+
+/// Where `limit` of `req` comes from, in words: the request, the set, or the design's rule.
+fn limit_source(req: &PlanRequest, limit: Limit) -> String {
+    let p = &req.params;
+    match limit {
+        Limit::Peak(q) if p.limit_overrides.iter().any(|(o, _)| *o == q) => {
+            "the request (limit NAME=VALUE)".to_string()
+        }
+        Limit::Peak(q) => match p.limit_set {
+            Some(set) => source_of(set, q),
+            None => "design default".to_string(),
+        },
+        Limit::AnkleRom if p.rom.ankle_excursion_deg.is_none() => format!(
+            "the ankle rule: the smallest whole degree >= {NORMAL_ANKLE_ARC_DEG} (AAOS normal arc) that leaves each of the article's six subjects a setting"
+        ),
+        Limit::ClosureMargin => {
+            "design: the knee-pedal distance kept inside the loop's closable range".to_string()
+        }
+        Limit::KneeMin if (p.rom.knee_min_deg - 45.0).abs() < 1e-12 => {
+            "AAOS normal range: knee flexion 135 deg".to_string()
+        }
+        Limit::KneeMax if (p.rom.knee_max_deg - 180.0).abs() < 1e-12 => {
+            "no hyperextension".to_string()
+        }
+        Limit::NMax => "the clinical cap n <= 7 deg, or the request".to_string(),
+        _ => "the request".to_string(),
     }
 }
