@@ -11,7 +11,7 @@ use rehabplan_model::smoothness::CLINICAL_N_CAP_DEG;
 use crate::bounds::Bounds;
 use crate::check::is_feasible;
 use crate::error::Result;
-use crate::outcome::PlanStatus;
+use crate::outcome::{Plan, PlanStatus};
 use crate::plan::plan;
 use crate::problem::Problem;
 use crate::request::{PlanParams, PlanRequest};
@@ -55,6 +55,14 @@ pub fn advise(req: &PlanRequest) -> Result<Vec<Advice>> {
         }
     }
     Ok(out)
+}
+
+/// The advice a plan needs: for a request no setting satisfies, [`advise`]; none otherwise.
+pub fn advice_for(req: &PlanRequest, plan: &Plan) -> Result<Vec<Advice>> {
+    match plan.status {
+        PlanStatus::Infeasible { .. } => advise(req),
+        _ => Ok(Vec::new()),
+    }
 }
 
 /// The changes of each part, smallest first.

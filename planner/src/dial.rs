@@ -97,7 +97,12 @@ pub fn box_points(tolerance: &Bounds) -> impl Iterator<Item = [f64; 2]> + '_ {
     })
 }
 
-/// Whether every limit holds at every checked point of `tolerance` (the box is its own bound).
+/// Whether every limit holds at every checked point of `tolerance` (the box is its own bound)
+/// but its centre, the candidate, which the caller has already found feasible.
 fn box_holds(problem: &Problem, tolerance: &Bounds, scratch: &mut CycleAnalysis) -> bool {
-    box_points(tolerance).all(|x| is_feasible(&problem.evaluate(x, scratch), tolerance))
+    const CENTRE: usize = BOX_POINTS * BOX_POINTS / 2;
+    box_points(tolerance)
+        .enumerate()
+        .filter(|(k, _)| *k != CENTRE)
+        .all(|(_, x)| is_feasible(&problem.evaluate(x, scratch), tolerance))
 }

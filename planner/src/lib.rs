@@ -21,7 +21,7 @@ pub mod request;
 pub mod solve;
 pub mod sqp;
 
-pub use advice::{advise, Advice};
+pub use advice::{advice_for, advise, Advice};
 pub use bounds::{Bounds, Interval};
 pub use check::Violation;
 pub use error::{PlanError, Result};

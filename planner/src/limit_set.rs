@@ -96,10 +96,17 @@ pub fn reference_peaks() -> &'static Peaks {
     PEAKS.get_or_init(accepted_motion_peaks)
 }
 
-/// The smoothness limits of a set for a patient of `weight_kg`.
-pub fn limits_of(set: LimitSetName, weight_kg: f64) -> SmoothnessLimits {
+/// No smoothness limit but the ankle's distance from its singular pose: what every set starts
+/// from, and a request without a set keeps.
+pub fn margin_only() -> SmoothnessLimits {
     let mut l = SmoothnessLimits::none();
     l.set(PeakQuantity::SingularityMargin, SINGULARITY_MARGIN_DEG);
+    l
+}
+
+/// The smoothness limits of a set for a patient of `weight_kg`.
+pub fn limits_of(set: LimitSetName, weight_kg: f64) -> SmoothnessLimits {
+    let mut l = margin_only();
     match set {
         LimitSetName::Reference => return reference_limits(REFERENCE_FACTOR, weight_kg),
         LimitSetName::Article | LimitSetName::ArticleLinear => {
@@ -120,8 +127,7 @@ pub fn limits_of(set: LimitSetName, weight_kg: f64) -> SmoothnessLimits {
 
 /// The `reference` limits with envelope `factor` for a patient of `weight_kg`.
 pub fn reference_limits(factor: f64, weight_kg: f64) -> SmoothnessLimits {
-    let mut l = SmoothnessLimits::none();
-    l.set(PeakQuantity::SingularityMargin, SINGULARITY_MARGIN_DEG);
+    let mut l = margin_only();
     for q in PeakQuantity::all().filter(|q| !q.is_lower_limit()) {
         l.set(q, factor * reference_peak(reference_peaks(), q, weight_kg));
     }

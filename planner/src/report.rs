@@ -305,16 +305,16 @@ pub struct TargetsReport {
     pub knee_rom_deg: TargetReport,
 }
 
-/// A prediction as shown: never below 0 %.
-fn shown(v: f64) -> f64 {
-    v.max(0.0)
+/// A prediction as shown: mean, 95 % interval low and high [%], each never below 0 % (a
+/// linear model's negative prediction is shown as 0, with a warning).
+pub fn shown_prediction(p: &Prediction) -> [f64; 3] {
+    [p.mean_pct, p.interval95_pct.0, p.interval95_pct.1].map(|v| v.max(0.0))
 }
 
 impl SettingReport {
     /// The report of `e` for `req`.
     pub fn of(req: &PlanRequest, e: &Evaluation) -> SettingReport {
-        let interval = |p: &Prediction| [shown(p.interval95_pct.0), shown(p.interval95_pct.1)];
-        let [h, k] = &e.predicted;
+        let [h, k] = e.predicted.map(|p| shown_prediction(&p));
         let rom = |j: usize| {
             e.ranges
                 .as_ref()
@@ -325,12 +325,12 @@ impl SettingReport {
             distance_mm: e.x[1],
             objective: e.objective(),
             predicted_error_pct: PerJoint {
-                hip: shown(h.mean_pct),
-                knee: shown(k.mean_pct),
+                hip: h[0],
+                knee: k[0],
             },
             prediction_interval_pct: PerJoint {
-                hip: interval(h),
-                knee: interval(k),
+                hip: [h[1], h[2]],
+                knee: [k[1], k[2]],
             },
             ranges: e.ranges.as_ref().map(RangesReport::of),
             peaks: e.peaks.map(PeaksReport),

@@ -5,7 +5,7 @@ use rehabplan_model::smoothness::{PeakQuantity, SmoothnessLimits, CLINICAL_N_CAP
 use rehabplan_model::{Device, DeviceParams, ModelError, Subject, SubjectParams};
 
 use crate::error::{check_range, PlanError, Result};
-use crate::limit_set::{limits_of, LimitSetName, DEFAULT_ANKLE_ROM_DEG};
+use crate::limit_set::{limits_of, margin_only, LimitSetName, DEFAULT_ANKLE_ROM_DEG};
 
 /// The training focus: how the predicted hip and knee errors are weighted in the objective.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -239,11 +239,7 @@ impl PlanParams {
         check_range("closure_margin_mm", self.closure_margin_mm, 0.0, 100.0)?;
         let mut smoothness = match self.limit_set {
             Some(set) => limits_of(set, subject.weight_kg),
-            None => {
-                let mut l = SmoothnessLimits::none();
-                l.set(PeakQuantity::SingularityMargin, 10.0);
-                l
-            }
+            None => margin_only(),
         };
         for &(q, v) in &self.limit_overrides {
             smoothness.set(q, v);

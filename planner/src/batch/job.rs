@@ -9,7 +9,7 @@ use rehabplan_fits::stream::{SplitError, Splitter};
 use rehabplan_fits::ErrorModel;
 
 use super::schema::{empty_file, parse_header, read_batch, PatientsHeader, Rejected, Row};
-use crate::advice::{advise, Advice};
+use crate::advice::{advice_for, Advice};
 use crate::error::PlanError;
 use crate::explain::plan_warnings;
 use crate::outcome::{Plan, PlanStatus};
@@ -117,10 +117,7 @@ fn plan_row(row: &Row, model: &ErrorModel) -> Result<Planned, String> {
     let at = |e: &dyn std::fmt::Display| format!("line {}: {e}", row.line);
     let req = row.fields.request(model.clone()).map_err(|e| at(&e))?;
     let plan = plan(&req).map_err(|e| at(&e))?;
-    let advice = match plan.status {
-        PlanStatus::Infeasible { .. } => advise(&req).map_err(|e| at(&e))?,
-        _ => Vec::new(),
-    };
+    let advice = advice_for(&req, &plan).map_err(|e| at(&e))?;
     Ok(Planned {
         cautions: plan_warnings(&req, &plan),
         plan,

@@ -7,6 +7,7 @@ use super::fields::PlanFields;
 use super::job::Planned;
 use crate::error::{PlanError, Result};
 use crate::outcome::PlanStatus;
+use crate::report::shown_prediction;
 
 /// The numeric columns of the patients file.
 pub const NUMERIC_COLUMNS: [&str; 20] = [
@@ -311,9 +312,7 @@ pub fn plans_record(id: &str, planned: &Planned) -> Vec<String> {
     let mut r = vec![id.to_string(), p.status.as_str().to_string()];
     let has_setting = !matches!(p.status, PlanStatus::Infeasible { .. });
     if has_setting {
-        let [h, k] = e
-            .predicted
-            .map(|p| [p.mean_pct, p.interval95_pct.0, p.interval95_pct.1].map(|v| v.max(0.0)));
+        let [h, k] = e.predicted.map(|p| shown_prediction(&p));
         r.extend([e.x[0], e.x[1], e.objective()].map(num));
         r.extend(h.into_iter().chain(k).map(num));
     } else {

@@ -8,8 +8,8 @@ use rehabplan_fits::Joint;
 use rehabplan_planner::explain::warnings;
 use rehabplan_planner::plane::PlaneGrid;
 use rehabplan_planner::problem::{Evaluation, Problem};
-use rehabplan_planner::report::{peak_entries, EvaluateReport, PlanReport};
-use rehabplan_planner::{advise, evaluate, plan, Advice, Plan, PlanRequest, PlanStatus, Sense};
+use rehabplan_planner::report::{peak_entries, shown_prediction, EvaluateReport, PlanReport};
+use rehabplan_planner::{advice_for, evaluate, plan, Advice, Plan, PlanRequest, PlanStatus, Sense};
 
 use super::args::PlanArgs;
 use super::output::{check_new_output, write_atomic};
@@ -60,10 +60,7 @@ pub fn run_plan(a: &PlanCmdArgs, out: &mut String) -> anyhow::Result<ExitCode> {
     a.plan.require_patient()?;
     let req = a.plan.fields()?.request(a.plan.error_model()?)?;
     let p = plan(&req)?;
-    let advice = match p.status {
-        PlanStatus::Infeasible { .. } => advise(&req)?,
-        _ => Vec::new(),
-    };
+    let advice = advice_for(&req, &p)?;
     if let Some(path) = &a.svg {
         let grid = PlaneGrid::sample(&req, &p.bounds, PLANE_POINTS);
         let s = &req.subject;
@@ -177,9 +174,7 @@ fn print_setting(out: &mut String, req: &PlanRequest, e: &Evaluation, optimum: O
         e.x[1],
         e.objective()
     );
-    let [h, k] = e
-        .predicted
-        .map(|p| [p.mean_pct, p.interval95_pct.0, p.interval95_pct.1].map(|v| v.max(0.0)));
+    let [h, k] = e.predicted.map(|p| shown_prediction(&p));
     say!(
         out,
         "predicted error  hip {:.2} % (95 % PI {:.2} to {:.2}), knee {:.2} % (95 % PI {:.2} to {:.2})",
