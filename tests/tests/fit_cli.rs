@@ -257,7 +257,7 @@ fn model_files_are_never_overwritten_without_force_and_load_back() {
     assert_eq!(o.status.code(), Some(2));
     assert_eq!(
         stderr(&o),
-        "error: out = m.json already exists: choose another path or pass --force to replace it\n"
+        "error: --out m.json already exists: choose another path or pass --force to replace it\n"
     );
     let o = fit_in(dir.path(), &["--out", "m.json", "--force"]);
     assert_eq!(o.status.code(), Some(0));

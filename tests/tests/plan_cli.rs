@@ -263,7 +263,7 @@ fn bad_plan_input_gives_one_line_and_exit_code_2() {
         ),
         (
             vec!["simulate", "--sweep-n", "6:8", "--csv", "sweep.csv"],
-            "csv is not allowed with sweep_n",
+            "--csv is not allowed with --sweep-n",
         ),
     ] {
         let err = run_error(&args, 2);
@@ -306,7 +306,7 @@ fn batch_plans_every_row_keeps_rejects_and_never_overwrites() {
     let err = run_error(&["batch", i, "--out", o], 2);
     assert!(err.contains("already exists"), "{err}");
     let err = run_error(&["batch", i, "--out", o, "--rejects", o, "--force"], 2);
-    assert!(err.contains("is the plans file"), "{err}");
+    assert!(err.contains("is also the --out file"), "{err}");
     let err = run_error(&["batch", i, "--out", i, "--force"], 2);
     assert!(err.contains("is the patients file"), "{err}");
     assert!(std::fs::read_to_string(&input)
@@ -660,7 +660,7 @@ fn outputs_spelled_two_ways_are_one_file_and_stale_rejects_go_with_force() {
         same.to_str().unwrap(),
     );
     let line = run_error(&["batch", i, "--out", o, "--rejects", s], 2);
-    assert!(line.contains("is the plans file"), "{line}");
+    assert!(line.contains("is also the --out file"), "{line}");
     assert!(!out.exists());
     let line = run_error(&["fit", "--out", o, "--svg", s], 2);
     assert!(line.contains("is also the --out file"), "{line}");

@@ -280,7 +280,10 @@ fn svg_is_refused_with_a_sweep_and_beside_another_output_of_the_same_name() {
     let p = dir.path().join("x.svg");
     let p = p.to_str().unwrap();
     let line = run_error(&["simulate", "--sweep-n", "4:8", "--svg", p], 2);
-    assert!(line.contains("svg is not allowed with sweep_n"), "{line}");
+    assert!(
+        line.contains("--svg is not allowed with --sweep-n"),
+        "{line}"
+    );
     let line = run_error(&["fit", "--out", p, "--svg", p], 2);
     assert!(line.contains("svg") && line.contains("--out"), "{line}");
     assert!(!Path::new(p).exists());

@@ -1,6 +1,7 @@
 //! `rehabplan`: personalised plans for active lower-limb training on a seated pedal trainer.
 //!
-//! Exit codes: 0 success, 1 plan not possible / not solved, 2 bad input.
+//! Exit codes: 0 success, 1 plan not possible / not solved or a failed write, 2 bad input,
+//! 128 + the signal when SIGINT, SIGTERM or SIGHUP ended it (its temporary files removed).
 
 mod cli;
 
@@ -11,6 +12,10 @@ fn main() -> ExitCode {
         Ok(cli) => cli,
         Err(code) => return code,
     };
+    if let Err(e) = cli::output::remove_temporaries_on_signals() {
+        eprintln!("error: cannot watch for signals: {e}");
+        return ExitCode::from(1);
+    }
     match cli::run(cli) {
         Ok(code) => code,
         Err(err) => {

@@ -19,7 +19,7 @@ use rehabplan_planner::batch::{
 };
 use serde::Serialize;
 
-use super::output::{check_new_output, remove_stale, same_file, PendingCsv};
+use super::output::{Files, PendingCsv};
 use super::report::json_document;
 use super::BadInput;
 
@@ -57,10 +57,10 @@ struct BatchReport {
 /// Writes the plans and rejects files as the job goes; the rejects file only once a row is
 /// rejected.
 struct Outputs<'a> {
+    files: &'a Files,
     plans: PendingCsv,
     rejects_path: &'a Path,
     rejects: Option<PendingCsv>,
-    replace: bool,
     header: Vec<String>,
     bar: indicatif::ProgressBar,
 }
@@ -87,7 +87,7 @@ impl BatchObserver for Outputs<'_> {
         let w = match &mut self.rejects {
             Some(w) => w,
             None => {
-                let mut w = PendingCsv::create(self.rejects_path, self.replace)?;
+                let mut w = self.files.csv(self.rejects_path)?;
                 let mut head = vec!["line".to_string(), "reason".to_string()];
                 head.extend(self.header.iter().cloned());
                 w.write(&head)?;
@@ -114,23 +114,15 @@ pub fn run(a: &BatchArgs, out: &mut String) -> anyhow::Result<ExitCode> {
             .unwrap_or_default();
         a.out.with_file_name(format!("{stem}.rejects.csv"))
     });
-    if same_file(&a.out, &rejects_path) {
-        return Err(BadInput(format!(
-            "rejects = {} is the plans file: choose another path",
-            rejects_path.display()
-        ))
-        .into());
-    }
-    for (flag, path) in [("out", &a.out), ("rejects", &rejects_path)] {
-        if same_file(path, &a.patients) {
-            return Err(BadInput(format!(
-                "{flag} = {} is the patients file: choose another path, the input is never overwritten",
-                path.display()
-            ))
-            .into());
-        }
-        check_new_output(flag, path, a.force)?;
-    }
+    let mut files = Files::new(
+        a.force,
+        &[
+            ("patients", Some(&a.patients)),
+            ("--model", a.model.as_deref()),
+        ],
+    );
+    files.output("--out", &a.out)?;
+    files.output_if_needed("--rejects", &rejects_path)?;
     let model = match &a.model {
         Some(p) => ErrorModel::load(p).map_err(|e| BadInput(e.to_string()))?,
         None => ErrorModel::embedded(),
@@ -144,24 +136,24 @@ pub fn run(a: &BatchArgs, out: &mut String) -> anyhow::Result<ExitCode> {
     } else {
         indicatif::ProgressBar::hidden()
     };
-    let mut plans = PendingCsv::create(&a.out, a.force)?;
+    let mut plans = files.csv(&a.out)?;
     plans.write(PLANS_COLUMNS)?;
     let mut outputs = Outputs {
+        files: &files,
         plans,
         rejects_path: &rejects_path,
         rejects: None,
-        replace: a.force,
         header: Vec::new(),
         bar,
     };
     let counts = plan_patients(file, &name, &model, &mut outputs)?;
     outputs.bar.finish_and_clear();
-    outputs.plans.commit()?;
+    // the rejects first: if an earlier run's file blocks them, no plans appear either
     match outputs.rejects {
         Some(w) => w.commit()?,
-        // --force replaced the plans: a rejects file of an earlier run would now mislead
-        None => remove_stale(&rejects_path, a.force)?,
+        None => files.stale(&rejects_path)?,
     }
+    outputs.plans.commit()?;
     let rejected = counts.rejected;
     if a.json {
         let report = BatchReport {

@@ -17,7 +17,7 @@ use std::collections::BTreeMap;
 use serde::Serialize;
 use serde_json::Value;
 
-use super::output::{check_new_output, remove_stale, same_file, write_atomic, PendingCsv};
+use super::output::{Files, PendingCsv};
 use super::plots::draw_fit;
 use super::report::json_document;
 use super::BadInput;
@@ -73,6 +73,7 @@ struct FitRequest {
     out: Option<PathBuf>,
     rejects: Option<PathBuf>,
     svg: Option<PathBuf>,
+    files: Files,
 }
 
 fn bad(e: FitsError) -> anyhow::Error {
@@ -107,32 +108,15 @@ impl FitRequest {
                 }
             })
         });
-        for (flag, path) in [("out", &a.out), ("rejects", &rejects), ("svg", &a.svg)] {
-            let Some(path) = path else { continue };
-            if let Some(input) = &a.file {
-                if same_file(path, input) {
-                    return Err(BadInput(format!(
-                        "{flag} = {} is the input file: the input is never overwritten",
-                        path.display()
-                    ))
-                    .into());
-                }
-            }
-            check_new_output(flag, path, a.force)?;
+        let mut files = Files::new(a.force, &[("cohort", a.file.as_deref())]);
+        if let Some(path) = &a.out {
+            files.output("--out", path)?;
         }
-        let outputs = [("out", &a.out), ("rejects", &rejects), ("svg", &a.svg)];
-        for (i, (flag, path)) in outputs.iter().enumerate() {
-            let Some(path) = path else { continue };
-            let earlier = outputs[..i]
-                .iter()
-                .find(|(_, p)| p.as_ref().is_some_and(|p| same_file(p, path)));
-            if let Some((other, _)) = earlier {
-                return Err(BadInput(format!(
-                    "{flag} = {} is also the --{other} file: choose another path",
-                    path.display()
-                ))
-                .into());
-            }
+        if let Some(path) = &a.svg {
+            files.output("--svg", path)?;
+        }
+        if let Some(path) = &rejects {
+            files.output_if_needed("--rejects", path)?;
         }
         Ok(FitRequest {
             input: a.file.clone(),
@@ -140,24 +124,24 @@ impl FitRequest {
             out: a.out.clone(),
             rejects,
             svg: a.svg.clone(),
+            files,
         })
     }
 }
 
 /// Writes skipped rows to a temporary file beside the rejects path (renamed at the end) and
 /// shows progress on stderr when it is a terminal.
-struct Observer {
+struct Observer<'a> {
+    files: &'a Files,
     rejects_path: Option<PathBuf>,
-    /// Whether the rejects file may replace an existing one (`--force`).
-    replace: bool,
     pending: Option<PendingCsv>,
     names: Vec<String>,
     written: u64,
     bar: Option<indicatif::ProgressBar>,
 }
 
-impl Observer {
-    fn new(rejects_path: Option<PathBuf>, replace: bool, total_bytes: Option<u64>) -> Observer {
+impl<'a> Observer<'a> {
+    fn new(files: &'a Files, rejects_path: Option<PathBuf>, total_bytes: Option<u64>) -> Self {
         let bar = total_bytes
             .filter(|_| std::io::stderr().is_terminal())
             .map(|total| {
@@ -171,8 +155,8 @@ impl Observer {
                 bar
             });
         Observer {
+            files,
             rejects_path,
-            replace,
             pending: None,
             names: Vec::new(),
             written: 0,
@@ -208,7 +192,7 @@ impl Observer {
     }
 }
 
-impl FitObserver for Observer {
+impl FitObserver for Observer<'_> {
     fn header(&mut self, names: &[String]) -> Result<(), FitsError> {
         self.names = names.to_vec();
         Ok(())
@@ -220,8 +204,10 @@ impl FitObserver for Observer {
             .clone()
             .expect("skip mode has a rejects path");
         if self.pending.is_none() {
-            let mut w =
-                PendingCsv::create(&path, self.replace).map_err(|e| Self::io_error(&path, e))?;
+            let mut w = self
+                .files
+                .csv(&path)
+                .map_err(|e| Self::io_error(&path, e))?;
             let mut header = vec![
                 "line".to_string(),
                 "column".to_string(),
@@ -265,12 +251,12 @@ pub fn run(a: &FitArgs, out: &mut String) -> anyhow::Result<ExitCode> {
                 })
             })?;
             let size = file.metadata().ok().map(|m| m.len());
-            let mut obs = Observer::new(req.rejects.clone(), a.force, size);
+            let mut obs = Observer::new(&req.files, req.rejects.clone(), size);
             let name = path.display().to_string();
             (fit_reader(file, &name, &req.options, &mut obs), obs)
         }
         None => {
-            let mut obs = Observer::new(req.rejects.clone(), a.force, None);
+            let mut obs = Observer::new(&req.files, req.rejects.clone(), None);
             let r = fit_reader(
                 PAPER_COHORT_CSV.as_bytes(),
                 PAPER_COHORT_NAME,
@@ -294,15 +280,15 @@ pub fn run(a: &FitArgs, out: &mut String) -> anyhow::Result<ExitCode> {
     };
     let rejects_file = observer.finish()?;
     if let (None, Some(path)) = (&rejects_file, &req.rejects) {
-        remove_stale(path, a.force)?;
+        req.files.stale(path)?;
     }
     let model = ErrorModel::from_fit(&fit);
     if let Some(path) = &req.out {
-        write_atomic(path, model.to_json().as_bytes(), a.force)?;
+        req.files.write(path, model.to_json().as_bytes())?;
     }
     if let Some(path) = &req.svg {
         let title = format!("error models of {} ({} rows)", fit.source, fit.rows);
-        write_atomic(path, draw_fit(&fit, &title)?.as_bytes(), a.force)?;
+        req.files.write(path, draw_fit(&fit, &title)?.as_bytes())?;
     }
     if a.json {
         let doc = report_json(&fit, &model, req.out.as_deref(), rejects_file.as_deref());

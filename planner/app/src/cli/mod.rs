@@ -17,7 +17,7 @@ mod calibrate;
 mod fit;
 #[cfg(test)]
 mod input_fuzz;
-mod output;
+pub mod output;
 mod plan;
 mod plots;
 mod report;
@@ -99,7 +99,6 @@ pub fn parse() -> Result<Cli, ExitCode> {
     })
 }
 
-/// Runs the chosen command.
 /// Runs the chosen command; its report goes to stdout once it is complete.
 pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     let mut out = String::new();
@@ -112,18 +111,35 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Fit(a) => fit::run(&a, &mut out),
         Command::Reproduce(a) => reproduce::run(&a, &mut out),
     }?;
-    emit(&out);
+    emit(&out)?;
     Ok(code)
 }
 
-/// Writes a report to stdout; a closed pipe (`| head`) is not an error.
-fn emit(text: &str) {
+/// Writes a report to stdout and flushes it: a failed write (a full disk) is an error; a
+/// reader that closed the pipe (`| head`) took what it wanted, and is not.
+fn emit(text: &str) -> anyhow::Result<()> {
     use std::io::Write;
     let mut stdout = std::io::stdout().lock();
-    let _ = stdout
+    match stdout
         .write_all(text.as_bytes())
-        .and_then(|_| stdout.flush());
+        .and_then(|_| stdout.flush())
+    {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(StdoutFailed(e).into()),
+        _ => Ok(()),
+    }
 }
+
+/// Standard output could not be written (exit code 1: not the user's input).
+#[derive(Debug)]
+struct StdoutFailed(std::io::Error);
+
+impl std::fmt::Display for StdoutFailed {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "cannot write standard output: {}", self.0)
+    }
+}
+
+impl std::error::Error for StdoutFailed {}
 
 /// The error as one line (causes joined with ": ").
 pub fn one_line(err: &anyhow::Error) -> String {
@@ -139,6 +155,9 @@ pub fn one_line(err: &anyhow::Error) -> String {
 
 /// 2 for anything the user gave that cannot be used, 1 otherwise.
 pub fn exit_code_of(err: &anyhow::Error) -> u8 {
+    if err.is::<StdoutFailed>() {
+        return 1;
+    }
     let bad_input = err.chain().any(|c| {
         c.is::<BadInput>()
             || c.is::<rehabplan_model::ModelError>()

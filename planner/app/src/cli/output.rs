@@ -1,22 +1,165 @@
-//! Writing outputs safely: never over a file the user has, always whole (temporary + rename).
+//! The one output layer: every file a command writes goes through [`Files`]. It never replaces
+//! an input (even with `--force`), refuses two outputs on one path, replaces only regular files
+//! and only with `--force`, and writes each file whole (a temporary file beside it, renamed).
+//! Temporary files are removed on SIGINT, SIGTERM and SIGHUP ([`remove_temporaries_on_signals`]).
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 
 use anyhow::Context;
 
 use super::BadInput;
 
-/// Refuses an output path that already exists, unless `force`.
-pub fn check_new_output(flag: &str, path: &Path, force: bool) -> anyhow::Result<()> {
-    if path.exists() && !force {
-        return Err(BadInput(format!(
-            "{flag} = {} already exists: choose another path or pass --force to replace it",
+/// The temporary files not yet renamed into place: what a signal must remove.
+static TEMPORARIES: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+/// The files one command reads and writes, checked against each other before anything is
+/// written. Inputs are named first ([`Files::new`]); each output is checked as it is named.
+pub struct Files {
+    force: bool,
+    inputs: Vec<(String, PathBuf)>,
+    outputs: Vec<(String, PathBuf)>,
+}
+
+impl Files {
+    /// The outputs of a command that reads `inputs` (flag, path); `force` is the user's
+    /// `--force`: existing regular files may be replaced, inputs never.
+    pub fn new(force: bool, inputs: &[(&str, Option<&Path>)]) -> Files {
+        Files {
+            force,
+            inputs: inputs
+                .iter()
+                .filter_map(|(flag, p)| Some((flag.to_string(), (*p)?.to_path_buf())))
+                .collect(),
+            outputs: Vec::new(),
+        }
+    }
+
+    /// Names a file the command will write: refused if it is an input, another output, an
+    /// existing file without `--force`, or anything but a regular file.
+    pub fn output(&mut self, flag: &str, path: &Path) -> anyhow::Result<()> {
+        self.claim(flag, path)?;
+        if path.symlink_metadata().is_ok() && !self.force {
+            return Err(BadInput(format!(
+                "{flag} {} already exists: choose another path or pass --force to replace it",
+                path.display()
+            ))
+            .into());
+        }
+        Ok(())
+    }
+
+    /// Names a file the command writes only if it has something to put in it (a rejects
+    /// file): an existing one blocks nothing now, and is replaced only with `--force` when
+    /// the run writes it ([`Files::csv`] refuses then).
+    pub fn output_if_needed(&mut self, flag: &str, path: &Path) -> anyhow::Result<()> {
+        self.claim(flag, path)
+    }
+
+    /// The checks every output passes: not an input, not another output, a regular file if
+    /// it exists.
+    fn claim(&mut self, flag: &str, path: &Path) -> anyhow::Result<()> {
+        let shown = path.display();
+        if let Some((input, _)) = self.inputs.iter().find(|(_, p)| same_file(p, path)) {
+            return Err(BadInput(format!(
+                "{flag} {shown} is the {input} file: choose another path (an input is never overwritten, even with --force)"
+            ))
+            .into());
+        }
+        if let Some((other, _)) = self.outputs.iter().find(|(_, p)| same_file(p, path)) {
+            return Err(BadInput(format!(
+                "{flag} {shown} is also the {other} file: choose another path"
+            ))
+            .into());
+        }
+        if let Ok(meta) = path.symlink_metadata() {
+            let kind = meta.file_type();
+            if !kind.is_file() {
+                let what = if kind.is_symlink() {
+                    "a symbolic link"
+                } else if kind.is_dir() {
+                    "a folder"
+                } else {
+                    "not a regular file (a device, a pipe or a socket)"
+                };
+                return Err(BadInput(format!(
+                    "{flag} {shown} is {what}: only a regular file is ever replaced, choose another path"
+                ))
+                .into());
+            }
+        }
+        self.outputs.push((flag.to_string(), path.to_path_buf()));
+        Ok(())
+    }
+
+    /// The flag that named `path` (for messages).
+    fn flag_of(&self, path: &Path) -> &str {
+        self.outputs
+            .iter()
+            .find(|(_, p)| p == path)
+            .map_or("output", |(f, _)| f.as_str())
+    }
+
+    /// Writes `bytes` to the output `path` whole: a temporary file beside it, renamed.
+    pub fn write(&self, path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+        (|| {
+            let mut tmp = Temporary::beside(path)?;
+            tmp.write_all(bytes)?;
+            tmp.persist(path, self.force)
+        })()
+        .map_err(|e| self.write_error(path, e))
+    }
+
+    /// Starts writing the CSV output `path`; it appears only on [`PendingCsv::commit`].
+    pub fn csv(&self, path: &Path) -> anyhow::Result<PendingCsv> {
+        let tmp = Temporary::beside(path).map_err(|e| self.write_error(path, e))?;
+        Ok(PendingCsv {
+            flag: self.flag_of(path).to_string(),
+            path: path.to_path_buf(),
+            replace: self.force,
+            writer: csv::WriterBuilder::new()
+                .flexible(true)
+                .from_writer(std::io::BufWriter::new(tmp)),
+        })
+    }
+
+    /// Removes a rejects file that an earlier run left when this run, with `--force`,
+    /// replaced the other outputs and rejected nothing (it would now mislead); without
+    /// `--force` it is kept, with a note.
+    pub fn stale(&self, path: &Path) -> anyhow::Result<()> {
+        if path.symlink_metadata().is_err() {
+            return Ok(());
+        }
+        if self.force {
+            std::fs::remove_file(path)
+                .with_context(|| format!("cannot remove the stale {}", path.display()))
+        } else {
+            eprintln!(
+                "note: {} is from an earlier run: this run rejected no rows",
+                path.display()
+            );
+            Ok(())
+        }
+    }
+
+    fn write_error(&self, path: &Path, e: std::io::Error) -> anyhow::Error {
+        write_error(self.flag_of(path), path, e)
+    }
+}
+
+/// The message of a failed write: an existing file (it appeared since the check, or a
+/// rejects file of an earlier run) is bad input; anything else (a full disk) is not.
+fn write_error(flag: &str, path: &Path, e: std::io::Error) -> anyhow::Error {
+    if e.kind() == std::io::ErrorKind::AlreadyExists {
+        BadInput(format!(
+            "{flag} {} already exists (from an earlier run?): choose another path or pass --force to replace it; nothing was written",
             path.display()
         ))
-        .into());
+        .into()
+    } else {
+        anyhow::Error::msg(format!("cannot write {}: {e}", path.display()))
     }
-    Ok(())
 }
 
 /// The folder of `path` (`.` for a bare file name).
@@ -27,8 +170,13 @@ fn folder_of(path: &Path) -> &Path {
     }
 }
 
-/// Whether two paths name the same file, existing or not (`x.csv` and `./x.csv`, links).
+/// Whether two paths name the same file, existing or not (`x.csv` and `./x.csv`, symbolic
+/// and hard links).
 pub fn same_file(a: &Path, b: &Path) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    if let (Ok(x), Ok(y)) = (a.metadata(), b.metadata()) {
+        return (x.dev(), x.ino()) == (y.dev(), y.ino());
+    }
     let resolve = |p: &Path| {
         p.canonicalize().ok().or_else(|| {
             let dir = folder_of(p).canonicalize().ok()?;
@@ -41,49 +189,112 @@ pub fn same_file(a: &Path, b: &Path) -> bool {
     }
 }
 
-/// Removes a rejects file left by an earlier run when `force` let this run replace its
-/// outputs and this run rejected nothing (without `force` it cannot exist: it was refused).
-pub fn remove_stale(rejects: &Path, force: bool) -> anyhow::Result<()> {
-    if force && rejects.exists() {
-        std::fs::remove_file(rejects)
-            .with_context(|| format!("cannot remove the stale {}", rejects.display()))?;
+/// A hidden temporary file beside its final path (so that the rename is atomic), listed in
+/// [`TEMPORARIES`] until it is renamed, or dropped (and then removed).
+struct Temporary {
+    path: PathBuf,
+    /// `None` only once renamed.
+    file: Option<tempfile::NamedTempFile>,
+}
+
+impl Temporary {
+    fn beside(path: &Path) -> std::io::Result<Temporary> {
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        // as a file the user creates: 0666 less the umask (tempfile's default is 0600)
+        let file = tempfile::Builder::new()
+            .prefix(&format!(".{name}.tmp-"))
+            .permissions(std::os::unix::fs::PermissionsExt::from_mode(0o666))
+            .tempfile_in(folder_of(path))?;
+        let path = file.path().to_path_buf();
+        lock_temporaries().push(path.clone());
+        Ok(Temporary {
+            path,
+            file: Some(file),
+        })
     }
+
+    fn file(&mut self) -> &mut tempfile::NamedTempFile {
+        self.file
+            .as_mut()
+            .expect("a temporary is used only until it is renamed")
+    }
+
+    /// Syncs the file and renames it to `path`: over an existing file only if `replace`,
+    /// otherwise refusing one that appeared since the check. The list stays locked across
+    /// the rename so that a signal cannot remove the file half-way.
+    fn persist(mut self, path: &Path, replace: bool) -> std::io::Result<()> {
+        let tmp = self.file.take().expect("renamed once");
+        tmp.as_file().sync_all()?;
+        let mut pending = lock_temporaries();
+        pending.retain(|p| *p != self.path);
+        let done = if replace {
+            tmp.persist(path)
+        } else {
+            tmp.persist_noclobber(path)
+        };
+        drop(pending);
+        done.map(drop).map_err(|e| e.error)
+    }
+}
+
+impl Write for Temporary {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.file().write(buf)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.file().flush()
+    }
+}
+
+impl Drop for Temporary {
+    fn drop(&mut self) {
+        lock_temporaries().retain(|p| *p != self.path);
+    }
+}
+
+/// The list of temporaries, usable even if a thread panicked holding it.
+fn lock_temporaries() -> std::sync::MutexGuard<'static, Vec<PathBuf>> {
+    TEMPORARIES.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// On SIGINT, SIGTERM or SIGHUP: removes every temporary file not yet renamed, then exits
+/// with 128 + the signal (130, 143, 129), as a shell reports a process the signal ended.
+pub fn remove_temporaries_on_signals() -> std::io::Result<()> {
+    use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+    let mut signals = signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP])?;
+    std::thread::spawn(move || {
+        if let Some(signal) = signals.forever().next() {
+            // held until exit: no rename can start after the removal
+            let pending = lock_temporaries();
+            for path in pending.iter() {
+                let _ = std::fs::remove_file(path);
+            }
+            std::process::exit(128 + signal);
+        }
+    });
     Ok(())
 }
 
-/// A new temporary file in the folder of `path` (so that the final rename is atomic), named
-/// after it and hidden; removed when dropped unpersisted.
-fn temp_beside(path: &Path) -> std::io::Result<tempfile::NamedTempFile> {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    tempfile::Builder::new()
-        .prefix(&format!(".{name}.tmp-"))
-        .tempfile_in(folder_of(path))
-}
-
-/// Syncs `tmp` and moves it to `path`: over an existing file only if `replace` (the user's
-/// `--force`), otherwise refusing to replace one that appeared since the check.
-fn persist(tmp: tempfile::NamedTempFile, path: &Path, replace: bool) -> std::io::Result<()> {
-    tmp.as_file().sync_all()?;
-    let done = if replace {
-        tmp.persist(path)
+/// A cell as a spreadsheet may safely open it: text that starts like a formula (`=`, `+`,
+/// `-`, `@`, tab or carriage return, OWASP's CSV-injection rule) gets a leading `'`;
+/// numbers (`-1.5`) are left as they are.
+pub fn spreadsheet_safe(cell: &[u8]) -> std::borrow::Cow<'_, [u8]> {
+    let formula_like = matches!(
+        cell.first(),
+        Some(b'=' | b'+' | b'-' | b'@' | b'\t' | b'\r')
+    );
+    let number = std::str::from_utf8(cell).is_ok_and(|s| s.trim().parse::<f64>().is_ok());
+    if formula_like && !number {
+        let mut safe = Vec::with_capacity(cell.len() + 1);
+        safe.push(b'\'');
+        safe.extend_from_slice(cell);
+        safe.into()
     } else {
-        tmp.persist_noclobber(path)
-    };
-    done.map(drop).map_err(|e| e.error)
-}
-
-/// Writes `bytes` to a temporary file beside `path`, then moves it to `path` (replacing a file
-/// there only if `replace`).
-pub fn write_atomic(path: &Path, bytes: &[u8], replace: bool) -> anyhow::Result<()> {
-    (|| {
-        let mut tmp = temp_beside(path)?;
-        tmp.write_all(bytes)?;
-        persist(tmp, path, replace)
-    })()
-    .with_context(|| format!("cannot write {}", path.display()))
+        cell.into()
+    }
 }
 
 /// Degrees with two decimals, for tables.
@@ -91,43 +302,32 @@ pub fn deg(x: f64) -> String {
     format!("{:.2}", x.to_degrees())
 }
 
-/// A CSV file being written: rows go to a temporary file beside `path`, which becomes `path`
-/// only on [`PendingCsv::commit`]; dropped uncommitted, the temporary file is removed.
+/// A CSV output being written: rows go to a temporary file beside `path`, which becomes `path`
+/// only on [`PendingCsv::commit`]; dropped uncommitted, the temporary file is removed. Every
+/// cell is written [`spreadsheet_safe`]; rows may differ in length.
 pub struct PendingCsv {
+    flag: String,
     path: PathBuf,
     replace: bool,
-    writer: csv::Writer<std::io::BufWriter<tempfile::NamedTempFile>>,
+    writer: csv::Writer<std::io::BufWriter<Temporary>>,
 }
 
 impl PendingCsv {
-    /// Starts writing `path` (flexible: rows may differ in length); `replace` lets the commit
-    /// replace an existing file (the user's `--force`).
-    pub fn create(path: &Path, replace: bool) -> anyhow::Result<PendingCsv> {
-        let tmp = temp_beside(path).with_context(|| format!("cannot write {}", path.display()))?;
-        let writer = csv::WriterBuilder::new()
-            .flexible(true)
-            .from_writer(std::io::BufWriter::new(tmp));
-        Ok(PendingCsv {
-            path: path.to_path_buf(),
-            replace,
-            writer,
-        })
-    }
-
     /// Writes one record.
     pub fn write<I, T>(&mut self, record: I) -> anyhow::Result<()>
     where
         I: IntoIterator<Item = T>,
         T: AsRef<[u8]>,
     {
+        let cells: Vec<T> = record.into_iter().collect();
         self.writer
-            .write_record(record)
-            .with_context(|| format!("cannot write {}", self.path.display()))
+            .write_record(cells.iter().map(|c| spreadsheet_safe(c.as_ref())))
+            .map_err(|e| write_error(&self.flag, &self.path, e.into()))
     }
 
-    /// Flushes, syncs and moves the temporary file to the final path.
+    /// Flushes, syncs and renames the temporary file to the final path.
     pub fn commit(self) -> anyhow::Result<()> {
-        let (path, replace) = (self.path, self.replace);
+        let (flag, path, replace) = (self.flag, self.path, self.replace);
         (|| -> std::io::Result<()> {
             let tmp = self
                 .writer
@@ -135,8 +335,87 @@ impl PendingCsv {
                 .map_err(|e| e.into_error())?
                 .into_inner()
                 .map_err(|e| e.into_error())?;
-            persist(tmp, &path, replace)
+            tmp.persist(&path, replace)
         })()
-        .with_context(|| format!("cannot write {}", path.display()))
+        .map_err(|e| write_error(&flag, &path, e))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn formula_cells_are_quoted_and_numbers_are_not() {
+        for (cell, safe) in [
+            ("=1+2", "'=1+2"),
+            ("+cmd", "'+cmd"),
+            ("-x", "'-x"),
+            ("@SUM(A1)", "'@SUM(A1)"),
+            ("\tx", "'\tx"),
+            ("-1.5", "-1.5"),
+            ("+3", "+3"),
+            ("p-07", "p-07"),
+            ("", ""),
+        ] {
+            assert_eq!(spreadsheet_safe(cell.as_bytes()).as_ref(), safe.as_bytes());
+        }
+    }
+
+    #[test]
+    fn an_input_a_twice_named_path_and_a_link_are_refused_even_with_force() {
+        let dir = tempfile::tempdir().unwrap();
+        let input = dir.path().join("m.json");
+        std::fs::write(&input, "{}").unwrap();
+        let link = dir.path().join("link.json");
+        std::os::unix::fs::symlink(&input, &link).unwrap();
+        let mut files = Files::new(true, &[("--model", Some(&input))]);
+        let dotted = dir.path().join(".").join("m.json");
+        let err = files.output("--svg", &dotted).unwrap_err().to_string();
+        assert!(err.contains("is the --model file"), "{err}");
+        let err = files.output("--out", &link).unwrap_err().to_string();
+        assert!(err.contains("is the --model file"), "{err}");
+        let out = dir.path().join("a.svg");
+        files.output("--svg", &out).unwrap();
+        let err = files.output("--csv", &out).unwrap_err().to_string();
+        assert!(err.contains("is also the --svg file"), "{err}");
+        let other_link = dir.path().join("other");
+        std::os::unix::fs::symlink(dir.path().join("nowhere"), &other_link).unwrap();
+        let err = files.output("--out", &other_link).unwrap_err().to_string();
+        assert!(err.contains("a symbolic link"), "{err}");
+        let err = files
+            .output("--out", Path::new("/dev/null"))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("not a regular file"), "{err}");
+    }
+
+    #[test]
+    fn a_write_leaves_no_temporary_and_a_dropped_csv_leaves_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut files = Files::new(false, &[]);
+        let a = dir.path().join("a.txt");
+        let b = dir.path().join("b.csv");
+        files.output("--a", &a).unwrap();
+        files.output("--b", &b).unwrap();
+        files.write(&a, b"x").unwrap();
+        let mut csv = files.csv(&b).unwrap();
+        csv.write(["=1+2", "-3"]).unwrap();
+        drop(csv);
+        let names: Vec<_> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(names, vec![std::ffi::OsString::from("a.txt")]);
+        let mut csv = files.csv(&b).unwrap();
+        csv.write(["=1+2", "-3"]).unwrap();
+        csv.commit().unwrap();
+        assert_eq!(std::fs::read_to_string(&b).unwrap(), "'=1+2,-3\n");
+        let err = files.write(&a, b"y").unwrap_err().to_string();
+        assert!(
+            err.contains("--a") && err.contains("already exists"),
+            "{err}"
+        );
+        assert!(lock_temporaries().is_empty());
     }
 }

@@ -12,7 +12,7 @@ use rehabplan_planner::report::{peak_entries, shown_prediction, EvaluateReport, 
 use rehabplan_planner::{advice_for, evaluate, plan, Advice, Plan, PlanRequest, PlanStatus, Sense};
 
 use super::args::PlanArgs;
-use super::output::{check_new_output, write_atomic};
+use super::output::Files;
 use super::plots::draw_plane;
 use super::report::json_document;
 
@@ -54,8 +54,9 @@ pub struct EvaluateArgs {
 
 /// Runs `plan`: exit 0 when solved, 1 when infeasible or not converged.
 pub fn run_plan(a: &PlanCmdArgs, out: &mut String) -> anyhow::Result<ExitCode> {
+    let mut files = Files::new(a.force, &[("--model", a.plan.model.as_deref())]);
     if let Some(path) = &a.svg {
-        check_new_output("svg", path, a.force)?;
+        files.output("--svg", path)?;
     }
     a.plan.require_patient()?;
     let req = a.plan.fields()?.request(a.plan.error_model()?)?;
@@ -70,7 +71,7 @@ pub fn run_plan(a: &PlanCmdArgs, out: &mut String) -> anyhow::Result<ExitCode> {
             s.weight_kg,
             req.params.focus.as_str()
         );
-        write_atomic(path, draw_plane(&grid, &p, &title)?.as_bytes(), a.force)?;
+        files.write(path, draw_plane(&grid, &p, &title)?.as_bytes())?;
     }
     if a.json {
         say!(

@@ -15,7 +15,7 @@ use rehabplan_planner::report::{
 use serde::Serialize;
 
 use super::args::{CycleArgs, DeviceArgs, SubjectArgs};
-use super::output::{check_new_output, deg, write_atomic};
+use super::output::{deg, Files};
 use super::plots::draw_cycle;
 use super::report::json_document;
 use super::BadInput;
@@ -156,15 +156,16 @@ pub(super) fn analyse_checked(
 
 /// Runs `simulate`.
 pub fn run(a: &SimulateArgs, out: &mut String) -> anyhow::Result<ExitCode> {
-    for (flag, path) in [("csv", &a.csv), ("svg", &a.svg)] {
+    let mut files = Files::new(a.force, &[]);
+    for (flag, path) in [("--csv", &a.csv), ("--svg", &a.svg)] {
         if let Some(path) = path {
-            check_new_output(flag, path, a.force)?;
             if a.sweep_n.is_some() {
                 return Err(BadInput(format!(
-                    "{flag} is not allowed with sweep_n: a sweep has one row of peaks per n (use --json)"
+                    "{flag} is not allowed with --sweep-n: a sweep has one row of peaks per n (use --json)"
                 ))
                 .into());
             }
+            files.output(flag, path)?;
         }
     }
     let req = SimulationRequest::from_args(a)?;
@@ -183,7 +184,7 @@ pub fn run(a: &SimulateArgs, out: &mut String) -> anyhow::Result<ExitCode> {
         for r in &rows {
             w.write_record(r.iter().map(|v| format!("{v:.9}")))?;
         }
-        write_atomic(path, &w.into_inner()?, a.force)?;
+        files.write(path, &w.into_inner()?)?;
     }
     if let Some(path) = &a.svg {
         let s = &req.subject;
@@ -196,7 +197,7 @@ pub fn run(a: &SimulateArgs, out: &mut String) -> anyhow::Result<ExitCode> {
             req.device.distance_m * 1000.0
         );
         let svg = draw_cycle(&model.link, &analysis.samples, &title)?;
-        write_atomic(path, svg.as_bytes(), a.force)?;
+        files.write(path, svg.as_bytes())?;
     }
 
     if a.json {
