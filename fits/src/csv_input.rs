@@ -396,6 +396,49 @@ pub fn each_record(
     }
 }
 
+/// Where, in `bytes` (one or more whole records), a quoted field opens that is never closed:
+/// the byte offset of its quote. The CSV reader takes such a field to the end of the input,
+/// swallowing every row after it into one cell, so a reader asks this of its last record.
+pub fn unclosed_quote(bytes: &[u8]) -> Option<usize> {
+    let (mut i, mut field_start) = (0, true);
+    while i < bytes.len() {
+        if field_start && bytes[i] == b'"' {
+            let open = i;
+            i += 1;
+            // a quoted field ends at a quote not doubled (`""` is a quote inside it)
+            loop {
+                let Some(k) = memchr::memchr(b'"', &bytes[i..]) else {
+                    return Some(open);
+                };
+                i += k + 1;
+                if bytes.get(i) != Some(&b'"') {
+                    break;
+                }
+                i += 1;
+            }
+            field_start = false;
+            continue;
+        }
+        field_start = matches!(bytes[i], b',' | b'\n' | b'\r');
+        i += 1;
+    }
+    None
+}
+
+/// The first few of `names` and how many more (`a, b, c, d, e and 4995 more`): a note that
+/// stays one short line for a file of 5,000 unknown columns.
+pub fn first_names(names: &[String]) -> String {
+    const SHOWN: usize = 5;
+    let head = names[..names.len().min(SHOWN)].join(", ");
+    match names.len().saturating_sub(SHOWN) {
+        0 => head,
+        more => format!("{head} and {more} more"),
+    }
+}
+
+/// What is wrong with the line where an unclosed quote opens.
+pub const UNCLOSED_QUOTE: &str = "a quote opens on this line and is never closed, so every row after it would be read as one cell: close the quote or remove it";
+
 /// The general path (quoted fields, CRLF): the csv reader, with physical lines counted here
 /// rather than taken from the reader (whose count lags by one after a CRLF): the line of a
 /// record is 1 + the newlines before its first byte.
@@ -439,6 +482,19 @@ fn each_quoted_record(
                 }
                 return;
             }
+        }
+        let open_quote = (rdr.position().byte() as usize >= bytes.len())
+            .then(|| unclosed_quote(&bytes[start_byte.min(bytes.len())..]))
+            .flatten();
+        if let Some(offset) = open_quote {
+            let line = at(start_byte + offset);
+            visit(Err(FitsError::Csv {
+                file: file.to_string(),
+                line,
+                column: None,
+                reason: UNCLOSED_QUOTE.to_string(),
+            }));
+            return;
         }
         let line = at(rec.position().map_or(start_byte, |p| p.byte() as usize));
         let fields: Vec<&[u8]> = rec.iter().collect();
@@ -568,5 +624,36 @@ mod tests {
             msg(e),
             "c.csv: line 7, column 3: the row has 2 fields but the header has 3 (hip_exp_min is missing)"
         );
+    }
+
+    #[test]
+    fn an_unclosed_quote_is_found_where_it_opens() {
+        assert_eq!(unclosed_quote(b"a,b\n\"c,d\ne,f\n"), Some(4));
+        assert_eq!(unclosed_quote(b"a,\"b\"\"\n"), Some(2));
+        assert_eq!(unclosed_quote(b"a,\"b\"\"\"\n"), None);
+        assert_eq!(unclosed_quote(b"5\"11,x\n"), None); // a quote inside a field is text
+        assert_eq!(unclosed_quote(b"\"a\nb\",c\n"), None);
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(256))]
+
+        /// The csv reader's own verdict: a quote is left open exactly when a line appended
+        /// after the bytes is swallowed instead of read as a record of its own.
+        #[test]
+        fn unclosed_quote_agrees_with_the_csv_reader(
+            text in proptest::collection::vec(
+                proptest::sample::select(vec![b'a', b',', b'"', b'\n', b'\r']), 0..40)
+        ) {
+            let mut probe = text.clone();
+            probe.extend_from_slice(b"\nzz\n");
+            let mut rdr = csv::ReaderBuilder::new()
+                .has_headers(false)
+                .flexible(true)
+                .from_reader(&probe[..]);
+            let last = rdr.byte_records().filter_map(|r| r.ok()).last();
+            let swallowed = last.is_none_or(|r| r.iter().collect::<Vec<_>>() != [b"zz"]);
+            proptest::prop_assert_eq!(unclosed_quote(&text).is_some(), swallowed, "{:?}", String::from_utf8_lossy(&text));
+        }
     }
 }

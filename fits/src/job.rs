@@ -523,14 +523,14 @@ fn input_notes(schema: &Schema, defaults: &Defaults) -> Vec<String> {
     use crate::cohort::Column as C;
     let mut notes = Vec::new();
     if !schema.unknown.is_empty() {
+        let names: Vec<String> = schema
+            .unknown
+            .iter()
+            .map(|u| format!("{:?} (column {})", u.name, u.column))
+            .collect();
         notes.push(format!(
             "ignored unknown columns: {}",
-            schema
-                .unknown
-                .iter()
-                .map(|u| format!("{:?} (column {})", u.name, u.column))
-                .collect::<Vec<_>>()
-                .join(", ")
+            crate::csv_input::first_names(&names)
         ));
     }
     if schema.position(C::N).is_none() {
@@ -862,7 +862,7 @@ mod tests {
                 Ok(())
             }
         }
-        let text = format!("{H}\n1,170,65,78,112,76,110,80,100,70,109\n2,170,65,78,112,76,110,80,100,70,x\n3,180,75,78,112,76,110,80,100,70,109\n4,175,70,79,111,75,108,80,100,70,109\n");
+        let text = format!("{H}\n1,170,65,78,112,76,110,80,100,70,109\n2,170,65,78,112,76,110,80,100,70,x\n3,180,75,78,112,76,110,80,100,70,109\n4,175,70,79,111,75,108,80,100,70,109\n5,165,60,77,113,75,109,80,100,70,109\n");
         let o = FitOptions {
             on_bad_row: BadRowPolicy::Skip,
             features: vec![Feature::HeightCm],
@@ -870,7 +870,7 @@ mod tests {
         };
         let mut c = Collect(Vec::new());
         let fit = fit_reader(text.as_bytes(), "c.csv", &o, &mut c).unwrap();
-        assert_eq!((fit.rows, fit.rejected), (3, 1));
+        assert_eq!((fit.rows, fit.rejected), (4, 1));
         assert_eq!(c.0.len(), 1);
         assert_eq!((c.0[0].line, c.0[0].column), (3, Some(11)));
         assert_eq!(c.0[0].fields[10], b"x");

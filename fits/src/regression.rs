@@ -414,17 +414,18 @@ impl CentredPrior {
     }
 }
 
-/// The residual scatter σ needs at least one degree of freedom beyond the coefficients the
-/// data determine (p_eff): a cohort with fewer rows would fit itself exactly and claim a
-/// scatter of the floor (a one-row cohort planned with a ±23,000 % interval).
+/// The residual scatter σ needs at least two degrees of freedom beyond the coefficients the
+/// data determine (p_eff): with none the cohort fits itself exactly and claims a scatter of
+/// the floor (a one-row cohort planned with a ±23,000 % interval); with one, the interval's
+/// t quantile is 12.7 and the scatter an estimate from a single residual.
 fn check_scatter_estimable(rows: u64, joint: Joint, p_eff: f64) -> Result<()> {
-    if (rows as f64) - p_eff < 1.0 - 1e-6 {
-        let needed = (p_eff - 1e-6).ceil() as u64 + 1;
-        let what = if rows == 1 { "1 row" } else { "rows" };
+    const SPARE_ROWS: f64 = 2.0;
+    if (rows as f64) - p_eff < SPARE_ROWS - 1e-6 {
+        let needed = (p_eff - 1e-6).ceil() as u64 + SPARE_ROWS as u64;
         let what = if rows == 1 {
-            what.to_string()
+            "1 row".to_string()
         } else {
-            format!("{rows} {what}")
+            format!("{rows} rows")
         };
         return Err(not_identifiable(
             joint,

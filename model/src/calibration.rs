@@ -85,7 +85,7 @@ pub struct CalibrationSettings {
     /// [1, 200]. Default 12.
     pub starts: usize,
     /// Largest residual [deg] for a solution to count as matching; must be in (0, 180].
-    /// Default 0.5.
+    /// Default 1 (the calibration fails above it).
     pub tolerance_deg: f64,
 }
 
@@ -96,7 +96,7 @@ impl Default for CalibrationSettings {
             crank_height_mm: (-700.0, 100.0),
             direction: CrankDirection::Ccw,
             starts: 12,
-            tolerance_deg: 0.5,
+            tolerance_deg: 1.0,
         }
     }
 }
@@ -237,6 +237,12 @@ pub struct CalibrationReport {
     pub solutions_found: usize,
     /// Every converged start, best first.
     pub solutions: Vec<Solution>,
+    /// The starts run: `settings.starts`, or fewer when the scan has fewer points 50 mm or
+    /// 30° apart.
+    pub starts_run: usize,
+    /// Whether the best solution matches the target within `settings.tolerance_deg` (if not,
+    /// no geometry in the box reproduces the ranges: the calibration failed).
+    pub matched: bool,
 }
 
 /// The least-squares problem on x = (d [mm], h [mm], φ₀ [deg]), argmin's parameter.
@@ -303,7 +309,8 @@ pub fn calibrate(
     };
     let scan = scan_box(&fit, settings)?;
     let mut solutions = Vec::new();
-    for x in &spread_starts(&scan, settings.starts) {
+    let starts = spread_starts(&scan, settings.starts);
+    for x in &starts {
         if let Some(s) = refine(&fit, x)? {
             solutions.push(s);
         }
@@ -327,6 +334,8 @@ pub fn calibrate(
         ),
         solutions_found: count_distinct(&solutions, settings.tolerance_deg),
         solutions,
+        starts_run: starts.len(),
+        matched: best.max_residual() <= settings.tolerance_deg,
     })
 }
 

@@ -4,7 +4,8 @@
 //! the crank turns uniformly, one revolution per cycle: φ(t) = φ₀ ± 2πt/T. "N samples" means N
 //! steps of T/N, i.e. N + 1 points including both ends (the article: 50 steps → 51 points).
 
-use crate::error::{check_positive, ClosureFailure, ModelError, Result};
+use crate::error::{ClosureFailure, ModelError, Result};
+use crate::input_range::{AMPLITUDE_DEG, PERIOD_S};
 use crate::kinematics::{
     close_loop, close_loop_with, joint_motion, segment_derivatives, unit, InputMotion, JointMotion,
     Linkage, Pose, SegmentDerivatives,
@@ -41,8 +42,8 @@ impl CycleParams {
     ///
     /// The amplitude's errors name it `n`, the article's (and the planner's) symbol.
     pub fn validate(&self) -> Result<()> {
-        check_positive("n", self.n_deg, MAX_AMPLITUDE_DEG)?;
-        check_positive("period_s", self.period_s, 600.0)?;
+        AMPLITUDE_DEG.check(self.n_deg)?;
+        PERIOD_S.check(self.period_s)?;
         if !(1..=1_000_000).contains(&self.samples) {
             return Err(ModelError::OutOfRange {
                 field: "samples",
@@ -440,7 +441,7 @@ mod tests {
         let e = CycleParams { n_deg: 0.0, ..p }.build().unwrap_err();
         assert_eq!(
             e.to_string(),
-            "n = 0 is not allowed: must be a finite number in (0, 45]"
+            "n = 0 is not allowed: must be a finite number in (0, 45] deg"
         );
         let e = CycleParams {
             period_s: f64::INFINITY,
@@ -450,7 +451,7 @@ mod tests {
         .unwrap_err();
         assert_eq!(
             e.to_string(),
-            "period_s = inf is not allowed: must be a finite number in (0, 600]"
+            "period_s = inf is not allowed: must be a finite number in [0.5, 600] s"
         );
         let e = CycleParams { samples: 0, ..p }.build().unwrap_err();
         assert_eq!(

@@ -7,7 +7,10 @@
 
 use serde::Deserialize;
 
-use crate::error::{check_ordered, check_range, ModelError, Result};
+use crate::error::{check_ordered, ModelError, Result};
+use crate::input_range::{
+    check_distance_mm, CRANK_HEIGHT_MM, CRANK_MM, CRANK_PHASE_DEG, DISTANCE_MAX_MM, DISTANCE_MIN_MM,
+};
 
 /// The embedded reference device, as data (calibrated; see its `provenance` field).
 pub const REFERENCE_DEVICE_JSON: &str = include_str!("../data/reference_device.json");
@@ -103,16 +106,16 @@ impl DeviceParams {
     /// The travel's errors name it `distance_min_mm` / `distance_max_mm`, the planner's words
     /// for the same bounds.
     pub fn validate(&self) -> Result<()> {
-        let travel_min = check_range("distance_min_mm", self.travel_min_mm, 100.0, 2000.0)?;
-        let travel_max = check_range("distance_max_mm", self.travel_max_mm, 100.0, 2000.0)?;
+        let travel_min = DISTANCE_MIN_MM.check(self.travel_min_mm)?;
+        let travel_max = DISTANCE_MAX_MM.check(self.travel_max_mm)?;
         check_ordered(
             ("distance_min_mm", travel_min),
             ("distance_max_mm", travel_max),
         )?;
-        check_range("distance_mm", self.distance_mm, travel_min, travel_max)?;
-        check_range("crank_height_mm", self.crank_height_mm, -1000.0, 1000.0)?;
-        check_range("crank_mm", self.crank_mm, 50.0, 300.0)?;
-        check_range("crank_phase_deg", self.crank_phase_deg, -360.0, 360.0)?;
+        check_distance_mm(self.distance_mm, (travel_min, travel_max))?;
+        CRANK_HEIGHT_MM.check(self.crank_height_mm)?;
+        CRANK_MM.check(self.crank_mm)?;
+        CRANK_PHASE_DEG.check(self.crank_phase_deg)?;
         Ok(())
     }
 
@@ -211,7 +214,7 @@ mod tests {
                 travel_min_mm: 50.0,
                 ..d
             }),
-            "distance_min_mm = 50 is not allowed: must be a finite number in [100, 2000]"
+            "distance_min_mm = 50 is not allowed: must be a finite number in [100, 2000] mm"
         );
         assert_eq!(
             message(DeviceParams {
@@ -225,21 +228,21 @@ mod tests {
                 crank_height_mm: -1500.0,
                 ..d
             }),
-            "crank_height_mm = -1500 is not allowed: must be a finite number in [-1000, 1000]"
+            "crank_height_mm = -1500 is not allowed: must be a finite number in [-1000, 1000] mm"
         );
         assert_eq!(
             message(DeviceParams {
                 crank_mm: 40.0,
                 ..d
             }),
-            "crank_mm = 40 is not allowed: must be a finite number in [50, 300]"
+            "crank_mm = 40 is not allowed: must be a finite number in [50, 300] mm"
         );
         assert_eq!(
             message(DeviceParams {
                 crank_phase_deg: f64::NAN,
                 ..d
             }),
-            "crank_phase_deg = NaN is not allowed: must be a finite number in [-360, 360]"
+            "crank_phase_deg = NaN is not allowed: must be a finite number in [-360, 360] deg"
         );
     }
 
@@ -253,7 +256,7 @@ mod tests {
         .unwrap_err();
         assert_eq!(
             err.to_string(),
-            "distance_mm = 1000 is not allowed: must be a finite number in [400, 900]"
+            "distance_mm = 1000 is not allowed: must be within the seat travel, from distance_min_mm = 400 to distance_max_mm = 900"
         );
     }
 }

@@ -11,7 +11,7 @@ use crate::integrator::IntegrationFailure;
 #[non_exhaustive]
 pub enum ModelError {
     /// A parameter outside its allowed range (also NaN and infinities).
-    #[error("{field} = {value} is not allowed: {allowed}")]
+    #[error("{field} = {} is not allowed: {allowed}", short_number(*.value))]
     OutOfRange {
         /// Boundary name of the parameter, with its unit (`thigh_mm`).
         field: &'static str,
@@ -75,6 +75,17 @@ impl fmt::Display for ClosureFailure {
     }
 }
 
+/// A number as a message shows it: as typed for everyday magnitudes, in exponent form when
+/// it would take many digits (`1e300`, not 301 of them).
+pub fn short_number(x: f64) -> String {
+    let plain = x.to_string();
+    if plain.len() <= 16 {
+        plain
+    } else {
+        format!("{x:e}")
+    }
+}
+
 /// Shorthand for results of this crate.
 pub type Result<T> = std::result::Result<T, ModelError>;
 
@@ -118,7 +129,7 @@ pub(crate) fn check_open(field: &'static str, value: f64, min: f64, max: f64) ->
 }
 
 /// Checks that an interval's upper end `hi` lies above its lower end `lo` (both already checked).
-pub(crate) fn check_ordered(
+pub fn check_ordered(
     (lo_field, lo): (&'static str, f64),
     (hi_field, hi): (&'static str, f64),
 ) -> Result<()> {

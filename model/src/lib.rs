@@ -8,6 +8,7 @@ pub mod device;
 pub mod dh;
 pub mod dynamics;
 pub mod error;
+pub mod input_range;
 pub mod integrator;
 pub mod kinematics;
 pub mod peaks;

@@ -4,7 +4,8 @@
 //! Table I (P95 adult male, "Chinese adult human body size", GB 10000-1988): thigh 480 mm,
 //! shank 393 mm, foot 131 mm at a stature of 1775 mm and a weight of 75 kg.
 
-use crate::error::{check_range, Result};
+use crate::error::Result;
+use crate::input_range::{FOOT_MM, HEIGHT_CM, SHANK_MM, THIGH_MM, WEIGHT_KG};
 
 /// Table I: thigh length H→K of the reference subject [m].
 pub const TABLE_I_THIGH_M: f64 = 0.480;
@@ -74,15 +75,15 @@ impl Default for SubjectParams {
 impl SubjectParams {
     /// Checks every field against the range its doc gives (lengths only when given).
     pub fn validate(&self) -> Result<()> {
-        check_range("height_cm", self.height_cm, 100.0, 230.0)?;
-        check_range("weight_kg", self.weight_kg, 20.0, 250.0)?;
-        for (field, given, min, max) in [
-            ("thigh_mm", self.thigh_mm, 200.0, 800.0),
-            ("shank_mm", self.shank_mm, 200.0, 700.0),
-            ("foot_mm", self.foot_mm, 50.0, 300.0),
+        HEIGHT_CM.check(self.height_cm)?;
+        WEIGHT_KG.check(self.weight_kg)?;
+        for (range, given) in [
+            (THIGH_MM, self.thigh_mm),
+            (SHANK_MM, self.shank_mm),
+            (FOOT_MM, self.foot_mm),
         ] {
             if let Some(mm) = given {
-                check_range(field, mm, min, max)?;
+                range.check(mm)?;
             }
         }
         Ok(())
@@ -181,7 +182,9 @@ mod tests {
             .unwrap_err();
             assert_eq!(
                 err.to_string(),
-                format!("shank_mm = {bad} is not allowed: must be a finite number in [200, 700]")
+                format!(
+                    "shank_mm = {bad} is not allowed: must be a finite number in [200, 700] mm"
+                )
             );
         }
         let err = SubjectParams {
@@ -192,7 +195,7 @@ mod tests {
         .unwrap_err();
         assert_eq!(
             err.to_string(),
-            "weight_kg = 300 is not allowed: must be a finite number in [20, 250]"
+            "weight_kg = 300 is not allowed: must be a finite number in [20, 250] kg"
         );
     }
 }

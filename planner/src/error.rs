@@ -30,8 +30,3 @@ impl PlanError {
 
 /// Shorthand for results of this crate.
 pub type Result<T> = std::result::Result<T, PlanError>;
-
-/// Checks that `value` is finite and in `[min, max]` (the model's check, the same message).
-pub(crate) fn check_range(field: &'static str, value: f64, min: f64, max: f64) -> Result<f64> {
-    Ok(rehabplan_model::error::check_range(field, value, min, max)?)
-}

@@ -8,6 +8,7 @@ pub mod check;
 pub mod dial;
 pub mod error;
 pub mod explain;
+pub mod input_range;
 pub mod limit;
 pub mod limit_set;
 pub mod outcome;

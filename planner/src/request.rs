@@ -4,7 +4,14 @@ use rehabplan_fits::ErrorModel;
 use rehabplan_model::smoothness::{PeakQuantity, SmoothnessLimits, CLINICAL_N_CAP_DEG};
 use rehabplan_model::{Device, DeviceParams, ModelError, Subject, SubjectParams};
 
-use crate::error::{check_range, PlanError, Result};
+use rehabplan_model::error::check_ordered;
+use rehabplan_model::input_range::{DISTANCE_MAX_MM, DISTANCE_MIN_MM, PERIOD_S};
+
+use crate::error::{PlanError, Result};
+use crate::input_range::{
+    ANKLE_ROM_MAX_DEG, CLOSURE_MARGIN_MM, DISTANCE_STEP_MM, KNEE_MAX_DEG, KNEE_MIN_DEG, N_MAX_DEG,
+    N_MIN_DEG, N_STEP_DEG, TARGET_HIP_ROM_DEG, TARGET_KNEE_ROM_DEG,
+};
 use crate::limit_set::{limits_of, margin_only, LimitSetName, DEFAULT_ANKLE_ROM_DEG};
 
 /// The training focus: how the predicted hip and knee errors are weighted in the objective.
@@ -195,48 +202,49 @@ pub struct PlanRequest {
 impl PlanParams {
     /// Validates every field. An `n_max` above the clinical cap is refused.
     pub fn build(self) -> Result<PlanRequest> {
-        if !(self.n_max.is_finite() && self.n_max <= CLINICAL_N_CAP_DEG) || self.n_max <= 0.0 {
+        if !N_MAX_DEG.contains(self.n_max) {
             return Err(ModelError::OutOfRange {
                 field: "n_max",
                 value: self.n_max,
                 allowed: format!(
-                    "must be in (0, {CLINICAL_N_CAP_DEG}]: the clinical cap n <= {CLINICAL_N_CAP_DEG} deg (the article's limit for smooth motion) holds for every plan"
+                    "must be in [{}, {CLINICAL_N_CAP_DEG}] deg: the clinical cap n <= {CLINICAL_N_CAP_DEG} deg (the article's limit for smooth motion) holds for every plan",
+                    N_MAX_DEG.min
                 ),
             }
             .into());
         }
-        check_range("n_min", self.n_min, 0.5, self.n_max)?;
-        let subject = self.subject.build()?;
-        check_range("period_s", self.period_s, 0.5, 600.0)?;
-        let (lo, hi) = self.distance_mm;
-        check_range("distance_min_mm", lo, 100.0, 2000.0)?;
-        check_range("distance_max_mm", hi, 100.0, 2000.0)?;
-        if lo >= hi {
+        N_MIN_DEG.check(self.n_min)?;
+        if self.n_min > self.n_max {
             return Err(ModelError::OutOfRange {
-                field: "distance_max_mm",
-                value: hi,
-                allowed: format!("must be greater than distance_min_mm = {lo}"),
+                field: "n_max",
+                value: self.n_max,
+                allowed: format!("must be at least n_min = {}", self.n_min),
             }
             .into());
         }
+        let subject = self.subject.build()?;
+        PERIOD_S.check(self.period_s)?;
+        let (lo, hi) = self.distance_mm;
+        DISTANCE_MIN_MM.check(lo)?;
+        DISTANCE_MAX_MM.check(hi)?;
+        check_ordered(("distance_min_mm", lo), ("distance_max_mm", hi))?;
         if let Some(t) = self.target_knee_rom_deg {
-            check_range("target_knee_rom_deg", t, 1.0, 135.0)?;
+            TARGET_KNEE_ROM_DEG.check(t)?;
         }
         let target_hip = match self.target_hip_rom_deg {
-            Some(t) => check_range("target_hip_rom_deg", t, 1.0, 2.0 * CLINICAL_N_CAP_DEG)?,
+            Some(t) => TARGET_HIP_ROM_DEG.check(t)?,
             None => 2.0 * CLINICAL_N_CAP_DEG,
         };
-        check_range("knee_min_deg", self.rom.knee_min_deg, 0.0, 179.0)?;
-        check_range(
-            "knee_max_deg",
-            self.rom.knee_max_deg,
-            self.rom.knee_min_deg + 1.0,
-            180.0,
+        KNEE_MIN_DEG.check(self.rom.knee_min_deg)?;
+        KNEE_MAX_DEG.check(self.rom.knee_max_deg)?;
+        check_ordered(
+            ("knee_min_deg", self.rom.knee_min_deg),
+            ("knee_max_deg", self.rom.knee_max_deg),
         )?;
         if let Some(a) = self.rom.ankle_excursion_deg {
-            check_range("ankle_rom_max_deg", a, 1.0, 180.0)?;
+            ANKLE_ROM_MAX_DEG.check(a)?;
         }
-        check_range("closure_margin_mm", self.closure_margin_mm, 0.0, 100.0)?;
+        CLOSURE_MARGIN_MM.check(self.closure_margin_mm)?;
         let mut smoothness = match self.limit_set {
             Some(set) => limits_of(set, subject.weight_kg),
             None => margin_only(),
@@ -249,8 +257,8 @@ impl PlanParams {
             .rom
             .ankle_excursion_deg
             .or_else(|| self.limit_set.map(|_| DEFAULT_ANKLE_ROM_DEG));
-        check_range("distance_step_mm", self.distance_step_mm, 0.1, 50.0)?;
-        check_range("n_step_deg", self.n_step_deg, 0.01, 1.0)?;
+        DISTANCE_STEP_MM.check(self.distance_step_mm)?;
+        N_STEP_DEG.check(self.n_step_deg)?;
         let device = DeviceParams {
             distance_mm: self.device.distance_mm.clamp(lo, hi),
             travel_min_mm: lo,
@@ -283,7 +291,7 @@ mod tests {
         .unwrap_err();
         assert_eq!(
             err.to_string(),
-            "n_max = 8 is not allowed: must be in (0, 7]: the clinical cap n <= 7 deg (the article's limit for smooth motion) holds for every plan"
+            "n_max = 8 is not allowed: must be in [0.5, 7] deg: the clinical cap n <= 7 deg (the article's limit for smooth motion) holds for every plan"
         );
     }
 

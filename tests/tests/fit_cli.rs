@@ -194,7 +194,7 @@ fn bom_and_crlf_files_are_read_like_the_plain_file() {
 fn skipped_rows_go_to_the_rejects_file_beside_the_output() {
     let dir = tempfile::tempdir().unwrap();
     let text = format!(
-        "{HEADER},colour\n{ROW},red\n2,180,75,78.2,112.3,76.4,110.9,80.02,99.98,70.54,x,blue\n3,175,70,79,111,75,108,80.02,99.98,70.54,109.01,green\n4,165,60,77,113,75,109,80.02,99.98,70.54,109.01,red\n"
+        "{HEADER},colour\n{ROW},red\n2,180,75,78.2,112.3,76.4,110.9,80.02,99.98,70.54,x,blue\n3,175,70,79,111,75,108,80.02,99.98,70.54,109.01,green\n4,165,60,77,113,75,109,80.02,99.98,70.54,109.01,red\n5,185,80,78,112,76,110,80.02,99.98,70.54,109.01,red\n"
     );
     std::fs::write(dir.path().join("c.csv"), text).unwrap();
     let doc = json_ok(
@@ -211,7 +211,7 @@ fn skipped_rows_go_to_the_rejects_file_beside_the_output() {
     );
     assert_eq!(
         (doc["rows"].as_u64(), doc["rejected"].as_u64()),
-        (Some(3), Some(1))
+        (Some(4), Some(1))
     );
     assert!(doc["notes"][0]
         .as_str()
@@ -227,7 +227,7 @@ fn skipped_rows_go_to_the_rejects_file_beside_the_output() {
     );
     let model = ErrorModel::load(&dir.path().join("model.json")).unwrap();
     assert_eq!(model.features(), &[Feature::HeightCm, Feature::WeightKg]);
-    assert_eq!(model.rows(), 3);
+    assert_eq!(model.rows(), 4);
     // The default is to fail on the bad row.
     let o = fit_in(dir.path(), &["c.csv"]);
     assert_eq!(o.status.code(), Some(2));
@@ -275,13 +275,13 @@ fn bad_flags_and_unusable_requests_exit_2_with_one_line() {
     let cases: [(&[&str], &str); 5] = [
         (
             &["--metric", "best"],
-            "metric = \"best\" is not allowed: must be paper, one of mean, max-end, min-end, worst (both joints), or hip=RULE,knee=RULE",
+            "--metric \"best\" is not allowed: must be paper, one of mean, max-end, min-end, worst (both joints), or hip=RULE,knee=RULE",
         ),
-        (&["--prior", "flat"], "prior = \"flat\" is not allowed: must be paper or none"),
-        (&["--on-bad-row", "ignore"], "on-bad-row = \"ignore\" is not allowed: must be fail or skip"),
+        (&["--prior", "flat"], "--prior \"flat\" is not allowed: must be paper or none"),
+        (&["--on-bad-row", "ignore"], "--on-bad-row \"ignore\" is not allowed: must be fail or skip"),
         (
             &["--features", "height_cm,age"],
-            "features = \"height_cm,age\" is not allowed: \"age\" is not a feature: must be a comma-separated list of height_cm, weight_kg, bmi, n, distance_mm",
+            "--features \"height_cm,age\" is not allowed: \"age\" is not a feature: must be a comma-separated list of height_cm, weight_kg, bmi, n, distance_mm",
         ),
         (
             &["--prior", "none"],

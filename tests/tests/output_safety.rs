@@ -144,8 +144,11 @@ fn a_standard_output_that_cannot_be_written_is_an_error_for_every_command() {
             .unwrap();
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
+        // notes on the input may come first; the error is the one other line
+        let lines: Vec<&str> = err.lines().filter(|l| !l.starts_with("note: ")).collect();
         assert_eq!(
-            err, "error: cannot write standard output: No space left on device (os error 28)\n",
+            lines,
+            ["error: cannot write standard output: No space left on device (os error 28)"],
             "{args:?}"
         );
         let _ = std::fs::remove_file(dir.path().join("o.csv"));
@@ -255,4 +258,130 @@ fn a_stale_rejects_file_blocks_no_run_that_does_not_write_it() {
         std::fs::read_to_string(d.join("cohort.rejects.csv")).unwrap(),
         "stale"
     );
+}
+
+#[test]
+fn a_cell_a_spreadsheet_would_run_as_a_formula_is_written_quoted() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(
+        d.join("p.csv"),
+        "patient,height_cm,weight_kg\n=1+2,180,78\n@SUM(A1),x,78\n",
+    )
+    .unwrap();
+    run_ok(&[
+        "batch",
+        d.join("p.csv").to_str().unwrap(),
+        "--out",
+        d.join("o.csv").to_str().unwrap(),
+    ]);
+    let plans = std::fs::read_to_string(d.join("o.csv")).unwrap();
+    assert!(
+        plans.lines().nth(1).unwrap().starts_with("'=1+2,"),
+        "{plans}"
+    );
+    let rejects = std::fs::read_to_string(d.join("o.rejects.csv")).unwrap();
+    assert!(rejects.contains(",'@SUM(A1),x,78"), "{rejects}");
+}
+
+/// Runs one command line of `case` in a folder holding an input of every kind, and checks
+/// what the output layer promises whatever the flags: no input changes, nothing but a
+/// regular file is replaced, no temporary file stays, an error is one line with code 2.
+fn outputs_hold_their_promises(command: usize, paths: [usize; 3], force: bool) {
+    const NAMES: [&str; 7] = [
+        "a.out",
+        "b.out",
+        "./a.out",
+        "p.csv",
+        "m.json",
+        "link",
+        "/dev/null",
+    ];
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(
+        d.join("p.csv"),
+        "patient,height_cm,weight_kg\nA,180,78\nB,x,1\n",
+    )
+    .unwrap();
+    std::fs::write(
+        d.join("m.json"),
+        rehabplan_fits::ErrorModel::embedded().to_json(),
+    )
+    .unwrap();
+    std::fs::write(d.join("a.out"), "old").unwrap();
+    std::os::unix::fs::symlink("a.out", d.join("link")).unwrap();
+    let [x, y, z] = paths.map(|i| NAMES[i]);
+    let (mut args, inputs): (Vec<&str>, &[&str]) = match command {
+        0 => (vec!["simulate", "--csv", x, "--svg", y], &[]),
+        1 => (
+            vec![
+                "fit",
+                "p.csv",
+                "--on-bad-row",
+                "skip",
+                "--out",
+                x,
+                "--svg",
+                y,
+                "--rejects",
+                z,
+            ],
+            &["p.csv"],
+        ),
+        _ => (
+            vec![
+                "batch",
+                "p.csv",
+                "--model",
+                "m.json",
+                "--out",
+                x,
+                "--rejects",
+                y,
+            ],
+            &["p.csv", "m.json"],
+        ),
+    };
+    let before: Vec<(&str, Vec<u8>)> = inputs
+        .iter()
+        .map(|n| (*n, std::fs::read(d.join(n)).unwrap()))
+        .collect();
+    if force {
+        args.push("--force");
+    }
+    let o = in_dir(d, &args).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    let code = o.status.code();
+    assert!(matches!(code, Some(0..=2)), "{args:?}: {code:?} {err}");
+    if code == Some(2) {
+        assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: {err}");
+    }
+    assert!(!err.contains("panicked"), "{args:?}: {err}");
+    for (name, bytes) in &before {
+        let now = std::fs::read(d.join(name)).unwrap();
+        assert!(now == *bytes, "{args:?} changed the input {name}");
+    }
+    assert!(std::fs::symlink_metadata(d.join("link"))
+        .unwrap()
+        .file_type()
+        .is_symlink());
+    assert!(
+        !names(d).iter().any(|n| n.contains(".tmp-")),
+        "{args:?}: {:?}",
+        names(d)
+    );
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(24))]
+
+    #[test]
+    fn every_writing_command_keeps_the_output_promises(
+        command in 0usize..3,
+        paths in proptest::array::uniform3(0usize..7),
+        force in proptest::bool::ANY,
+    ) {
+        outputs_hold_their_promises(command, paths, force);
+    }
 }

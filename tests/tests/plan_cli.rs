@@ -107,7 +107,7 @@ fn plan_refuses_n_max_above_the_clinical_cap() {
         2,
     );
     assert!(
-        err.contains("n_max = 8 is not allowed") && err.contains("clinical cap"),
+        err.contains("--n-max 8 is not allowed") && err.contains("clinical cap"),
         "{err}"
     );
 }
@@ -147,7 +147,7 @@ fn bad_plan_input_gives_one_line_and_exit_code_2() {
                 "--focus",
                 "sideways",
             ],
-            "focus = \"sideways\" is not allowed",
+            "--focus \"sideways\" is not allowed",
         ),
         (
             vec![
@@ -159,7 +159,7 @@ fn bad_plan_input_gives_one_line_and_exit_code_2() {
                 "--n-min",
                 "0",
             ],
-            "n_min = 0 is not allowed",
+            "--n-min 0 is not allowed",
         ),
         (
             vec![
@@ -171,7 +171,7 @@ fn bad_plan_input_gives_one_line_and_exit_code_2() {
                 "--crank-direction",
                 "up",
             ],
-            "crank_direction = \"up\" is not allowed",
+            "--crank-direction \"up\" is not allowed",
         ),
         (
             vec![
@@ -183,7 +183,7 @@ fn bad_plan_input_gives_one_line_and_exit_code_2() {
                 "--crank-height-mm",
                 "-2000",
             ],
-            "crank_height_mm = -2000 is not allowed",
+            "--crank-height-mm -2000 is not allowed",
         ),
         (
             vec![
@@ -195,7 +195,7 @@ fn bad_plan_input_gives_one_line_and_exit_code_2() {
                 "--limit",
                 "foot_acc_dps2",
             ],
-            "limit = \"foot_acc_dps2\" is not allowed",
+            "--limit \"foot_acc_dps2\" is not allowed",
         ),
         (
             vec![
@@ -209,7 +209,7 @@ fn bad_plan_input_gives_one_line_and_exit_code_2() {
                 "--distance-max-mm",
                 "700",
             ],
-            "distance_max_mm = 700 is not allowed",
+            "--distance-max-mm 700 is not allowed",
         ),
         (
             vec![
@@ -247,7 +247,7 @@ fn bad_plan_input_gives_one_line_and_exit_code_2() {
                 "--distance-mm",
                 "600",
             ],
-            "n = 50 is not allowed",
+            "--n 50 is not allowed",
         ),
         (
             vec![
@@ -259,7 +259,7 @@ fn bad_plan_input_gives_one_line_and_exit_code_2() {
                 "--limit",
                 "thigh_zzz_vel_dps=3",
             ],
-            "limit = \"thigh_zzz_vel_dps=3\" is not allowed",
+            "--limit \"thigh_zzz_vel_dps=3\" is not allowed",
         ),
         (
             vec!["simulate", "--sweep-n", "6:8", "--csv", "sweep.csv"],

@@ -136,32 +136,32 @@ fn bad_input_gives_one_line_and_exit_code_2() {
     let cases: &[(&[&str], &str)] = &[
         (
             &["--thigh-mm", "-3"],
-            "thigh_mm = -3 is not allowed: must be a finite number in [200, 800]",
+            "--thigh-mm -3 is not allowed: must be a finite number in [200, 800]",
         ),
-        (&["--shank-mm", "0"], "shank_mm = 0 is not allowed"),
-        (&["--foot-mm", "NaN"], "foot_mm = NaN is not allowed"),
-        (&["--crank-mm", "inf"], "crank_mm = inf is not allowed"),
+        (&["--shank-mm", "0"], "--shank-mm 0 is not allowed"),
+        (&["--foot-mm", "NaN"], "--foot-mm NaN is not allowed"),
+        (&["--crank-mm", "inf"], "--crank-mm inf is not allowed"),
         (
             &["--height-cm", "300"],
-            "height_cm = 300 is not allowed: must be a finite number in [100, 230]",
+            "--height-cm 300 is not allowed: must be a finite number in [100, 230] cm",
         ),
-        (&["--weight-kg", "5"], "weight_kg = 5 is not allowed"),
+        (&["--weight-kg", "5"], "--weight-kg 5 is not allowed"),
         (
             &["--n", "0"],
-            "n = 0 is not allowed: must be a finite number in (0, 45]",
+            "--n 0 is not allowed: must be a finite number in (0, 45] deg",
         ),
-        (&["--n", "-2"], "n = -2 is not allowed"),
-        (&["--period-s", "0"], "period_s = 0 is not allowed"),
-        (&["--samples", "0"], "samples = 0 is not allowed"),
+        (&["--n", "-2"], "--n -2 is not allowed"),
+        (&["--period-s", "0"], "--period-s 0 is not allowed"),
+        (&["--samples", "0"], "--samples 0 is not allowed"),
         (
             &["--crank-direction", "up"],
-            "crank_direction = \"up\" is not allowed: must be ccw or cw",
+            "--crank-direction \"up\" is not allowed: must be ccw or cw",
         ),
         (
             &["--distance-mm", "950"],
-            "distance_mm = 950 is not allowed: must be a finite number in [400, 900]",
+            "--distance-mm 950 is not allowed: must be within the seat travel, from --distance-min-mm 400 to --distance-max-mm 900",
         ),
-        (&["--sweep-n", "9:6"], "sweep_n = \"9:6\" is not allowed"),
+        (&["--sweep-n", "9:6"], "--sweep-n \"9:6\" is not allowed"),
         (&["--bogus"], "unexpected argument '--bogus'"),
     ];
     for (args, want) in cases {

@@ -1,6 +1,7 @@
 //! The patients file and the plans file: columns, the header's checks, rows → plan fields, a
 //! plan → a plans-file record. Numeric columns are named as the plan's fields, with units.
 
+use rehabplan_fits::csv_input::{unclosed_quote, UNCLOSED_QUOTE};
 use rehabplan_fits::stream::{count_byte, Batch};
 
 use super::fields::PlanFields;
@@ -268,6 +269,19 @@ fn read_piece(
                 });
                 continue;
             }
+        }
+        let start = pos.byte() as usize;
+        let open_quote = (reader.position().byte() as usize >= bytes.len())
+            .then(|| unclosed_quote(&bytes[start.min(bytes.len())..]))
+            .flatten();
+        if let Some(offset) = open_quote {
+            let line = first_line + count_byte(&bytes[..start + offset], b'\n') as u64;
+            bad.push(Rejected {
+                line,
+                reason: format!("line {line}: {UNCLOSED_QUOTE}"),
+                cells: csv::StringRecord::new(),
+            });
+            break;
         }
         let cells = std::mem::take(&mut record);
         if cells.len() != header.len() {

@@ -8,19 +8,19 @@ use rehabplan_planner::batch::PlanFields;
 #[derive(Debug, Clone, Args)]
 pub struct SubjectArgs {
     /// Stature [cm], 100–230 (default 177.5, Table I).
-    #[arg(long, value_name = "CM", allow_negative_numbers = true)]
+    #[arg(long, value_name = "CM")]
     pub height_cm: Option<f64>,
     /// Body weight [kg], 20–250 (default 75, Table I).
-    #[arg(long, value_name = "KG", allow_negative_numbers = true)]
+    #[arg(long, value_name = "KG")]
     pub weight_kg: Option<f64>,
     /// Measured thigh length hip→knee [mm], 200–800 (default: scaled from height).
-    #[arg(long, value_name = "MM", allow_negative_numbers = true)]
+    #[arg(long, value_name = "MM")]
     pub thigh_mm: Option<f64>,
     /// Measured shank length knee→ankle [mm], 200–700 (default: scaled from height).
-    #[arg(long, value_name = "MM", allow_negative_numbers = true)]
+    #[arg(long, value_name = "MM")]
     pub shank_mm: Option<f64>,
     /// Measured foot link ankle→pedal joint [mm], 50–300 (default: scaled from height).
-    #[arg(long, value_name = "MM", allow_negative_numbers = true)]
+    #[arg(long, value_name = "MM")]
     pub foot_mm: Option<f64>,
 }
 
@@ -42,13 +42,13 @@ impl SubjectArgs {
 #[derive(Debug, Clone, Args)]
 pub struct CrankArgs {
     /// Crank length [mm], 50–300 (default 131, the article's prototype).
-    #[arg(long, value_name = "MM", allow_negative_numbers = true)]
+    #[arg(long, value_name = "MM")]
     pub crank_mm: Option<f64>,
     /// Crank axis height relative to the hip, negative below [mm] (default: calibrated).
-    #[arg(long, value_name = "MM", allow_negative_numbers = true)]
+    #[arg(long, value_name = "MM")]
     pub crank_height_mm: Option<f64>,
     /// Crank angle from the forward horizontal at t = 0 [deg] (default: calibrated).
-    #[arg(long, value_name = "DEG", allow_negative_numbers = true)]
+    #[arg(long, value_name = "DEG")]
     pub crank_phase_deg: Option<f64>,
     /// Sense of the crank rotation: ccw or cw (default ccw).
     #[arg(long, value_name = "ccw|cw")]
@@ -79,8 +79,14 @@ pub struct DeviceArgs {
     pub crank: CrankArgs,
     /// Man-machine distance: crank axis ahead of the hip [mm], within the seat travel
     /// (default: the calibrated device).
-    #[arg(long, value_name = "MM", allow_negative_numbers = true)]
+    #[arg(long, value_name = "MM")]
     pub distance_mm: Option<f64>,
+    /// Near end of the seat travel [mm], 100-2000 (default 400).
+    #[arg(long, value_name = "MM")]
+    pub distance_min_mm: Option<f64>,
+    /// Far end of the seat travel [mm], 100-2000 (default 900).
+    #[arg(long, value_name = "MM")]
+    pub distance_max_mm: Option<f64>,
 }
 
 impl DeviceArgs {
@@ -89,6 +95,8 @@ impl DeviceArgs {
         let p = self.crank.params()?;
         Ok(DeviceParams {
             distance_mm: self.distance_mm.unwrap_or(p.distance_mm),
+            travel_min_mm: self.distance_min_mm.unwrap_or(p.travel_min_mm),
+            travel_max_mm: self.distance_max_mm.unwrap_or(p.travel_max_mm),
             ..p
         })
     }
@@ -98,10 +106,10 @@ impl DeviceArgs {
 #[derive(Debug, Clone, Args)]
 pub struct CycleArgs {
     /// Hip swing amplitude n [deg], in (0, 45] (default 10, the article's Fig. 6).
-    #[arg(long, value_name = "DEG", allow_negative_numbers = true)]
+    #[arg(long, value_name = "DEG")]
     pub n: Option<f64>,
-    /// Cycle period T [s], in (0, 600] (default 5).
-    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    /// Cycle period T [s], 0.5-600 (default 5).
+    #[arg(long, value_name = "S")]
     pub period_s: Option<f64>,
     /// Number of steps N; N + 1 points including both ends (default 50).
     #[arg(long, value_name = "N")]
@@ -132,35 +140,35 @@ pub struct PlanArgs {
     #[arg(long, value_name = "hip|knee|balanced")]
     pub focus: Option<String>,
     /// Target knee range of motion [deg] (default none).
-    #[arg(long, value_name = "DEG", allow_negative_numbers = true)]
+    #[arg(long, value_name = "DEG")]
     pub target_knee_rom_deg: Option<f64>,
     /// Target hip range of motion [deg] (default 14: the swing at the clinical cap n = 7).
-    #[arg(long, value_name = "DEG", allow_negative_numbers = true)]
+    #[arg(long, value_name = "DEG")]
     pub target_hip_rom_deg: Option<f64>,
-    /// Cycle period T [s] (default 5).
-    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    /// Cycle period T [s], 0.5-600 (default 5).
+    #[arg(long, value_name = "S")]
     pub period_s: Option<f64>,
     /// Near end of the seat travel [mm] (default 400).
-    #[arg(long, value_name = "MM", allow_negative_numbers = true)]
+    #[arg(long, value_name = "MM")]
     pub distance_min_mm: Option<f64>,
     /// Far end of the seat travel [mm] (default 900).
-    #[arg(long, value_name = "MM", allow_negative_numbers = true)]
+    #[arg(long, value_name = "MM")]
     pub distance_max_mm: Option<f64>,
     /// Smallest hip swing amplitude n [deg] (default 3).
-    #[arg(long, value_name = "DEG", allow_negative_numbers = true)]
+    #[arg(long, value_name = "DEG")]
     pub n_min: Option<f64>,
     /// Largest hip swing amplitude n [deg] (default 7; above 7 is refused: the clinical cap).
-    #[arg(long, value_name = "DEG", allow_negative_numbers = true)]
+    #[arg(long, value_name = "DEG")]
     pub n_max: Option<f64>,
     /// Smallest knee angle [deg] (default 45: knee flexion 135°, AAOS normal range).
-    #[arg(long, value_name = "DEG", allow_negative_numbers = true)]
+    #[arg(long, value_name = "DEG")]
     pub knee_min_deg: Option<f64>,
     /// Largest knee angle [deg] (default 180: no hyperextension).
-    #[arg(long, value_name = "DEG", allow_negative_numbers = true)]
+    #[arg(long, value_name = "DEG")]
     pub knee_max_deg: Option<f64>,
     /// Largest ankle excursion over the cycle [deg] (default none; the AAOS normal arc is 70:
     /// dorsiflexion 20° + plantarflexion 50°).
-    #[arg(long, value_name = "DEG", allow_negative_numbers = true)]
+    #[arg(long, value_name = "DEG")]
     pub ankle_rom_max_deg: Option<f64>,
     /// The smoothness limit set: reference (default: the model's peaks at the article's
     /// accepted motion x an envelope factor), article (Fig. 9 as angular rates) or
@@ -173,11 +181,11 @@ pub struct PlanArgs {
     pub limits: Vec<String>,
     /// Resolution of the seat's distance scale [mm] (default 5): the plan is given on it and
     /// is safe over half a step either way.
-    #[arg(long, value_name = "MM", allow_negative_numbers = true)]
+    #[arg(long, value_name = "MM")]
     pub distance_step_mm: Option<f64>,
     /// Resolution of the hip amplitude's setting [deg] (default 0.1): the plan is given on it
     /// and is safe over half a step either way.
-    #[arg(long, value_name = "DEG", allow_negative_numbers = true)]
+    #[arg(long, value_name = "DEG")]
     pub n_step_deg: Option<f64>,
     /// Error model file written by `rehabplan fit --out` (default: the embedded fit of the
     /// article's cohort).

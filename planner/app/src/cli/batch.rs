@@ -72,7 +72,7 @@ impl BatchObserver for Outputs<'_> {
         if !header.unknown.is_empty() {
             eprintln!(
                 "note: ignoring unknown columns {}",
-                header.unknown.join(", ")
+                rehabplan_fits::csv_input::first_names(&header.unknown)
             );
         }
         self.header = header.columns.iter().map(str::to_string).collect();

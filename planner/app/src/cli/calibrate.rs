@@ -19,7 +19,7 @@ pub struct CalibrateArgs {
     #[command(flatten)]
     cycle: CycleArgs,
     /// Crank length [mm] (default 131).
-    #[arg(long, value_name = "MM", allow_negative_numbers = true)]
+    #[arg(long, value_name = "MM")]
     crank_mm: Option<f64>,
     /// Sense of the crank rotation: ccw or cw (default ccw).
     #[arg(long, value_name = "ccw|cw")]
@@ -30,9 +30,14 @@ pub struct CalibrateArgs {
     /// Target ankle range "MIN:MAX" [deg] (default 51.24:101.47, Fig. 6).
     #[arg(long, value_name = "MIN:MAX")]
     ankle_deg: Option<String>,
-    /// Number of starts (default 12), 1–200.
+    /// Number of starts (default 12), 1–200; fewer are run when the search box has fewer
+    /// scan points 50 mm or 30 deg apart (the report says how many).
     #[arg(long, value_name = "N")]
     starts: Option<usize>,
+    /// Largest residual [deg] a calibration may leave, in (0, 180] (default 1): above it no
+    /// geometry reproduces the ranges, the report says so and the exit code is 1.
+    #[arg(long, value_name = "DEG")]
+    tolerance_deg: Option<f64>,
     /// Print one JSON document instead of the table.
     #[arg(long)]
     json: bool,
@@ -89,6 +94,9 @@ pub fn run(a: &CalibrateArgs, out: &mut String) -> anyhow::Result<ExitCode> {
         }
         settings.starts = n;
     }
+    if let Some(t) = a.tolerance_deg {
+        settings.tolerance_deg = t;
+    }
     // validate the crank before the search
     base.build()?;
     let r = calibrate(&subject, &base, &cycle, &target, &settings)?;
@@ -109,12 +117,33 @@ pub fn run(a: &CalibrateArgs, out: &mut String) -> anyhow::Result<ExitCode> {
             },
             condition_number: r.condition_number,
             solutions_found: r.solutions_found,
-            starts: r.solutions.len(),
+            starts: r.starts_run,
+            converged: r.solutions.len(),
+            tolerance_deg: settings.tolerance_deg,
+            matched: r.matched,
             ranges: RangesReport::of(&r.ranges),
         };
         say!(out, "{}", json_document(&report)?);
     } else {
-        say!(out, "calibrated geometry ({} starts)", r.solutions.len());
+        say!(
+            out,
+            "{} ({} starts run{}, {} converged)",
+            if r.matched {
+                "calibrated geometry"
+            } else {
+                "NOT calibrated: the closest geometry found, which does not reproduce the ranges"
+            },
+            r.starts_run,
+            if r.starts_run < settings.starts {
+                format!(
+                    " of {} asked: the box has no more scan points 50 mm or 30 deg apart",
+                    settings.starts
+                )
+            } else {
+                String::new()
+            },
+            r.solutions.len()
+        );
         say!(out, "  distance_mm      {:>9.2}", dev.distance_mm);
         say!(out, "  crank_height_mm  {:>9.2}", dev.crank_height_mm);
         say!(out, "  crank_phase_deg  {:>9.3}", dev.crank_phase_deg);
@@ -141,7 +170,16 @@ pub fn run(a: &CalibrateArgs, out: &mut String) -> anyhow::Result<ExitCode> {
             settings.tolerance_deg
         );
     }
-    Ok(ExitCode::SUCCESS)
+    if r.matched {
+        Ok(ExitCode::SUCCESS)
+    } else {
+        eprintln!(
+            "error: calibration failed: the largest residual, {:.3} deg, exceeds --tolerance-deg {}: no geometry in the search box reproduces these ranges",
+            r.best.max_residual(),
+            settings.tolerance_deg
+        );
+        Ok(ExitCode::from(1))
+    }
 }
 
 /// The document of `calibrate --json`.
@@ -155,7 +193,13 @@ struct CalibrationReportDoc {
     residuals_deg: Residuals,
     condition_number: f64,
     solutions_found: usize,
+    /// The starts run (fewer than asked when the box has fewer scan points apart).
     starts: usize,
+    /// The starts that converged.
+    converged: usize,
+    tolerance_deg: f64,
+    /// Whether the best geometry is within `tolerance_deg` of every target (else exit 1).
+    matched: bool,
     ranges: RangesReport,
 }
 

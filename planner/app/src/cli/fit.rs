@@ -20,7 +20,6 @@ use serde_json::Value;
 use super::output::{Files, PendingCsv};
 use super::plots::draw_fit;
 use super::report::json_document;
-use super::BadInput;
 
 /// Flags of `rehabplan fit`.
 #[derive(Debug, Args)]
@@ -76,12 +75,9 @@ struct FitRequest {
     files: Files,
 }
 
+/// A fitting error, kept whole: its exit code and its flag-worded message come from its kind.
 fn bad(e: FitsError) -> anyhow::Error {
-    if e.is_bad_input() {
-        BadInput(e.to_string()).into()
-    } else {
-        anyhow::Error::new(e)
-    }
+    anyhow::Error::new(e)
 }
 
 impl FitRequest {
@@ -528,8 +524,9 @@ fn cohort_text(out: &mut String, fit: &CohortFit) {
         o.metric.name(),
         o.metric.describe()
     );
+    // remarks on the input go to stderr, beside the errors: the report stays the fit's
     for n in &fit.notes {
-        say!(out, "note      {n}");
+        eprintln!("note: {n}");
     }
     say!(out);
 }

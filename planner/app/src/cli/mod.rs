@@ -17,6 +17,7 @@ mod calibrate;
 mod fit;
 #[cfg(test)]
 mod input_fuzz;
+mod messages;
 pub mod output;
 mod plan;
 mod plots;
@@ -66,9 +67,35 @@ enum Command {
     Fit(fit::FitArgs),
 }
 
+/// The command line with every number that starts with `-` joined to its flag (`--n -3` →
+/// `--n=-3`): clap would take `-3`, `-inf` or `-1e5` for a flag of its own.
+fn negative_numbers_joined(
+    args: impl Iterator<Item = std::ffi::OsString>,
+) -> Vec<std::ffi::OsString> {
+    let mut out: Vec<std::ffi::OsString> = Vec::new();
+    for arg in args {
+        let number = arg
+            .to_str()
+            .is_some_and(|s| s.starts_with('-') && s.parse::<f64>().is_ok());
+        match out.last_mut() {
+            Some(flag)
+                if number
+                    && flag.to_str().is_some_and(|f| {
+                        f.starts_with("--") && f.len() > 2 && !f.contains('=')
+                    }) =>
+            {
+                flag.push("=");
+                flag.push(&arg);
+            }
+            _ => out.push(arg),
+        }
+    }
+    out
+}
+
 /// Parses the command line; usage errors print one line and give exit code 2.
 pub fn parse() -> Result<Cli, ExitCode> {
-    Cli::try_parse().map_err(|e| {
+    Cli::try_parse_from(negative_numbers_joined(std::env::args_os())).map_err(|e| {
         use clap::error::ErrorKind;
         match e.kind() {
             ErrorKind::DisplayHelp
@@ -141,11 +168,11 @@ impl std::fmt::Display for StdoutFailed {
 
 impl std::error::Error for StdoutFailed {}
 
-/// The error as one line (causes joined with ": ").
+/// The error as one line in the words of the command line (causes joined with ": ").
 pub fn one_line(err: &anyhow::Error) -> String {
     let mut parts: Vec<String> = Vec::new();
     for cause in err.chain() {
-        let s = cause.to_string();
+        let s = messages::in_flags(cause);
         if !parts.last().is_some_and(|p| p.contains(&s)) {
             parts.push(s);
         }
@@ -162,6 +189,8 @@ pub fn exit_code_of(err: &anyhow::Error) -> u8 {
         c.is::<BadInput>()
             || c.is::<rehabplan_model::ModelError>()
             || c.downcast_ref::<rehabplan_planner::PlanError>()
+                .is_some_and(|e| e.is_bad_input())
+            || c.downcast_ref::<rehabplan_fits::FitsError>()
                 .is_some_and(|e| e.is_bad_input())
             || c.is::<std::io::Error>()
     });

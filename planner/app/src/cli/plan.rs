@@ -11,6 +11,8 @@ use rehabplan_planner::problem::{Evaluation, Problem};
 use rehabplan_planner::report::{peak_entries, shown_prediction, EvaluateReport, PlanReport};
 use rehabplan_planner::{advice_for, evaluate, plan, Advice, Plan, PlanRequest, PlanStatus, Sense};
 
+use rehabplan_model::input_range::{check_distance_mm, AMPLITUDE_DEG};
+
 use super::args::PlanArgs;
 use super::output::Files;
 use super::plots::draw_plane;
@@ -42,10 +44,10 @@ pub struct EvaluateArgs {
     #[command(flatten)]
     plan: PlanArgs,
     /// Hip swing amplitude n [deg] to evaluate.
-    #[arg(long, value_name = "DEG", allow_negative_numbers = true)]
+    #[arg(long, value_name = "DEG")]
     n: f64,
     /// Man-machine distance [mm] to evaluate.
-    #[arg(long, value_name = "MM", allow_negative_numbers = true)]
+    #[arg(long, value_name = "MM")]
     distance_mm: f64,
     /// Print one JSON document instead of the report.
     #[arg(long)]
@@ -298,18 +300,9 @@ fn print_plan(out: &mut String, req: &PlanRequest, p: &Plan, advice: &[Advice]) 
 pub fn run_evaluate(a: &EvaluateArgs, out: &mut String) -> anyhow::Result<ExitCode> {
     a.plan.require_patient()?;
     let req = a.plan.fields()?.request(a.plan.error_model()?)?;
-    // the model's own ranges (a what-if may break the plan's limits, not the model's)
-    for (field, v, max) in [
-        ("n", a.n, rehabplan_model::cycle::MAX_AMPLITUDE_DEG),
-        ("distance_mm", a.distance_mm, 2000.0),
-    ] {
-        if !(v.is_finite() && v > 0.0 && v <= max) {
-            return Err(super::BadInput(format!(
-                "{field} = {v} is not allowed: must be a finite number in (0, {max}]"
-            ))
-            .into());
-        }
-    }
+    // the model's own ranges: a what-if may break the plan's limits, not the model's
+    AMPLITUDE_DEG.check(a.n)?;
+    check_distance_mm(a.distance_mm, req.params.distance_mm)?;
     let (e, violations) = evaluate(&req, a.n, a.distance_mm);
     if a.json {
         let report = EvaluateReport::of(&req, &e, &violations);
