@@ -68,9 +68,12 @@ impl fmt::Display for ClosureFailure {
         match self.closing_distances_mm {
             Some((lo, hi)) => write!(
                 f,
-                "; distance_mm in [{lo:.0}, {hi:.0}] would close the loop"
+                "; a man-machine distance in [{lo:.0}, {hi:.0}] mm would close the loop"
             ),
-            None => write!(f, "; no distance_mm in the device travel closes the loop"),
+            None => write!(
+                f,
+                "; no man-machine distance in the seat travel closes the loop"
+            ),
         }
     }
 }

@@ -329,6 +329,10 @@ fn outputs_hold_their_promises(command: usize, paths: [usize; 3], force: bool) {
             ],
             &["p.csv"],
         ),
+        2 => (
+            with_patient(&["plan", "--model", "m.json", "--svg", x]),
+            &["m.json"],
+        ),
         _ => (
             vec![
                 "batch",
@@ -354,6 +358,9 @@ fn outputs_hold_their_promises(command: usize, paths: [usize; 3], force: bool) {
     let err = String::from_utf8_lossy(&o.stderr);
     let code = o.status.code();
     assert!(matches!(code, Some(0..=2)), "{args:?}: {code:?} {err}");
+    if code == Some(0) {
+        assert!(!err.contains("error"), "{args:?}: {err}");
+    }
     if code == Some(2) {
         assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: {err}");
     }
@@ -378,7 +385,7 @@ proptest::proptest! {
 
     #[test]
     fn every_writing_command_keeps_the_output_promises(
-        command in 0usize..3,
+        command in 0usize..4,
         paths in proptest::array::uniform3(0usize..7),
         force in proptest::bool::ANY,
     ) {

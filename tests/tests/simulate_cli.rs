@@ -182,7 +182,7 @@ fn a_loop_that_cannot_close_names_the_crank_angle_and_the_distances_that_close()
         err.contains("the loop cannot close at crank angle"),
         "{err}"
     );
-    assert!(err.contains("distance_mm in ["), "{err}");
+    assert!(err.contains("a man-machine distance in ["), "{err}");
 }
 
 #[test]
