@@ -67,13 +67,18 @@ fn model_in_flags(e: &ModelError) -> Option<String> {
             field,
             value,
             allowed,
-        } => Some(format!(
-            "{} is not allowed: {}",
-            flag_with(field, &format!("{:?}", shortened(value))),
-            flagged(allowed)
-        )),
+        } => Some(invalid_in_flags(field, value, allowed)),
         _ => None,
     }
+}
+
+/// A word that is not one of the allowed ones, in flag form: `--focus "sideways" is …`.
+fn invalid_in_flags(field: &str, value: &str, allowed: &str) -> String {
+    format!(
+        "{} is not allowed: {}",
+        flag_with(field, &format!("{:?}", shortened(value))),
+        flagged(allowed)
+    )
 }
 
 /// A value as typed, cut to 40 characters.
@@ -91,11 +96,7 @@ fn fits_in_flags(e: &FitsError) -> Option<String> {
             field,
             value,
             allowed,
-        } => Some(format!(
-            "{} is not allowed: {}",
-            flag_with(field, &format!("{:?}", shortened(value))),
-            flagged(allowed)
-        )),
+        } => Some(invalid_in_flags(field, value, allowed)),
         _ => None,
     }
 }
