@@ -119,6 +119,25 @@ pub struct CycleAnalysis {
 /// sampled peaks. Fails if the loop does not close at a sample, or at a time the refinement
 /// visits.
 pub fn analyse_into(model: &DynamicModel, cycle: &Cycle, out: &mut CycleAnalysis) -> Result<()> {
+    analyse_with(model, cycle, out, true)
+}
+
+/// [`analyse_into`] without the continuous refinement: `peaks` are the sampled peaks (at most
+/// the continuous ones). Several times cheaper; for rankings that a full analysis confirms.
+pub fn analyse_sampled_into(
+    model: &DynamicModel,
+    cycle: &Cycle,
+    out: &mut CycleAnalysis,
+) -> Result<()> {
+    analyse_with(model, cycle, out, false)
+}
+
+fn analyse_with(
+    model: &DynamicModel,
+    cycle: &Cycle,
+    out: &mut CycleAnalysis,
+    continuous_peaks: bool,
+) -> Result<()> {
     simulate_into(&model.link, cycle, &mut out.samples)?;
     out.dynamics.clear();
     out.dynamics.extend(
@@ -145,7 +164,11 @@ pub fn analyse_into(model: &DynamicModel, cycle: &Cycle, out: &mut CycleAnalysis
         };
         let (s, c) = match thigh {
             Some(t) => (sampled[t.index()], continuous[t.index()]),
-            None => refine(model, cycle, samples, dynamics, q, values)?,
+            None if continuous_peaks => refine(model, cycle, samples, dynamics, q, values)?,
+            None => {
+                let s = sample_values(model, cycle, samples, dynamics, q, values);
+                (s, s)
+            }
         };
         sampled[q.index()] = s;
         continuous[q.index()] = c;
@@ -342,19 +365,18 @@ fn has_slope(q: PeakQuantity) -> bool {
     )
 }
 
-/// The sampled and the continuous peak of `q` (internal sense and units), `values` scratch.
-fn refine(
+/// `q` at the N distinct samples into `values`; returns their maximum (the sampled peak).
+fn sample_values(
     model: &DynamicModel,
     cycle: &Cycle,
     samples: &[Sample],
     dynamics: &[DynamicsSample],
     q: PeakQuantity,
     values: &mut Vec<Slope>,
-) -> Result<(f64, f64)> {
+) -> f64 {
     // the cycle is periodic: point N is point 0, so the N distinct points wrap around
     let n = cycle.steps;
     let dt = cycle.period_s / n as f64;
-    let time = |k: isize| cycle.period_s * k as f64 / n as f64;
     values.clear();
     match q {
         PeakQuantity::HipTorqueRate | PeakQuantity::CrankTorqueRate => {
@@ -375,7 +397,23 @@ fn refine(
         }
         _ => values.extend((0..n).map(|k| at_sample(model, q, &samples[k], &dynamics[k]))),
     }
-    let sampled = values.iter().map(|v| v.f).fold(f64::NEG_INFINITY, f64::max);
+    values.iter().map(|v| v.f).fold(f64::NEG_INFINITY, f64::max)
+}
+
+/// The sampled and the continuous peak of `q` (internal sense and units), `values` scratch.
+fn refine(
+    model: &DynamicModel,
+    cycle: &Cycle,
+    samples: &[Sample],
+    dynamics: &[DynamicsSample],
+    q: PeakQuantity,
+    values: &mut Vec<Slope>,
+) -> Result<(f64, f64)> {
+    // the cycle is periodic: point N is point 0, so the N distinct points wrap around
+    let n = cycle.steps;
+    let dt = cycle.period_s / n as f64;
+    let time = |k: isize| cycle.period_s * k as f64 / n as f64;
+    let sampled = sample_values(model, cycle, samples, dynamics, q, values);
     let threshold = sampled - CANDIDATE_SLACK * sampled.abs();
     let at = |k: usize| &values[k % n];
 

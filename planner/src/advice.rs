@@ -15,7 +15,7 @@ use crate::outcome::{Plan, PlanStatus};
 use crate::plan::plan;
 use crate::problem::Problem;
 use crate::request::{PlanParams, PlanRequest};
-use crate::solve::scan;
+use crate::solve::scan_coarse;
 
 /// Crank-height changes tried [mm], smallest first, each way.
 const HEIGHT_STEPS_MM: [f64; 10] = [10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0, 90.0, 100.0];
@@ -139,7 +139,8 @@ fn apply(params: &PlanParams, change: &Change) -> PlanParams {
 }
 
 /// The advice of one change if the changed request plans `solved`. A cheap screen first: the
-/// seeding scan must find a feasible point; only then is the request planned.
+/// coarse scan must find a point it judges feasible (it is optimistic: sampled peaks are at
+/// most the continuous ones); only then is the request planned.
 fn try_change(req: &PlanRequest, change: &Change) -> Result<Option<Advice>> {
     let Ok(changed) = apply(&req.params, change).build() else {
         return Ok(None);
@@ -147,7 +148,7 @@ fn try_change(req: &PlanRequest, change: &Change) -> Result<Option<Advice>> {
     let problem = Problem::new(&changed);
     let bounds = Bounds::of(&changed);
     let mut scratch = rehabplan_model::smoothness::CycleAnalysis::default();
-    if !scan(&problem, &bounds, &mut scratch)
+    if !scan_coarse(&problem, &bounds, &mut scratch)
         .iter()
         .any(|e| is_feasible(e, &bounds))
     {

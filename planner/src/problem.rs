@@ -15,10 +15,12 @@
 //! n_min ≤ n ≤ n_max ≤ 7 and the seat travel are kept apart.
 
 use rehabplan_fits::{Feature, Joint, PatientFeatures, Prediction};
-use rehabplan_model::cycle::{refined_ranges, Ranges};
+use rehabplan_model::cycle::{refined_ranges, sampled_ranges, Ranges};
 use rehabplan_model::dynamics::DynamicModel;
 use rehabplan_model::kinematics::{unit, Linkage, ANKLE, KNEE};
-use rehabplan_model::smoothness::{analyse_into, CycleAnalysis, Peaks, CLINICAL_N_CAP_DEG};
+use rehabplan_model::smoothness::{
+    analyse_into, analyse_sampled_into, CycleAnalysis, Peaks, CLINICAL_N_CAP_DEG,
+};
 use rehabplan_model::{Cycle, CycleParams};
 
 use crate::limit::{Limit, Sense};
@@ -26,6 +28,8 @@ use crate::request::PlanRequest;
 
 /// Steps of the simulated cycle the planner checks (0.025 s at T = 5 s).
 pub const PLAN_SAMPLES: usize = 200;
+/// Steps of the cycle a seeding scan ranks settings by (sampled peaks and ranges only).
+pub const SCAN_SAMPLES: usize = 50;
 /// Weight of the squared ROM shortfalls [1/deg²].
 pub const ROM_WEIGHT: f64 = 0.25;
 /// Weight of the pull towards the reference setting.
@@ -140,27 +144,44 @@ impl<'a> Problem<'a> {
         [Feature::N, Feature::DistanceMm].map(|f| (f, m.effect_source(joint, f)))
     }
 
-    fn cycle(&self, n: f64) -> Option<Cycle> {
+    fn cycle(&self, n: f64, samples: usize) -> Option<Cycle> {
         CycleParams {
             n_deg: n,
             period_s: self.req.params.period_s,
-            samples: PLAN_SAMPLES,
+            samples,
         }
         .build()
         .ok()
     }
 
-    /// Evaluates the objective and every constraint at x, reusing `scratch`.
+    /// Evaluates the objective and every constraint at x, reusing `scratch`: the cycle at
+    /// [`PLAN_SAMPLES`] steps, peaks and ranges refined between the samples.
     pub fn evaluate(&self, x: [f64; 2], scratch: &mut CycleAnalysis) -> Evaluation {
+        self.evaluate_at(x, scratch, true)
+    }
+
+    /// A cheap approximation of [`Problem::evaluate`] for ranking the starts of a search: the
+    /// cycle at [`SCAN_SAMPLES`] steps, sampled peaks and ranges (never above the refined
+    /// ones). A setting it ranks is evaluated in full before anything is concluded.
+    pub fn evaluate_coarse(&self, x: [f64; 2], scratch: &mut CycleAnalysis) -> Evaluation {
+        self.evaluate_at(x, scratch, false)
+    }
+
+    fn evaluate_at(&self, x: [f64; 2], scratch: &mut CycleAnalysis, full: bool) -> Evaluation {
         let p = &self.req.params;
         let device = self.req.device.at_distance(x[1] / 1000.0);
         let model = DynamicModel::new(&self.req.subject, &device);
-        let cycle = self.cycle(x[0]);
-        let analysed = cycle
-            .as_ref()
-            .is_some_and(|c| analyse_into(&model, c, scratch).is_ok());
+        let cycle = self.cycle(x[0], if full { PLAN_SAMPLES } else { SCAN_SAMPLES });
+        let analysed = cycle.as_ref().is_some_and(|c| {
+            if full {
+                analyse_into(&model, c, scratch).is_ok()
+            } else {
+                analyse_sampled_into(&model, c, scratch).is_ok()
+            }
+        });
         let ranges = match (&cycle, analysed) {
-            (Some(c), true) => Some(refined_ranges(&model.link, c, &scratch.samples)),
+            (Some(c), true) if full => Some(refined_ranges(&model.link, c, &scratch.samples)),
+            (Some(_), true) => Some(sampled_ranges(&scratch.samples)),
             _ => None,
         };
         let peaks = analysed.then_some(scratch.peaks);

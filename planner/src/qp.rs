@@ -2,8 +2,8 @@
 //!
 //! minimise ½xᵀPx + qᵀx subject to Ax ≤ b   (clarabel: Ax + s = b, s ≥ 0).
 //!
-//! P is passed as its upper triangle with every entry stored (zeros included), so that a QP of
-//! the same shape can be solved again by updating the data of the existing solver.
+//! P is passed as its upper triangle. A QP of the same sparsity pattern is solved again by
+//! updating the data of the existing solver.
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
@@ -21,59 +21,50 @@ pub struct QpSolution {
     pub z: Vec<f64>,
 }
 
-/// A reusable QP solver for dense data.
+/// A reusable QP solver. The matrices are sparse: a problem of the same shape and pattern
+/// (the elastic SQP subproblem at every iteration) updates the existing solver's data.
 #[derive(Default)]
 pub struct QpSolver {
-    solver: Option<(DefaultSolver<f64>, usize, usize)>,
+    solver: Option<(DefaultSolver<f64>, Pattern)>,
     /// How many solves reused an existing solver (for tests and reports).
     pub reused: usize,
     /// How many solves clarabel reported as `AlmostSolved` (reduced accuracy: a warning).
     pub reduced_accuracy: usize,
 }
 
-fn upper_csc(p: &[Vec<f64>]) -> CscMatrix<f64> {
-    let n = p.len();
-    let (mut colptr, mut rowval, mut nzval) = (vec![0], Vec::new(), Vec::new());
-    for j in 0..n {
-        for (i, row) in p.iter().enumerate().take(j + 1) {
-            rowval.push(i);
-            nzval.push(row[j]);
-        }
-        colptr.push(rowval.len());
-    }
-    CscMatrix::new(n, n, colptr, rowval, nzval)
+/// The sparsity pattern of P and A: equal patterns let a solver be reused.
+#[derive(PartialEq)]
+struct Pattern {
+    p: (Vec<usize>, Vec<usize>),
+    a: (Vec<usize>, Vec<usize>),
 }
 
-fn dense_csc(a: &[Vec<f64>], n: usize) -> CscMatrix<f64> {
-    let m = a.len();
-    let (mut colptr, mut rowval, mut nzval) = (vec![0], Vec::new(), Vec::new());
-    for j in 0..n {
-        for (i, row) in a.iter().enumerate() {
-            rowval.push(i);
-            nzval.push(row[j]);
+impl Pattern {
+    fn of(p: &CscMatrix<f64>, a: &CscMatrix<f64>) -> Pattern {
+        Pattern {
+            p: (p.colptr.clone(), p.rowval.clone()),
+            a: (a.colptr.clone(), a.rowval.clone()),
         }
-        colptr.push(rowval.len());
     }
-    CscMatrix::new(m, n, colptr, rowval, nzval)
 }
 
 impl QpSolver {
-    /// Solves the QP with dense symmetric `p` (n×n), `q` (n), `a` (m×n) and `b` (m).
+    /// Solves the QP with `p` (n×n, its upper triangle), `q` (n), `a` (m×n) and `b` (m).
     pub fn solve(
         &mut self,
-        p: &[Vec<f64>],
+        p: &CscMatrix<f64>,
         q: &[f64],
-        a: &[Vec<f64>],
+        a: &CscMatrix<f64>,
         b: &[f64],
     ) -> Result<QpSolution> {
-        let (n, m) = (q.len(), b.len());
-        debug_assert!(p.len() == n && a.len() == m);
-        let pm = upper_csc(p);
-        let am = dense_csc(a, n);
-        let reuse = matches!(&self.solver, Some((s, sn, sm)) if *sn == n && *sm == m && s.is_data_update_allowed());
+        let m = b.len();
+        debug_assert!(p.n == q.len() && a.n == q.len() && a.m == m);
+        let pattern = Pattern::of(p, a);
+        let reuse =
+            matches!(&self.solver, Some((s, old)) if *old == pattern && s.is_data_update_allowed());
         if reuse {
-            let (s, _, _) = self.solver.as_mut().expect("checked");
-            s.update_data(&pm.nzval, &q.to_vec(), &am.nzval, &b.to_vec())
+            let (s, _) = self.solver.as_mut().expect("checked");
+            s.update_data(&p.nzval, &q.to_vec(), &a.nzval, &b.to_vec())
                 .map_err(|e| PlanError::Qp(format!("data update: {e:?}")))?;
             self.reused += 1;
         } else {
@@ -82,11 +73,11 @@ impl QpSolver {
                 .presolve_enable(false)
                 .build()
                 .map_err(|e| PlanError::Qp(format!("settings: {e:?}")))?;
-            let s = DefaultSolver::new(&pm, q, &am, b, &[NonnegativeConeT(m)], settings)
+            let s = DefaultSolver::new(p, q, a, b, &[NonnegativeConeT(m)], settings)
                 .map_err(|e| PlanError::Qp(format!("setup: {e:?}")))?;
-            self.solver = Some((s, n, m));
+            self.solver = Some((s, pattern));
         }
-        let (s, _, _) = self.solver.as_mut().expect("set above");
+        let (s, _) = self.solver.as_mut().expect("set above");
         s.solve();
         let sol = &s.solution;
         if sol.status == SolverStatus::AlmostSolved {
@@ -102,6 +93,20 @@ impl QpSolver {
     }
 }
 
+/// A CSC matrix from its columns, each a list of (row, value).
+pub fn csc_from_columns(rows: usize, columns: &[Vec<(usize, f64)>]) -> CscMatrix<f64> {
+    let (mut colptr, mut rowval, mut nzval) = (vec![0], Vec::new(), Vec::new());
+    for col in columns {
+        for &(i, v) in col {
+            debug_assert!(i < rows);
+            rowval.push(i);
+            nzval.push(v);
+        }
+        colptr.push(rowval.len());
+    }
+    CscMatrix::new(rows, columns.len(), colptr, rowval, nzval)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -109,8 +114,8 @@ mod tests {
     #[test]
     fn box_constrained_qp_and_reuse() {
         // min (x-2)² + (y+1)² s.t. x ≤ 1, y ≥ 0  → x = 1, y = 0, multipliers 2 and 2
-        let p = vec![vec![2.0, 0.0], vec![0.0, 2.0]];
-        let a = vec![vec![1.0, 0.0], vec![0.0, -1.0]];
+        let p = csc_from_columns(2, &[vec![(0, 2.0)], vec![(1, 2.0)]]);
+        let a = csc_from_columns(2, &[vec![(0, 1.0)], vec![(1, -1.0)]]);
         let mut qp = QpSolver::default();
         let s = qp.solve(&p, &[-4.0, 2.0], &a, &[1.0, 0.0]).unwrap();
         assert!(

@@ -1,6 +1,7 @@
-//! Finding the best setting in a box: a coarse scan seeds SQP runs from the best distinct
-//! starts, the winner is re-simulated and checked, then polished on the feasible set. Solving
-//! knows nothing of explanations; `explain` re-solves relaxed requests through it.
+//! Finding the best setting in a box: a coarse scan (a cheap evaluation on a grid) seeds SQP
+//! runs from the best distinct starts, the winner is re-simulated and checked in full, then
+//! polished on the feasible set. Solving knows nothing of explanations; `explain` re-solves
+//! relaxed requests through it.
 
 use rehabplan_model::smoothness::CycleAnalysis;
 
@@ -24,7 +25,8 @@ const APART: [f64; 2] = [1.0, 50.0];
 pub struct Solution {
     /// The setting's evaluation, re-simulated at the setting itself.
     pub evaluation: Evaluation,
-    /// The seeding scan's evaluations (what `explain` reads when nothing is feasible).
+    /// When nothing is feasible, the scan's grid evaluated in full (what `explain` reads to
+    /// say why); empty otherwise.
     pub grid: Vec<Evaluation>,
     /// SQP iterations of the winning start.
     pub iterations: usize,
@@ -34,19 +36,33 @@ pub struct Solution {
     pub converged: bool,
 }
 
-/// The grid of the seeding scan over a box.
+/// The scan's grid over a box, evaluated in full.
 pub fn scan(problem: &Problem, bounds: &Bounds, scratch: &mut CycleAnalysis) -> Vec<Evaluation> {
+    scan_points(bounds)
+        .map(|x| problem.evaluate(x, scratch))
+        .collect()
+}
+
+/// The scan's grid over a box, evaluated coarsely ([`Problem::evaluate_coarse`]): a ranking
+/// of starts, or a screen, never a result.
+pub fn scan_coarse(
+    problem: &Problem,
+    bounds: &Bounds,
+    scratch: &mut CycleAnalysis,
+) -> Vec<Evaluation> {
+    scan_points(bounds)
+        .map(|x| problem.evaluate_coarse(x, scratch))
+        .collect()
+}
+
+/// The scan's grid: [`SCAN_N`] values of n by distances at most [`SCAN_D_MM`] apart.
+fn scan_points(bounds: &Bounds) -> impl Iterator<Item = [f64; 2]> {
     let (lo, hi) = (bounds.lo(), bounds.hi());
     let nd = (((hi[1] - lo[1]) / SCAN_D_MM).ceil() as usize).max(1);
-    let mut out = Vec::with_capacity(SCAN_N * (nd + 1));
-    for i in 0..SCAN_N {
+    (0..SCAN_N).flat_map(move |i| {
         let n = lo[0] + (hi[0] - lo[0]) * i as f64 / (SCAN_N - 1) as f64;
-        for k in 0..=nd {
-            let d = lo[1] + (hi[1] - lo[1]) * k as f64 / nd as f64;
-            out.push(problem.evaluate([n, d], scratch));
-        }
-    }
-    out
+        (0..=nd).map(move |k| [n, lo[1] + (hi[1] - lo[1]) * k as f64 / nd as f64])
+    })
 }
 
 /// Solves `problem` within `bounds`; `seed` is an extra first start (a plan being explained,
@@ -60,7 +76,7 @@ pub fn solve(
 ) -> Result<Solution> {
     settings.validate()?;
     let mut scratch = CycleAnalysis::default();
-    let grid = scan(problem, bounds, &mut scratch);
+    let grid = scan_coarse(problem, bounds, &mut scratch);
     let mu = settings.penalty;
 
     // starts: the seed, then the best feasible points, else the least violating ones that close
@@ -79,7 +95,8 @@ pub fn solve(
         candidates.push((out.eval, out.iterations, out.converged));
     }
     if let Some(g) = ranked.first() {
-        candidates.push(((*g).clone(), 0, false));
+        // the scan's best competes evaluated in full, as every SQP end is
+        candidates.push((problem.evaluate(g.x, &mut scratch), 0, false));
     }
     let better = |a: &Evaluation, b: &Evaluation| {
         let (fa, fb) = (is_feasible(a, bounds), is_feasible(b, bounds));
@@ -88,7 +105,7 @@ pub fn solve(
     let (best, iterations, sqp_converged) = candidates
         .into_iter()
         .reduce(|a, b| if better(&b.0, &a.0) { b } else { a })
-        .unwrap_or_else(|| (grid[0].clone(), 0, false));
+        .unwrap_or_else(|| (problem.evaluate(grid[0].x, &mut scratch), 0, false));
     // the plan is re-simulated and checked at the setting itself
     let mut evaluation = problem.evaluate(best.x, &mut scratch);
     let feasible = is_feasible(&evaluation, bounds);
@@ -98,7 +115,11 @@ pub fn solve(
     }
     Ok(Solution {
         evaluation,
-        grid,
+        grid: if feasible {
+            Vec::new()
+        } else {
+            scan(problem, bounds, &mut scratch)
+        },
         iterations,
         feasible,
         converged: stationary || sqp_converged,

@@ -21,7 +21,7 @@ use rehabplan_model::smoothness::CycleAnalysis;
 use crate::bounds::Bounds;
 use crate::error::{PlanError, Result};
 use crate::problem::{Evaluation, Problem, RESIDUALS};
-use crate::qp::QpSolver;
+use crate::qp::{csc_from_columns, QpSolver};
 
 /// Settings of the SQP.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -185,59 +185,50 @@ fn step_qp(
 ) -> Result<(Vec<f64>, Vec<f64>)> {
     let m = lin.g.len();
     let nv = 2 + m;
-    let mut p = vec![vec![0.0; nv]; nv];
-    let mut q = vec![0.0; nv];
-    for a in 0..2 {
-        for b in 0..2 {
-            p[a][b] = 2.0
-                * (0..RESIDUALS)
-                    .map(|i| lin.j[i][a] * lin.j[i][b])
-                    .sum::<f64>();
-        }
-        p[a][a] += 1e-9;
-        q[a] = 2.0 * (0..RESIDUALS).map(|i| lin.j[i][a] * lin.r[i]).sum::<f64>();
+    // P: the Gauss–Newton Hessian on (u0, u1) only (its upper triangle); the slacks are linear
+    let gn = |a: usize, b: usize| {
+        2.0 * (0..RESIDUALS)
+            .map(|i| lin.j[i][a] * lin.j[i][b])
+            .sum::<f64>()
+    };
+    let mut p_columns = vec![Vec::new(); nv];
+    p_columns[0].push((0, gn(0, 0) + 1e-9));
+    p_columns[1] = vec![(0, gn(0, 1)), (1, gn(1, 1) + 1e-9)];
+    let mut q = vec![penalty; nv];
+    for (a, v) in q.iter_mut().take(2).enumerate() {
+        *v = 2.0 * (0..RESIDUALS).map(|i| lin.j[i][a] * lin.r[i]).sum::<f64>();
     }
-    for v in q.iter_mut().skip(2) {
-        *v = penalty;
-    }
+    // rows: the elastic limits g + ∇g·p − s ≤ −INSIDE (0..m), the slacks s ≥ 0 (m..2m), the
+    // bounds n_lo, n_hi, d_lo, d_hi (2m..2m+4), then the trust region (2m+4..2m+8), kept
+    // apart so that the bounds' multipliers are the bounds' own
     let (lo, hi) = (to_u(bounds.lo()), to_u(bounds.hi()));
-    let mut a = Vec::with_capacity(2 * m + 8);
-    let mut b = Vec::with_capacity(2 * m + 8);
-    for j in 0..m {
-        let mut row = vec![0.0; nv];
-        row[0] = lin.gj[j][0];
-        row[1] = lin.gj[j][1];
-        row[2 + j] = -1.0;
-        a.push(row);
-        // aim a hair inside the limit so that the iterates end feasible, not on the wrong side
-        b.push(-lin.g[j] - INSIDE);
-    }
-    for j in 0..m {
-        let mut row = vec![0.0; nv];
-        row[2 + j] = -1.0;
-        a.push(row);
-        b.push(0.0);
-    }
-    // bound rows (n_lo, n_hi, d_lo, d_hi), then trust-region rows, kept apart so that the
-    // bounds' multipliers are the bounds' own
+    let mut a_columns: Vec<Vec<(usize, f64)>> = vec![Vec::with_capacity(m + 4); nv];
     for k in 0..2 {
-        let mut row = vec![0.0; nv];
-        row[k] = -1.0;
-        a.push(row.clone());
-        b.push((u[k] - lo[k]).max(0.0));
-        row[k] = 1.0;
-        a.push(row);
-        b.push((hi[k] - u[k]).max(0.0));
+        for j in 0..m {
+            a_columns[k].push((j, lin.gj[j][k]));
+        }
+        let (bound_row, trust_row) = (2 * m + 2 * k, 2 * m + 4 + 2 * k);
+        a_columns[k].extend([
+            (bound_row, -1.0),
+            (bound_row + 1, 1.0),
+            (trust_row, -1.0),
+            (trust_row + 1, 1.0),
+        ]);
+    }
+    for j in 0..m {
+        a_columns[2 + j] = vec![(j, -1.0), (m + j, -1.0)];
+    }
+    // aim a hair inside each limit so that the iterates end feasible, not on the wrong side
+    let mut b: Vec<f64> = lin.g.iter().map(|g| -g - INSIDE).collect();
+    b.extend(std::iter::repeat_n(0.0, m));
+    for k in 0..2 {
+        b.extend([(u[k] - lo[k]).max(0.0), (hi[k] - u[k]).max(0.0)]);
     }
     for k in 0..2 {
-        let mut row = vec![0.0; nv];
-        row[k] = -1.0;
-        a.push(row.clone());
-        b.push(trust[k]);
-        row[k] = 1.0;
-        a.push(row);
-        b.push(trust[k]);
+        b.extend([trust[k], trust[k]]);
     }
+    let p = csc_from_columns(nv, &p_columns);
+    let a = csc_from_columns(b.len(), &a_columns);
     let sol = qp.solve(&p, &q, &a, &b)?;
     Ok((sol.x, sol.z))
 }
