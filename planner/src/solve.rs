@@ -1,6 +1,7 @@
 //! Finding the best setting in a box: a coarse scan (a cheap evaluation on a grid) seeds SQP
-//! runs from the best distinct starts, the winner is re-simulated and checked in full, then
-//! polished on the feasible set. Solving knows nothing of explanations; `explain` re-solves
+//! runs from the best distinct starts (a run that reaches an earlier end stops there), the
+//! winner is re-simulated and checked in full, then, if its SQP did not converge, polished on
+//! the feasible set. Solving knows nothing of explanations; `explain` re-solves
 //! relaxed requests through it.
 
 use rehabplan_model::smoothness::CycleAnalysis;
@@ -90,9 +91,14 @@ pub fn solve(
 
     // every SQP end and the scan's best compete: feasible first, then the lower merit
     let mut candidates: Vec<(Evaluation, usize, bool)> = Vec::new();
+    // a later start that reaches an earlier end stops there: it would end there too
+    let mut ends: Vec<[f64; 2]> = Vec::new();
     for s in &starts {
-        let out = run_sqp(problem, *s, bounds, settings, &mut scratch, qp)?;
-        candidates.push((out.eval, out.iterations, out.converged));
+        let out = run_sqp(problem, *s, bounds, settings, &ends, &mut scratch, qp)?;
+        if !out.joined {
+            ends.push(out.eval.x);
+            candidates.push((out.eval, out.iterations, out.converged));
+        }
     }
     if let Some(g) = ranked.first() {
         // the scan's best competes evaluated in full, as every SQP end is
@@ -110,7 +116,8 @@ pub fn solve(
     let mut evaluation = problem.evaluate(best.x, &mut scratch);
     let feasible = is_feasible(&evaluation, bounds);
     let mut stationary = false;
-    if feasible {
+    // the polish is for an SQP that ran out of iterations (or a start the scan gave)
+    if feasible && !sqp_converged {
         (evaluation, stationary) = polish(problem, evaluation, bounds, &mut scratch);
     }
     Ok(Solution {

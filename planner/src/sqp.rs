@@ -103,7 +103,12 @@ pub struct SqpOutcome {
     pub iterations: usize,
     /// Whether a stopping rule other than the iteration limit ended the run.
     pub converged: bool,
+    /// Whether the run stopped on reaching an end already found (it would end there too).
+    pub joined: bool,
 }
+
+/// An iterate this close to an end already found, in n [deg] and d [mm], joins it.
+pub const JOIN: [f64; 2] = [0.02, 1.0];
 
 /// The merit φ = F + μ·Σmax(0, ĝ); infinite where the loop does not close.
 pub fn merit(e: &Evaluation, penalty: f64) -> f64 {
@@ -252,6 +257,7 @@ pub fn run_sqp(
     start: [f64; 2],
     bounds: &Bounds,
     settings: &SqpSettings,
+    known_ends: &[[f64; 2]],
     scratch: &mut CycleAnalysis,
     qp: &mut QpSolver,
 ) -> Result<SqpOutcome> {
@@ -311,6 +317,15 @@ pub fn run_sqp(
             e = trial;
             phi = phi_trial;
             accepted.push(phi);
+            let near = |k: &[f64; 2]| (0..2).all(|i| (e.x[i] - k[i]).abs() <= JOIN[i]);
+            if known_ends.iter().any(near) {
+                return Ok(SqpOutcome {
+                    eval: e,
+                    iterations,
+                    converged: false,
+                    joined: true,
+                });
+            }
             if ratio > 0.75 && step >= 0.9 * trust[0].min(trust[1]) {
                 trust = [0, 1].map(|k| (2.0 * trust[k]).min(settings.trust_max[k]));
             }
@@ -328,6 +343,7 @@ pub fn run_sqp(
         eval: e,
         iterations,
         converged,
+        joined: false,
     })
 }
 
