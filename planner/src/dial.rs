@@ -50,6 +50,11 @@ pub fn dial(
             for j in (centre[1] - ring).max(ranges[1].0)..=(centre[1] + ring).min(ranges[1].1) {
                 if seen.insert((i, j)) {
                     let x = [on_scale(i, steps[0]), on_scale(j, steps[1])];
+                    // the coarse evaluation errs only towards feasible (its samples are a
+                    // subset of the full ones): a point it rejects is infeasible
+                    if !is_feasible(&problem.evaluate_coarse(x, scratch), bounds) {
+                        continue;
+                    }
                     let e = problem.evaluate(x, scratch);
                     if is_feasible(&e, bounds) {
                         candidates.push(e);

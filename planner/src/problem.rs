@@ -30,6 +30,9 @@ use crate::request::PlanRequest;
 pub const PLAN_SAMPLES: usize = 200;
 /// Steps of the cycle a seeding scan ranks settings by (sampled peaks and ranges only).
 pub const SCAN_SAMPLES: usize = 50;
+// the coarse samples are a subset of the full ones, so a coarse check errs only towards
+// feasible (tested below)
+const _: () = assert!(PLAN_SAMPLES % SCAN_SAMPLES == 0);
 /// Weight of the squared ROM shortfalls [1/deg²].
 pub const ROM_WEIGHT: f64 = 0.25;
 /// Weight of the pull towards the reference setting.
@@ -272,4 +275,44 @@ pub fn closure_margin_mm(link: &Linkage, cycle: &Cycle) -> f64 {
         })
         .fold(f64::INFINITY, f64::min)
         * 1000.0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::request::PlanParams;
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(48))]
+
+        /// Every constraint of the coarse evaluation is at most the full one's (g ≤ 0 holds):
+        /// what the seeding scan and the dial's screen rely on.
+        #[test]
+        fn a_coarse_evaluation_errs_only_towards_feasible(
+            height in 150.0f64..195.0,
+            n in 3.0f64..7.0,
+            d in 400.0f64..900.0,
+        ) {
+            let req = PlanParams {
+                subject: rehabplan_model::SubjectParams { height_cm: height, ..Default::default() },
+                ..PlanParams::default()
+            }
+            .build()
+            .unwrap();
+            let problem = Problem::new(&req);
+            let mut scratch = CycleAnalysis::default();
+            let full = problem.evaluate([n, d], &mut scratch);
+            let coarse = problem.evaluate_coarse([n, d], &mut scratch);
+            if full.closes() {
+                proptest::prop_assert!(coarse.closes());
+                for (c, f) in coarse.constraints.iter().zip(&full.constraints) {
+                    proptest::prop_assert_eq!(c.limit, f.limit);
+                    proptest::prop_assert!(
+                        c.g() <= f.g() + 1e-9 * f.bound.abs().max(1.0),
+                        "{}: coarse {} vs full {}", c.limit.name(), c.value, f.value
+                    );
+                }
+            }
+        }
+    }
 }
