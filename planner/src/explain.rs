@@ -295,24 +295,27 @@ fn nearest_feasible(problem: &Problem, bounds: &Bounds) -> Option<Setting> {
         },
     };
     let (lo, hi) = (bounds.lo(), bounds.hi());
-    let mut scratch = CycleAnalysis::default();
-    let mut best: Option<(f64, Setting)> = None;
-    for i in 0..=12 {
-        let n = 1.0 + (CLINICAL_N_CAP_DEG - 1.0) * i as f64 / 12.0;
-        for k in 0..=40 {
-            let d = 200.0 + 25.0 * k as f64;
-            let e = problem.evaluate([n, d], &mut scratch);
-            if !(e.closes() && violations(&e, &wide).is_empty()) {
-                continue;
-            }
-            // distance from the box in (deg, dm)
+    // the grid by distance from the box in (deg, dm), nearest first (ties in grid order)
+    let mut points: Vec<(f64, [f64; 2])> = (0..=12)
+        .flat_map(|i| {
+            let n = 1.0 + (CLINICAL_N_CAP_DEG - 1.0) * i as f64 / 12.0;
+            (0..=40).map(move |k| [n, 200.0 + 25.0 * k as f64])
+        })
+        .map(|[n, d]| {
             let dn = (lo[0] - n).max(n - hi[0]).max(0.0);
             let dd = ((lo[1] - d).max(d - hi[1]).max(0.0)) / 100.0;
-            let dist = dn.hypot(dd);
-            if best.is_none_or(|(b, _)| dist < b) {
-                best = Some((dist, Setting { n, distance_mm: d }));
-            }
-        }
-    }
-    best.map(|(_, s)| s)
+            (dn.hypot(dd), [n, d])
+        })
+        .collect();
+    points.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut scratch = CycleAnalysis::default();
+    let works = |e: &Evaluation| e.closes() && violations(e, &wide).is_empty();
+    points
+        .into_iter()
+        // the coarse evaluation errs only towards feasible: what it rejects needs no full one
+        .find(|&(_, x)| {
+            works(&problem.evaluate_coarse(x, &mut scratch))
+                && works(&problem.evaluate(x, &mut scratch))
+        })
+        .map(|(_, [n, d])| Setting { n, distance_mm: d })
 }
