@@ -173,6 +173,14 @@ impl Header {
             column,
             reason,
         };
+        if let Some(at) = unclosed_quote(bytes) {
+            return Err(FitsError::Csv {
+                file: file.to_string(),
+                line: line + count_byte(&bytes[..at], b'\n') as u64,
+                column: None,
+                reason: UNCLOSED_QUOTE.to_string(),
+            });
+        }
         rdr.read_byte_record(&mut rec)
             .map_err(|e| err(None, format!("cannot read the header: {e}")))?;
         let mut names: Vec<String> = Vec::with_capacity(rec.len());
@@ -429,7 +437,31 @@ pub fn unclosed_quote(bytes: &[u8]) -> Option<usize> {
 /// stays one short line for a file of 5,000 unknown columns.
 pub fn first_names(names: &[String]) -> String {
     const SHOWN: usize = 5;
-    let head = names[..names.len().min(SHOWN)].join(", ");
+    const LONGEST: usize = 40;
+    // each name on one line and short: control characters escaped, long names cut
+    let tidy = |name: &String| {
+        let mut t: String = name
+            .chars()
+            .flat_map(|c| {
+                let escaped: Vec<char> = if c.is_control() {
+                    c.escape_default().collect()
+                } else {
+                    vec![c]
+                };
+                escaped
+            })
+            .take(LONGEST + 1)
+            .collect();
+        if t.chars().count() > LONGEST {
+            t = t.chars().take(LONGEST).collect::<String>() + "…";
+        }
+        t
+    };
+    let head = names[..names.len().min(SHOWN)]
+        .iter()
+        .map(tidy)
+        .collect::<Vec<_>>()
+        .join(", ");
     match names.len().saturating_sub(SHOWN) {
         0 => head,
         more => format!("{head} and {more} more"),

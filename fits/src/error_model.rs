@@ -39,6 +39,9 @@ pub struct ErrorModel {
     joints: [JointModel; 2],
 }
 
+/// The largest model file read (a fitted model is a few kB).
+pub const MAX_MODEL_FILE_BYTES: u64 = 1 << 20;
+
 impl ErrorModel {
     /// The model of a finished job.
     pub fn from_fit(fit: &CohortFit) -> ErrorModel {
@@ -66,11 +69,33 @@ impl ErrorModel {
 
     /// Reads a model file written by `rehabplan fit --out`.
     pub fn load(path: &Path) -> Result<ErrorModel> {
-        let text = std::fs::read_to_string(path).map_err(|e| FitsError::Io {
-            path: path.display().to_string(),
+        use std::io::Read;
+        let name = path.display().to_string();
+        let io = |e| FitsError::Io {
+            path: name.clone(),
             source: e,
+        };
+        // read at most one byte past the limit: a device or a huge file is refused, not read
+        let mut bytes = Vec::new();
+        std::fs::File::open(path)
+            .map_err(io)?
+            .take(MAX_MODEL_FILE_BYTES + 1)
+            .read_to_end(&mut bytes)
+            .map_err(io)?;
+        if bytes.len() as u64 > MAX_MODEL_FILE_BYTES {
+            return Err(FitsError::ModelFile {
+                path: name,
+                reason: format!(
+                    "larger than {} MiB: not a model file written by rehabplan fit (those are a few kB)",
+                    MAX_MODEL_FILE_BYTES >> 20
+                ),
+            });
+        }
+        let text = String::from_utf8(bytes).map_err(|_| FitsError::ModelFile {
+            path: name.clone(),
+            reason: "not UTF-8 text: not a model file written by rehabplan fit".to_string(),
         })?;
-        ErrorModel::from_json(&text, &path.display().to_string())
+        ErrorModel::from_json(&text, &name)
     }
 
     /// Parses a model from JSON text; `name` is used in messages.

@@ -241,7 +241,7 @@ pub fn fit_joint(
         check_flat_prior_identifiable(m, joint, features, &data)?;
     }
     let s = solve(&data, &prior_c, joint, features)?;
-    check_scatter_estimable(m.count, joint, s.p_eff)?;
+    check_scatter_estimable(m.count, joint, s.p_eff, features.len() + 1)?;
     let (coefficients, covariance) = to_raw(&data.centre, &s.theta_c, &s.cov_c);
     let diagnostics = diagnose(
         m,
@@ -418,19 +418,21 @@ impl CentredPrior {
 /// data determine (p_eff): with none the cohort fits itself exactly and claims a scatter of
 /// the floor (a one-row cohort planned with a ±23,000 % interval); with one, the interval's
 /// t quantile is 12.7 and the scatter an estimate from a single residual.
-fn check_scatter_estimable(rows: u64, joint: Joint, p_eff: f64) -> Result<()> {
+fn check_scatter_estimable(rows: u64, joint: Joint, p_eff: f64, coefficients: usize) -> Result<()> {
     const SPARE_ROWS: f64 = 2.0;
     if (rows as f64) - p_eff < SPARE_ROWS - 1e-6 {
-        let needed = (p_eff - 1e-6).ceil() as u64 + SPARE_ROWS as u64;
         let what = if rows == 1 {
             "1 row".to_string()
         } else {
             format!("{rows} rows")
         };
+        // p_eff grows with the rows (more data determine more of the coefficients), so the
+        // rows that suffice are bounded by the coefficients, not by today's p_eff
+        let enough = coefficients + SPARE_ROWS as usize;
         return Err(not_identifiable(
             joint,
             format!(
-                "{what} cannot estimate the residual scatter: the data determine {p_eff:.2} coefficients, so at least {needed} rows are needed (add rows, or fit fewer features)"
+                "{what} cannot estimate the residual scatter: the data determine {p_eff:.2} of the {coefficients} coefficients and the scatter needs {SPARE_ROWS} rows more than that; add rows ({enough} always suffice) or fit fewer features"
             ),
         ));
     }

@@ -103,6 +103,22 @@ pub const AMPLITUDE_DEG: InputRange =
 /// The cycle period T: from a brisk half second to ten minutes.
 pub const PERIOD_S: InputRange = InputRange::closed("period_s", 0.5, 600.0, "s");
 
+/// Every range of this table.
+pub const ALL: [InputRange; 12] = [
+    HEIGHT_CM,
+    WEIGHT_KG,
+    THIGH_MM,
+    SHANK_MM,
+    FOOT_MM,
+    DISTANCE_MIN_MM,
+    DISTANCE_MAX_MM,
+    CRANK_HEIGHT_MM,
+    CRANK_MM,
+    CRANK_PHASE_DEG,
+    AMPLITUDE_DEG,
+    PERIOD_S,
+];
+
 /// The man-machine distance: within the seat travel `[min_mm, max_mm]` (already checked).
 pub fn check_distance_mm(value: f64, (min_mm, max_mm): (f64, f64)) -> Result<f64> {
     if value.is_finite() && (min_mm..=max_mm).contains(&value) {

@@ -28,3 +28,17 @@ pub const CLOSURE_MARGIN_MM: InputRange = InputRange::closed("closure_margin_mm"
 pub const DISTANCE_STEP_MM: InputRange = InputRange::closed("distance_step_mm", 0.1, 50.0, "mm");
 /// The resolution of the hip amplitude's setting.
 pub const N_STEP_DEG: InputRange = InputRange::closed("n_step_deg", 0.01, 1.0, "deg");
+
+/// Every range of this table.
+pub const ALL: [InputRange; 10] = [
+    N_MIN_DEG,
+    N_MAX_DEG,
+    TARGET_KNEE_ROM_DEG,
+    TARGET_HIP_ROM_DEG,
+    KNEE_MIN_DEG,
+    KNEE_MAX_DEG,
+    ANKLE_ROM_MAX_DEG,
+    CLOSURE_MARGIN_MM,
+    DISTANCE_STEP_MM,
+    N_STEP_DEG,
+];

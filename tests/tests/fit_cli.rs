@@ -334,7 +334,7 @@ fn a_cohort_too_small_for_its_features_is_refused_with_the_reason() {
         std::fs::write(&path, text.join("\n")).unwrap();
         let err = rehabplan_tests::run_error(&["fit", path.to_str().unwrap()], 2);
         assert!(
-            err.contains("cannot estimate the residual scatter") && err.contains("rows are needed"),
+            err.contains("cannot estimate the residual scatter") && err.contains("always suffice"),
             "{err}"
         );
     }

@@ -94,20 +94,21 @@ fn an_unclosed_quote_is_reported_where_it_opens() {
     )
     .unwrap();
     let out = dir.path().join("o.csv");
-    let o = run(&[
-        "batch",
-        patients.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert_eq!(o.status.code(), Some(0));
-    let rejects = std::fs::read_to_string(dir.path().join("o.rejects.csv")).unwrap();
-    assert!(
-        rejects.contains("3,\"line 3: a quote opens on this line and is never closed"),
-        "{rejects}"
+    // the file is refused, not the row: the rows after the quote would be lost
+    let err = run_error(
+        &[
+            "batch",
+            patients.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        2,
     );
-    let plans = std::fs::read_to_string(&out).unwrap();
-    assert_eq!(plans.lines().count(), 2, "{plans}");
+    assert!(
+        err.contains("p.csv: line 3: a quote opens on this line and is never closed"),
+        "{err}"
+    );
+    assert!(!out.exists() && !dir.path().join("o.rejects.csv").exists());
 
     let cohort = dir.path().join("c.csv");
     let mut text = rehabplan_fits::job::PAPER_COHORT_CSV.to_string();

@@ -5,6 +5,7 @@
 
 mod cli;
 
+use std::io::Write;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
@@ -13,13 +14,14 @@ fn main() -> ExitCode {
         Err(code) => return code,
     };
     if let Err(e) = cli::output::remove_temporaries_on_signals() {
-        eprintln!("error: cannot watch for signals: {e}");
+        let _ = writeln!(std::io::stderr(), "error: cannot watch for signals: {e}");
         return ExitCode::from(1);
     }
     match cli::run(cli) {
         Ok(code) => code,
         Err(err) => {
-            eprintln!("error: {}", cli::one_line(&err));
+            // a stderr that cannot be written loses the line, never panics
+            let _ = writeln!(std::io::stderr(), "error: {}", cli::one_line(&err));
             ExitCode::from(cli::exit_code_of(&err))
         }
     }

@@ -77,8 +77,18 @@ impl PlanFields {
         p.rom.ankle_excursion_deg = self.ankle_rom_max_deg.or(p.rom.ankle_excursion_deg);
         p.distance_step_mm = self.distance_step_mm.unwrap_or(p.distance_step_mm);
         p.n_step_deg = self.n_step_deg.unwrap_or(p.n_step_deg);
+        let mut set = Vec::new();
         for spec in &self.limits {
             let o: LimitOverride = spec.parse()?;
+            if set.contains(&o.limit) {
+                return Err(rehabplan_model::ModelError::Invalid {
+                    field: "limit",
+                    value: spec.clone(),
+                    allowed: format!("sets {} a second time: give each limit once", o.limit.name()),
+                }
+                .into());
+            }
+            set.push(o.limit);
             o.limit.set(&mut p, o.value);
         }
         p.build()

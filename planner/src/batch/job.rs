@@ -80,7 +80,7 @@ pub fn plan_patients<R: Read, O: BatchObserver>(
     observer.header(&header)?;
     let mut counts = BatchCounts::default();
     while let Some(batch) = split.next_batch().map_err(|e| split_error(source, e))? {
-        let (rows, mut rejected) = read_batch(&batch, &header);
+        let (rows, mut rejected) = read_batch(&batch, &header).map_err(|q| q.in_file(source))?;
         split.recycle(batch);
         let results: Vec<Result<Planned, String>> =
             rows.par_iter().map(|row| plan_row(row, model)).collect();

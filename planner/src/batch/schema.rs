@@ -105,6 +105,10 @@ fn bad(source: &str, what: String) -> PlanError {
 /// Reads and checks the header record of the patients file `source`: no duplicate column,
 /// the required columns present; unknown columns are listed.
 pub fn parse_header(bytes: &[u8], source: &str) -> Result<PatientsHeader> {
+    if let Some(at) = unclosed_quote(bytes) {
+        let line = 1 + count_byte(&bytes[..at], b'\n');
+        return Err(bad(source, format!("line {line}: {UNCLOSED_QUOTE}")));
+    }
     let mut reader = csv::ReaderBuilder::new()
         .has_headers(false)
         .from_reader(bytes);
@@ -120,10 +124,12 @@ pub fn parse_header(bytes: &[u8], source: &str) -> Result<PatientsHeader> {
     );
     let mut seen = std::collections::HashSet::new();
     if let Some(h) = columns.iter().find(|h| !seen.insert(*h)) {
-        return Err(bad(
-            source,
-            format!("line 1, column {h}: the column appears twice"),
-        ));
+        let what = if h.is_empty() {
+            "line 1: an empty column name appears twice".to_string()
+        } else {
+            format!("line 1, column {h}: the column appears twice")
+        };
+        return Err(bad(source, what));
     }
     if let Some(col) = REQUIRED_COLUMNS
         .iter()
@@ -211,8 +217,29 @@ fn parse_row(
     Ok(f)
 }
 
+/// A quote that opens on `line` and is never closed: the rest of the file would be one cell,
+/// so the file, not a row, is refused.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct UnclosedQuote {
+    /// The physical line where the quote opens.
+    pub line: u64,
+}
+
+impl UnclosedQuote {
+    /// The error of the patients file `source`.
+    pub fn in_file(self, source: &str) -> PlanError {
+        PlanError::Patients(format!(
+            "patients = {source}: line {}: {UNCLOSED_QUOTE}",
+            self.line
+        ))
+    }
+}
+
 /// Parses the records of a batch: the usable rows, and the others with the reason.
-pub fn read_batch(batch: &Batch, header: &PatientsHeader) -> (Vec<Row>, Vec<Rejected>) {
+pub fn read_batch(
+    batch: &Batch,
+    header: &PatientsHeader,
+) -> std::result::Result<(Vec<Row>, Vec<Rejected>), UnclosedQuote> {
     let (mut rows, mut bad) = (Vec::new(), Vec::new());
     for piece in &batch.pieces {
         let bytes = &batch.bytes[piece.range.clone()];
@@ -222,9 +249,9 @@ pub fn read_batch(batch: &Batch, header: &PatientsHeader) -> (Vec<Row>, Vec<Reje
             &header.columns,
             &mut rows,
             &mut bad,
-        );
+        )?;
     }
-    (rows, bad)
+    Ok((rows, bad))
 }
 
 /// Parses the records of one piece (whole records starting on physical line `first_line`).
@@ -234,7 +261,7 @@ fn read_piece(
     header: &csv::StringRecord,
     rows: &mut Vec<Row>,
     bad: &mut Vec<Rejected>,
-) {
+) -> std::result::Result<(), UnclosedQuote> {
     let mut reader = csv::ReaderBuilder::new()
         .has_headers(false)
         .flexible(true)
@@ -275,13 +302,9 @@ fn read_piece(
             .then(|| unclosed_quote(&bytes[start.min(bytes.len())..]))
             .flatten();
         if let Some(offset) = open_quote {
-            let line = first_line + count_byte(&bytes[..start + offset], b'\n') as u64;
-            bad.push(Rejected {
-                line,
-                reason: format!("line {line}: {UNCLOSED_QUOTE}"),
-                cells: csv::StringRecord::new(),
+            return Err(UnclosedQuote {
+                line: first_line + count_byte(&bytes[..start + offset], b'\n') as u64,
             });
-            break;
         }
         let cells = std::mem::take(&mut record);
         if cells.len() != header.len() {
@@ -315,6 +338,7 @@ fn read_piece(
             }),
         }
     }
+    Ok(())
 }
 
 /// One plans-file record (in [`PLANS_COLUMNS`]' order) for patient `id`. A plan with no
@@ -378,7 +402,7 @@ mod tests {
         let header = parse_header(&h, "t.csv").unwrap();
         let (mut rows, mut bad) = (Vec::new(), Vec::new());
         while let Some(batch) = split.next_batch().unwrap() {
-            let (r, b) = read_batch(&batch, &header);
+            let (r, b) = read_batch(&batch, &header).unwrap();
             rows.extend(r);
             bad.extend(b);
             split.recycle(batch);

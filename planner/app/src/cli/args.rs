@@ -7,10 +7,10 @@ use rehabplan_planner::batch::PlanFields;
 /// The patient. Every flag defaults to the article's reference subject (Table I).
 #[derive(Debug, Clone, Args)]
 pub struct SubjectArgs {
-    /// Stature [cm], 100–230 (default 177.5, Table I).
+    /// Stature [cm], 100–230 (required by plan and evaluate; elsewhere default 177.5, Table I).
     #[arg(long, value_name = "CM")]
     pub height_cm: Option<f64>,
-    /// Body weight [kg], 20–250 (default 75, Table I).
+    /// Body weight [kg], 20–250 (required by plan and evaluate; elsewhere default 75, Table I).
     #[arg(long, value_name = "KG")]
     pub weight_kg: Option<f64>,
     /// Measured thigh length hip→knee [mm], 200–800 (default: scaled from height).
@@ -90,13 +90,36 @@ pub struct DeviceArgs {
 }
 
 impl DeviceArgs {
-    /// The device parameters (not yet validated except the direction word).
+    /// The device parameters (not yet validated except the direction word). A seat travel
+    /// that leaves out the default distance is refused by the end the user gave: the default
+    /// is no value the user typed.
     pub fn params(&self) -> rehabplan_model::Result<DeviceParams> {
         let p = self.crank.params()?;
+        let (lo, hi) = (
+            self.distance_min_mm.unwrap_or(p.travel_min_mm),
+            self.distance_max_mm.unwrap_or(p.travel_max_mm),
+        );
+        if self.distance_mm.is_none() {
+            let d = p.distance_mm;
+            let refused = match (self.distance_min_mm, self.distance_max_mm) {
+                (Some(min), _) if min > d => Some(("distance_min_mm", min, "at most")),
+                (_, Some(max)) if max < d => Some(("distance_max_mm", max, "at least")),
+                _ => None,
+            };
+            if let Some((field, value, side)) = refused {
+                return Err(rehabplan_model::ModelError::OutOfRange {
+                    field,
+                    value,
+                    allowed: format!(
+                        "must be {side} the default man-machine distance, {d:.2} mm, or give distance_mm = D within the travel"
+                    ),
+                });
+            }
+        }
         Ok(DeviceParams {
             distance_mm: self.distance_mm.unwrap_or(p.distance_mm),
-            travel_min_mm: self.distance_min_mm.unwrap_or(p.travel_min_mm),
-            travel_max_mm: self.distance_max_mm.unwrap_or(p.travel_max_mm),
+            travel_min_mm: lo,
+            travel_max_mm: hi,
             ..p
         })
     }
@@ -246,7 +269,7 @@ impl PlanArgs {
     pub fn error_model(&self) -> anyhow::Result<rehabplan_fits::ErrorModel> {
         match &self.model {
             Some(path) => rehabplan_fits::ErrorModel::load(path)
-                .map_err(|e| super::BadInput(e.to_string()).into()),
+                .map_err(|e| super::BadInput(format!("--model {e}")).into()),
             None => Ok(rehabplan_fits::ErrorModel::embedded()),
         }
     }

@@ -70,7 +70,7 @@ impl BatchObserver for Outputs<'_> {
 
     fn header(&mut self, header: &PatientsHeader) -> anyhow::Result<()> {
         if !header.unknown.is_empty() {
-            eprintln!(
+            tell!(
                 "note: ignoring unknown columns {}",
                 rehabplan_fits::csv_input::first_names(&header.unknown)
             );
@@ -122,9 +122,14 @@ pub fn run(a: &BatchArgs, out: &mut String) -> anyhow::Result<ExitCode> {
         ],
     );
     files.output("--out", &a.out)?;
-    files.output_if_needed("--rejects", &rejects_path)?;
+    let rejects_flag = if a.rejects.is_some() {
+        "--rejects"
+    } else {
+        "--rejects (default)"
+    };
+    files.output_if_needed(rejects_flag, &rejects_path)?;
     let model = match &a.model {
-        Some(p) => ErrorModel::load(p).map_err(|e| BadInput(e.to_string()))?,
+        Some(p) => ErrorModel::load(p).map_err(|e| BadInput(format!("--model {e}")))?,
         None => ErrorModel::embedded(),
     };
     let name = a.patients.display().to_string();
@@ -149,11 +154,13 @@ pub fn run(a: &BatchArgs, out: &mut String) -> anyhow::Result<ExitCode> {
     let counts = plan_patients(file, &name, &model, &mut outputs)?;
     outputs.bar.finish_and_clear();
     // the rejects first: if an earlier run's file blocks them, no plans appear either
-    match outputs.rejects {
-        Some(w) => w.commit()?,
+    let Outputs { plans, rejects, .. } = outputs;
+    match rejects {
+        Some(w) => files.finish_csv(w)?,
         None => files.stale(&rejects_path)?,
     }
-    outputs.plans.commit()?;
+    files.finish_csv(plans)?;
+    files.commit()?;
     let rejected = counts.rejected;
     if a.json {
         let report = BatchReport {

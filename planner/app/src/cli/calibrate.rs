@@ -3,6 +3,7 @@
 use std::process::ExitCode;
 
 use clap::Args;
+use rehabplan_model::error::short_number;
 use rehabplan_model::calibration::{calibrate, CalibrationSettings, RangeTarget};
 use rehabplan_model::{DeviceParams, ModelError};
 use rehabplan_planner::report::RangesReport;
@@ -167,16 +168,16 @@ pub fn run(a: &CalibrateArgs, out: &mut String) -> anyhow::Result<ExitCode> {
             out,
             "solutions found  {} distinct within {} deg",
             r.solutions_found,
-            settings.tolerance_deg
+            short_number(settings.tolerance_deg)
         );
     }
     if r.matched {
         Ok(ExitCode::SUCCESS)
     } else {
-        eprintln!(
+        tell!(
             "error: calibration failed: the largest residual, {:.3} deg, exceeds --tolerance-deg {}: no geometry in the search box reproduces these ranges",
             r.best.max_residual(),
-            settings.tolerance_deg
+            short_number(settings.tolerance_deg)
         );
         Ok(ExitCode::from(1))
     }

@@ -112,7 +112,12 @@ impl FitRequest {
             files.output("--svg", path)?;
         }
         if let Some(path) = &rejects {
-            files.output_if_needed("--rejects", path)?;
+            let flag = if a.rejects.is_some() {
+                "--rejects"
+            } else {
+                "--rejects (default)"
+            };
+            files.output_if_needed(flag, path)?;
         }
         Ok(FitRequest {
             input: a.file.clone(),
@@ -131,6 +136,8 @@ struct Observer<'a> {
     files: &'a Files,
     rejects_path: Option<PathBuf>,
     pending: Option<PendingCsv>,
+    /// The error of the rejects file that stopped the job, if one did.
+    failed: Option<anyhow::Error>,
     names: Vec<String>,
     written: u64,
     bar: Option<indicatif::ProgressBar>,
@@ -157,14 +164,16 @@ impl<'a> Observer<'a> {
             names: Vec::new(),
             written: 0,
             bar,
+            failed: None,
         }
     }
 
-    fn io_error(path: &Path, e: impl std::fmt::Display) -> FitsError {
-        FitsError::Io {
-            path: path.display().to_string(),
-            source: std::io::Error::other(e.to_string()),
-        }
+    /// Keeps the output layer's error (its message and exit code are the ones to report)
+    /// and stops the job with a stand-in.
+    fn output_failed(&mut self, e: anyhow::Error) -> FitsError {
+        let stand_in = FitsError::Numerical(e.to_string());
+        self.failed = Some(e);
+        stand_in
     }
 
     /// Renames the temporary rejects file into place (if any row was skipped).
@@ -175,7 +184,7 @@ impl<'a> Observer<'a> {
         let Some(pending) = self.pending.take() else {
             return Ok(None);
         };
-        pending.commit()?;
+        self.files.finish_csv(pending)?;
         Ok(self.rejects_path.clone())
     }
 
@@ -203,14 +212,14 @@ impl FitObserver for Observer<'_> {
             let mut w = self
                 .files
                 .csv(&path)
-                .map_err(|e| Self::io_error(&path, e))?;
+                .map_err(|e| self.output_failed(e))?;
             let mut header = vec![
                 "line".to_string(),
                 "column".to_string(),
                 "reason".to_string(),
             ];
             header.extend(self.names.iter().cloned());
-            w.write(&header).map_err(|e| Self::io_error(&path, e))?;
+            w.write(&header).map_err(|e| self.output_failed(e))?;
             self.pending = Some(w);
         }
         let w = self.pending.as_mut().expect("created above");
@@ -223,7 +232,7 @@ impl FitObserver for Observer<'_> {
             r.reason.clone().into_bytes(),
         ];
         rec.extend(r.fields.iter().cloned());
-        w.write(&rec).map_err(|e| Self::io_error(&path, e))?;
+        w.write(&rec).map_err(|e| self.output_failed(e))?;
         self.written += 1;
         Ok(())
     }
@@ -264,10 +273,15 @@ pub fn run(a: &FitArgs, out: &mut String) -> anyhow::Result<ExitCode> {
     };
     let fit = match result {
         Ok(fit) => fit,
+        Err(_) if observer.failed.is_some() => {
+            observer.discard();
+            return Err(observer.failed.take().expect("checked"));
+        }
         Err(e) => {
             // Skipped rows are kept even when nothing could be fitted.
             if matches!(e, FitsError::NoRows { .. }) {
                 observer.finish()?;
+                req.files.commit()?;
             } else {
                 observer.discard();
             }
@@ -286,6 +300,7 @@ pub fn run(a: &FitArgs, out: &mut String) -> anyhow::Result<ExitCode> {
         let title = format!("error models of {} ({} rows)", fit.source, fit.rows);
         req.files.write(path, draw_fit(&fit, &title)?.as_bytes())?;
     }
+    req.files.commit()?;
     if a.json {
         let doc = report_json(&fit, &model, req.out.as_deref(), rejects_file.as_deref());
         say!(out, "{}", json_document(&doc)?);
@@ -526,7 +541,7 @@ fn cohort_text(out: &mut String, fit: &CohortFit) {
     );
     // remarks on the input go to stderr, beside the errors: the report stays the fit's
     for n in &fit.notes {
-        eprintln!("note: {n}");
+        tell!("note: {n}");
     }
     say!(out);
 }

@@ -211,7 +211,13 @@ fn read_all(bytes: &[u8]) -> Result<(), TestCaseError> {
             Ok(None) => return Ok(()),
             Err(e) => return one_line_bad_input(split_error("fuzz.csv", e).into()),
         };
-        let (rows, bad) = read_batch(&batch, &header);
+        let (rows, bad) = match read_batch(&batch, &header) {
+            Ok(read) => read,
+            Err(quote) => {
+                prop_assert!((2..=lines).contains(&quote.line), "{quote:?} of {lines}");
+                return one_line_bad_input(quote.in_file("fuzz.csv").into());
+            }
+        };
         for Rejected { line, reason, .. } in &bad {
             prop_assert!(
                 (2..=lines).contains(line),

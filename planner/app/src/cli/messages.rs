@@ -81,6 +81,35 @@ fn invalid_in_flags(field: &str, value: &str, allowed: &str) -> String {
     )
 }
 
+/// What a number flag allows, from the input-range tables (`--n-max` → `n_max`'s range).
+pub fn allowed_for(flag: &str) -> String {
+    let field = flag.trim_start_matches('-').replace('-', "_");
+    let tables = rehabplan_model::input_range::ALL
+        .iter()
+        .chain(rehabplan_planner::input_range::ALL.iter());
+    match (tables.clone().find(|r| r.field == field), field.as_str()) {
+        (Some(range), _) => range.describe(),
+        (None, "distance_mm") => {
+            "a finite number within the seat travel (--distance-min-mm, --distance-max-mm) [mm]"
+                .to_string()
+        }
+        (None, "samples") => "a whole number in [1, 1000000]".to_string(),
+        (None, "starts") => "a whole number in [1, 200]".to_string(),
+        (None, "tolerance_deg") => "a finite number in (0, 180] deg".to_string(),
+        _ => "a number".to_string(),
+    }
+}
+
+/// A flag's value that does not parse, in flag form: `--n-max "abc" is not allowed: must be a
+/// finite number in [0.5, 7] deg`.
+pub fn unparsed_in_flags(flag: &str, value: &str) -> String {
+    format!(
+        "{flag} {:?} is not allowed: must be {}",
+        shortened(value),
+        allowed_for(flag)
+    )
+}
+
 /// A value as typed, cut to 40 characters.
 fn shortened(value: &str) -> String {
     match value.char_indices().nth(40) {

@@ -11,6 +11,15 @@ macro_rules! say {
     }};
 }
 
+/// Writes one line to stderr. A stderr that cannot be written (a full disk, a closed pipe)
+/// loses the line; it is no reason to panic.
+macro_rules! tell {
+    ($($fmt:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), $($fmt)*);
+    }};
+}
+
 mod args;
 mod batch;
 mod calibrate;
@@ -67,16 +76,25 @@ enum Command {
     Fit(fit::FitArgs),
 }
 
-/// The command line with every number that starts with `-` joined to its flag (`--n -3` →
-/// `--n=-3`): clap would take `-3`, `-inf` or `-1e5` for a flag of its own.
+/// Whether an argument is a negative value (`-3`, `-.5`, `-inf`, `-nan`, `-5:10`), never a flag.
+fn negative_value(arg: &str) -> bool {
+    let Some(rest) = arg.strip_prefix('-') else {
+        return false;
+    };
+    let lower = rest.to_ascii_lowercase();
+    rest.starts_with(|c: char| c.is_ascii_digit() || c == '.')
+        || lower.starts_with("inf")
+        || lower.starts_with("nan")
+}
+
+/// The command line with every negative value joined to its flag (`--n -3` → `--n=-3`,
+/// `--knee-deg -5:10` → `--knee-deg=-5:10`): clap would take `-3` or `-inf` for a flag.
 fn negative_numbers_joined(
     args: impl Iterator<Item = std::ffi::OsString>,
 ) -> Vec<std::ffi::OsString> {
     let mut out: Vec<std::ffi::OsString> = Vec::new();
     for arg in args {
-        let number = arg
-            .to_str()
-            .is_some_and(|s| s.starts_with('-') && s.parse::<f64>().is_ok());
+        let number = arg.to_str().is_some_and(negative_value);
         match out.last_mut() {
             Some(flag)
                 if number
@@ -101,29 +119,45 @@ pub fn parse() -> Result<Cli, ExitCode> {
             ErrorKind::DisplayHelp
             | ErrorKind::DisplayVersion
             | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
-                let _ = e.print();
+                if let Err(failed) = e.print() {
+                    tell!("error: cannot write standard output: {failed}");
+                    return ExitCode::from(1);
+                }
                 if e.kind() == ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand {
                     ExitCode::from(2)
                 } else {
                     ExitCode::SUCCESS
                 }
             }
+            ErrorKind::InvalidValue | ErrorKind::ValueValidation => {
+                use clap::error::{ContextKind, ContextValue};
+                match (e.get(ContextKind::InvalidArg), e.get(ContextKind::InvalidValue)) {
+                    (Some(ContextValue::String(arg)), Some(ContextValue::String(value))) => {
+                        let flag = arg.split([' ', '=']).next().unwrap_or(arg);
+                        tell!("error: {}", messages::unparsed_in_flags(flag, value));
+                    }
+                    _ => tell!("{}", first_lines(&e)),
+                }
+                ExitCode::from(2)
+            }
             _ => {
-                // one line: the message and its details, without the usage block
-                let text = e.render().to_string();
-                let line: Vec<&str> = text
-                    .lines()
-                    .take_while(|l| {
-                        !l.starts_with("Usage:") && !l.starts_with("For more information")
-                    })
-                    .map(str::trim)
-                    .filter(|l| !l.is_empty())
-                    .collect();
-                eprintln!("{}", line.join(" "));
+                tell!("{}", first_lines(&e));
                 ExitCode::from(2)
             }
         }
     })
+}
+
+/// A clap error as one line: the message and its details, without the usage block.
+fn first_lines(e: &clap::Error) -> String {
+    let text = e.render().to_string();
+    let lines: Vec<&str> = text
+        .lines()
+        .take_while(|l| !l.starts_with("Usage:") && !l.starts_with("For more information"))
+        .map(str::trim)
+        .filter(|l| !l.is_empty())
+        .collect();
+    lines.join(" ")
 }
 
 /// Runs the chosen command; its report goes to stdout once it is complete.
@@ -187,7 +221,10 @@ pub fn exit_code_of(err: &anyhow::Error) -> u8 {
     }
     let bad_input = err.chain().any(|c| {
         c.is::<BadInput>()
-            || c.is::<rehabplan_model::ModelError>()
+            // a calibration that finds no closing geometry is an outcome, as in `calibrate`'s
+            // own failure
+            || c.downcast_ref::<rehabplan_model::ModelError>()
+                .is_some_and(|e| !matches!(e, rehabplan_model::ModelError::Calibration(_)))
             || c.downcast_ref::<rehabplan_planner::PlanError>()
                 .is_some_and(|e| e.is_bad_input())
             || c.downcast_ref::<rehabplan_fits::FitsError>()

@@ -5,6 +5,7 @@
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::cell::RefCell;
 use std::sync::Mutex;
 
 use anyhow::Context;
@@ -16,10 +17,13 @@ static TEMPORARIES: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
 
 /// The files one command reads and writes, checked against each other before anything is
 /// written. Inputs are named first ([`Files::new`]); each output is checked as it is named.
+/// Outputs are written to temporary files and staged; [`Files::commit`] renames them all at
+/// the end, so that a run that fails part-way leaves no output at all.
 pub struct Files {
     force: bool,
     inputs: Vec<(String, PathBuf)>,
     outputs: Vec<(String, PathBuf)>,
+    staged: RefCell<Vec<(Temporary, PathBuf)>>,
 }
 
 impl Files {
@@ -33,13 +37,16 @@ impl Files {
                 .filter_map(|(flag, p)| Some((flag.to_string(), (*p)?.to_path_buf())))
                 .collect(),
             outputs: Vec::new(),
+            staged: RefCell::new(Vec::new()),
         }
     }
 
-    /// Names a file the command will write: refused if it is an input, another output, an
+    /// Names a file the command will write (`flag` names it in messages: the flag, or the
+    /// file's role when it is a default path): refused if it is an input, another output, an
     /// existing file without `--force`, or anything but a regular file.
     pub fn output(&mut self, flag: &str, path: &Path) -> anyhow::Result<()> {
         self.claim(flag, path)?;
+        replaceable(flag, path)?;
         if path.symlink_metadata().is_ok() && !self.force {
             return Err(BadInput(format!(
                 "{flag} {} already exists: choose another path or pass --force to replace it",
@@ -51,14 +58,14 @@ impl Files {
     }
 
     /// Names a file the command writes only if it has something to put in it (a rejects
-    /// file): an existing one blocks nothing now, and is replaced only with `--force` when
-    /// the run writes it ([`Files::csv`] refuses then).
+    /// file): whatever is there blocks nothing now; when the run writes it, [`Files::csv`]
+    /// refuses anything but a regular file, and the commit refuses an existing one without
+    /// `--force`.
     pub fn output_if_needed(&mut self, flag: &str, path: &Path) -> anyhow::Result<()> {
         self.claim(flag, path)
     }
 
-    /// The checks every output passes: not an input, not another output, a regular file if
-    /// it exists.
+    /// The checks every output passes: not an input, not another output.
     fn claim(&mut self, flag: &str, path: &Path) -> anyhow::Result<()> {
         let shown = path.display();
         if let Some((input, _)) = self.inputs.iter().find(|(_, p)| same_file(p, path)) {
@@ -73,22 +80,6 @@ impl Files {
             ))
             .into());
         }
-        if let Ok(meta) = path.symlink_metadata() {
-            let kind = meta.file_type();
-            if !kind.is_file() {
-                let what = if kind.is_symlink() {
-                    "a symbolic link"
-                } else if kind.is_dir() {
-                    "a folder"
-                } else {
-                    "not a regular file (a device, a pipe or a socket)"
-                };
-                return Err(BadInput(format!(
-                    "{flag} {shown} is {what}: only a regular file is ever replaced, choose another path"
-                ))
-                .into());
-            }
-        }
         self.outputs.push((flag.to_string(), path.to_path_buf()));
         Ok(())
     }
@@ -101,41 +92,71 @@ impl Files {
             .map_or("output", |(f, _)| f.as_str())
     }
 
-    /// Writes `bytes` to the output `path` whole: a temporary file beside it, renamed.
+    /// Writes `bytes` for the output `path` to a temporary file beside it, staged for
+    /// [`Files::commit`].
     pub fn write(&self, path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-        (|| {
-            let mut tmp = Temporary::beside(path)?;
-            tmp.write_all(bytes)?;
-            tmp.persist(path, self.force)
-        })()
-        .map_err(|e| self.write_error(path, e))
+        let mut tmp = Temporary::beside(path).map_err(|e| self.write_error(path, e))?;
+        tmp.write_all(bytes)
+            .and_then(|_| tmp.sync())
+            .map_err(|e| self.write_error(path, e))?;
+        self.staged.borrow_mut().push((tmp, path.to_path_buf()));
+        Ok(())
     }
 
-    /// Starts writing the CSV output `path`; it appears only on [`PendingCsv::commit`].
+    /// Starts writing the CSV output `path`; [`Files::finish_csv`] stages it.
     pub fn csv(&self, path: &Path) -> anyhow::Result<PendingCsv> {
+        let flag = self.flag_of(path).to_string();
+        replaceable(&flag, path)?;
         let tmp = Temporary::beside(path).map_err(|e| self.write_error(path, e))?;
         Ok(PendingCsv {
-            flag: self.flag_of(path).to_string(),
+            flag,
             path: path.to_path_buf(),
-            replace: self.force,
             writer: csv::WriterBuilder::new()
                 .flexible(true)
                 .from_writer(std::io::BufWriter::new(tmp)),
         })
     }
 
+    /// Flushes and syncs a CSV output and stages it for [`Files::commit`].
+    pub fn finish_csv(&self, csv: PendingCsv) -> anyhow::Result<()> {
+        let PendingCsv { flag, path, writer } = csv;
+        let tmp = (|| -> std::io::Result<Temporary> {
+            let tmp = writer
+                .into_inner()
+                .map_err(|e| e.into_error())?
+                .into_inner()
+                .map_err(|e| e.into_error())?;
+            tmp.sync()?;
+            Ok(tmp)
+        })()
+        .map_err(|e| write_error(&flag, &path, e))?;
+        self.staged.borrow_mut().push((tmp, path));
+        Ok(())
+    }
+
+    /// Renames every staged output into place, in the order staged: over an existing file
+    /// only with `--force` (keeping that file's permissions), otherwise refusing one that
+    /// appeared since the check.
+    pub fn commit(&self) -> anyhow::Result<()> {
+        for (tmp, path) in self.staged.borrow_mut().drain(..) {
+            tmp.persist(&path, self.force)
+                .map_err(|e| self.write_error(&path, e))?;
+        }
+        Ok(())
+    }
+
     /// Removes a rejects file that an earlier run left when this run, with `--force`,
     /// replaced the other outputs and rejected nothing (it would now mislead); without
-    /// `--force` it is kept, with a note.
+    /// `--force`, or when it is not a regular file, it is kept, with a note.
     pub fn stale(&self, path: &Path) -> anyhow::Result<()> {
-        if path.symlink_metadata().is_err() {
+        let Ok(meta) = path.symlink_metadata() else {
             return Ok(());
-        }
-        if self.force {
+        };
+        if self.force && meta.file_type().is_file() {
             std::fs::remove_file(path)
                 .with_context(|| format!("cannot remove the stale {}", path.display()))
         } else {
-            eprintln!(
+            tell!(
                 "note: {} is from an earlier run: this run rejected no rows",
                 path.display()
             );
@@ -148,6 +169,30 @@ impl Files {
     }
 }
 
+/// Refuses an output path that exists and is not a regular file (a link, a folder, a device):
+/// only regular files are ever replaced.
+fn replaceable(flag: &str, path: &Path) -> anyhow::Result<()> {
+    let Ok(meta) = path.symlink_metadata() else {
+        return Ok(());
+    };
+    let kind = meta.file_type();
+    if kind.is_file() {
+        return Ok(());
+    }
+    let what = if kind.is_symlink() {
+        "a symbolic link"
+    } else if kind.is_dir() {
+        "a folder"
+    } else {
+        "not a regular file (a device, a pipe or a socket)"
+    };
+    Err(BadInput(format!(
+        "{flag} {} is {what}: only a regular file is ever replaced, choose another path",
+        path.display()
+    ))
+    .into())
+}
+
 /// The message of a failed write: an existing file (it appeared since the check, or a
 /// rejects file of an earlier run) is bad input; anything else (a full disk) is not.
 fn write_error(flag: &str, path: &Path, e: std::io::Error) -> anyhow::Error {
@@ -158,7 +203,11 @@ fn write_error(flag: &str, path: &Path, e: std::io::Error) -> anyhow::Error {
         ))
         .into()
     } else {
-        anyhow::Error::msg(format!("cannot write {}: {e}", path.display()))
+        // the operating system's words, without the temporary file's name
+        let why = e
+            .raw_os_error()
+            .map_or(e.to_string(), |code| std::io::Error::from_raw_os_error(code).to_string());
+        anyhow::Error::msg(format!("cannot write {}: {why}", path.display()))
     }
 }
 
@@ -170,20 +219,17 @@ fn folder_of(path: &Path) -> &Path {
     }
 }
 
-/// Whether two paths name the same file, existing or not (`x.csv` and `./x.csv`, symbolic
-/// and hard links).
+/// Whether two paths name the same file, existing or not: `x.csv` and `./x.csv`, symbolic and
+/// hard links, bind mounts (files and folders are compared by device and inode).
 pub fn same_file(a: &Path, b: &Path) -> bool {
     use std::os::unix::fs::MetadataExt;
+    let id = |m: std::fs::Metadata| (m.dev(), m.ino());
     if let (Ok(x), Ok(y)) = (a.metadata(), b.metadata()) {
-        return (x.dev(), x.ino()) == (y.dev(), y.ino());
+        return id(x) == id(y);
     }
-    let resolve = |p: &Path| {
-        p.canonicalize().ok().or_else(|| {
-            let dir = folder_of(p).canonicalize().ok()?;
-            Some(dir.join(p.file_name()?))
-        })
-    };
-    match (resolve(a), resolve(b)) {
+    // not both there yet: the same folder and the same name
+    let place = |p: &Path| Some((id(folder_of(p).metadata().ok()?), p.file_name()?.to_owned()));
+    match (place(a), place(b)) {
         (Some(x), Some(y)) => x == y,
         _ => a == b,
     }
@@ -222,12 +268,25 @@ impl Temporary {
             .expect("a temporary is used only until it is renamed")
     }
 
-    /// Syncs the file and renames it to `path`: over an existing file only if `replace`,
-    /// otherwise refusing one that appeared since the check. The list stays locked across
-    /// the rename so that a signal cannot remove the file half-way.
+    fn sync(&self) -> std::io::Result<()> {
+        self.file
+            .as_ref()
+            .expect("a temporary is used only until it is renamed")
+            .as_file()
+            .sync_all()
+    }
+
+    /// Renames the (synced) file to `path`: over an existing file only if `replace`, taking
+    /// over its permissions (a private file stays private), otherwise refusing one that
+    /// appeared since the check. The list stays locked across the rename so that a signal
+    /// cannot remove the file half-way.
     fn persist(mut self, path: &Path, replace: bool) -> std::io::Result<()> {
         let tmp = self.file.take().expect("renamed once");
-        tmp.as_file().sync_all()?;
+        if replace {
+            if let Some(old) = path.symlink_metadata().ok().filter(|m| m.file_type().is_file()) {
+                tmp.as_file().set_permissions(old.permissions())?;
+            }
+        }
         let mut pending = lock_temporaries();
         pending.retain(|p| *p != self.path);
         let done = if replace {
@@ -279,14 +338,19 @@ pub fn remove_temporaries_on_signals() -> std::io::Result<()> {
 }
 
 /// A cell as a spreadsheet may safely open it: text that starts like a formula (`=`, `+`,
-/// `-`, `@`, tab or carriage return, OWASP's CSV-injection rule) gets a leading `'`;
-/// numbers (`-1.5`) are left as they are.
+/// `-`, `@`, tab or carriage return, after any spaces: OWASP's CSV-injection rule) gets a
+/// leading `'`; decimal numbers (`-1.5`, `+3e2`) are left as they are, but not `-inf`.
 pub fn spreadsheet_safe(cell: &[u8]) -> std::borrow::Cow<'_, [u8]> {
+    let start = cell.iter().position(|&b| b != b' ').unwrap_or(cell.len());
     let formula_like = matches!(
-        cell.first(),
+        cell.get(start),
         Some(b'=' | b'+' | b'-' | b'@' | b'\t' | b'\r')
     );
-    let number = std::str::from_utf8(cell).is_ok_and(|s| s.trim().parse::<f64>().is_ok());
+    let decimal = |s: &str| {
+        let digits = s.trim_start_matches(['+', '-']);
+        digits.starts_with(|c: char| c.is_ascii_digit() || c == '.') && s.parse::<f64>().is_ok()
+    };
+    let number = std::str::from_utf8(cell).is_ok_and(|s| decimal(s.trim()));
     if formula_like && !number {
         let mut safe = Vec::with_capacity(cell.len() + 1);
         safe.push(b'\'');
@@ -302,13 +366,12 @@ pub fn deg(x: f64) -> String {
     format!("{:.2}", x.to_degrees())
 }
 
-/// A CSV output being written: rows go to a temporary file beside `path`, which becomes `path`
-/// only on [`PendingCsv::commit`]; dropped uncommitted, the temporary file is removed. Every
-/// cell is written [`spreadsheet_safe`]; rows may differ in length.
+/// A CSV output being written: rows go to a temporary file beside `path`, staged by
+/// [`Files::finish_csv`]; dropped unfinished, the temporary file is removed. Every cell is
+/// written [`spreadsheet_safe`]; rows may differ in length.
 pub struct PendingCsv {
     flag: String,
     path: PathBuf,
-    replace: bool,
     writer: csv::Writer<std::io::BufWriter<Temporary>>,
 }
 
@@ -323,21 +386,6 @@ impl PendingCsv {
         self.writer
             .write_record(cells.iter().map(|c| spreadsheet_safe(c.as_ref())))
             .map_err(|e| write_error(&self.flag, &self.path, e.into()))
-    }
-
-    /// Flushes, syncs and renames the temporary file to the final path.
-    pub fn commit(self) -> anyhow::Result<()> {
-        let (flag, path, replace) = (self.flag, self.path, self.replace);
-        (|| -> std::io::Result<()> {
-            let tmp = self
-                .writer
-                .into_inner()
-                .map_err(|e| e.into_error())?
-                .into_inner()
-                .map_err(|e| e.into_error())?;
-            tmp.persist(&path, replace)
-        })()
-        .map_err(|e| write_error(&flag, &path, e))
     }
 }
 
@@ -355,6 +403,10 @@ mod tests {
             ("\tx", "'\tx"),
             ("-1.5", "-1.5"),
             ("+3", "+3"),
+            ("-inf", "'-inf"),
+            ("+infinity", "'+infinity"),
+            (" @x", "' @x"),
+            (" -1", " -1"),
             ("p-07", "p-07"),
             ("", ""),
         ] {
@@ -402,6 +454,9 @@ mod tests {
         let mut csv = files.csv(&b).unwrap();
         csv.write(["=1+2", "-3"]).unwrap();
         drop(csv);
+        // nothing appears before the commit
+        assert!(!a.exists());
+        files.commit().unwrap();
         let names: Vec<_> = std::fs::read_dir(dir.path())
             .unwrap()
             .map(|e| e.unwrap().file_name())
@@ -409,13 +464,28 @@ mod tests {
         assert_eq!(names, vec![std::ffi::OsString::from("a.txt")]);
         let mut csv = files.csv(&b).unwrap();
         csv.write(["=1+2", "-3"]).unwrap();
-        csv.commit().unwrap();
+        files.finish_csv(csv).unwrap();
+        files.commit().unwrap();
         assert_eq!(std::fs::read_to_string(&b).unwrap(), "'=1+2,-3\n");
-        let err = files.write(&a, b"y").unwrap_err().to_string();
-        assert!(
-            err.contains("--a") && err.contains("already exists"),
-            "{err}"
-        );
+        files.write(&a, b"y").unwrap();
+        let err = files.commit().unwrap_err().to_string();
+        assert!(err.contains("--a") && err.contains("already exists"), "{err}");
         assert!(lock_temporaries().is_empty());
+    }
+
+    #[test]
+    fn a_replaced_file_keeps_its_permissions() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = tempfile::tempdir().unwrap();
+        let a = dir.path().join("private.csv");
+        std::fs::write(&a, "old").unwrap();
+        std::fs::set_permissions(&a, std::fs::Permissions::from_mode(0o600)).unwrap();
+        let mut files = Files::new(true, &[]);
+        files.output("--out", &a).unwrap();
+        files.write(&a, b"new").unwrap();
+        files.commit().unwrap();
+        assert_eq!(std::fs::read_to_string(&a).unwrap(), "new");
+        let mode = std::fs::metadata(&a).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode, 0o600);
     }
 }

@@ -74,6 +74,7 @@ pub fn run_plan(a: &PlanCmdArgs, out: &mut String) -> anyhow::Result<ExitCode> {
             req.params.focus.as_str()
         );
         files.write(path, draw_plane(&grid, &p, &title)?.as_bytes())?;
+        files.commit()?;
     }
     if a.json {
         say!(

@@ -84,8 +84,13 @@ fn parse_sweep(text: &str) -> rehabplan_model::Result<Vec<f64>> {
         [a, b, c] => (a, b, c),
         _ => return Err(bad("two or three numbers")),
     };
-    if !(start.is_finite() && end.is_finite() && step.is_finite()) || start <= 0.0 || end < start {
-        return Err(bad("0 < START <= END"));
+    // the amplitudes are values of --n: the same range
+    let n = rehabplan_model::input_range::AMPLITUDE_DEG;
+    if !(n.contains(start) && n.contains(end)) || end < start {
+        return Err(bad(&format!(
+            "START <= END, both {}",
+            n.describe().trim_start_matches("a finite number ")
+        )));
     }
     if step <= 0.0 || (end - start) / step > 999.0 {
         return Err(bad("STEP > 0 and at most 1000 rows"));
@@ -156,6 +161,12 @@ pub(super) fn analyse_checked(
 
 /// Runs `simulate`.
 pub fn run(a: &SimulateArgs, out: &mut String) -> anyhow::Result<ExitCode> {
+    if a.sweep_n.is_some() && a.cycle.n.is_some() {
+        return Err(BadInput(
+            "--n is not allowed with --sweep-n: the sweep gives the amplitudes".to_string(),
+        )
+        .into());
+    }
     let mut files = Files::new(a.force, &[]);
     for (flag, path) in [("--csv", &a.csv), ("--svg", &a.svg)] {
         if let Some(path) = path {
@@ -199,6 +210,7 @@ pub fn run(a: &SimulateArgs, out: &mut String) -> anyhow::Result<ExitCode> {
         let svg = draw_cycle(&model.link, &analysis.samples, &title)?;
         files.write(path, svg.as_bytes())?;
     }
+    files.commit()?;
 
     if a.json {
         let report = SimulateReport {
