@@ -29,7 +29,7 @@ fn messages_name_the_flag_and_the_value_as_typed() {
         ),
         (
             vec!["simulate", "--sweep-n", "9:6"],
-            "error: --sweep-n \"9:6\" is not allowed: must be START:END[:STEP] in degrees with 0 < START <= END",
+            "error: --sweep-n \"9:6\" is not allowed: must be START:END[:STEP] in degrees with START <= END, both in (0, 45] deg",
         ),
         (
             vec!["plan", "--height-cm"],
@@ -175,4 +175,61 @@ fn calibrate_fails_when_no_geometry_reproduces_the_ranges() {
         )),
         "{text}"
     );
+}
+
+#[test]
+fn review_cases_get_one_line_naming_the_flag() {
+    for (args, want) in [
+        (
+            vec!["calibrate", "--knee-deg", "-5:10"],
+            "error: --knee-deg \"-5:10\" is not allowed: must be MIN:MAX in degrees with 0 < MIN < MAX < 180",
+        ),
+        (
+            vec!["simulate", "--samples", "1.5"],
+            "error: --samples \"1.5\" is not allowed: must be a whole number in [1, 1000000]",
+        ),
+        (
+            vec!["simulate", "--sweep-n", "1:46"],
+            "error: --sweep-n \"1:46\" is not allowed: must be START:END[:STEP] in degrees with START <= END, both in (0, 45] deg",
+        ),
+        (
+            vec!["simulate", "--sweep-n", "1:10", "--n", "5"],
+            "error: --n is not allowed with --sweep-n: the sweep gives the amplitudes",
+        ),
+        (
+            vec!["simulate", "--distance-min-mm", "700"],
+            "error: --distance-min-mm 700 is not allowed: must be at most the default man-machine distance, 581.97 mm, or give --distance-mm D within the travel",
+        ),
+    ] {
+        assert_eq!(run_error(&args, 2), want, "{args:?}");
+    }
+    assert_eq!(
+        plan_error(&["--n-max", "abc"]),
+        "error: --n-max \"abc\" is not allowed: must be a finite number in [0.5, 7] deg"
+    );
+    let long = "x".repeat(3000);
+    assert!(plan_error(&["--n-max", &long]).len() < 120);
+    assert_eq!(
+        plan_error(&["--limit", "foot_acc_dps2=1", "--limit", "foot_acc_dps2=9"]),
+        "error: --limit \"foot_acc_dps2=9\" is not allowed: sets foot_acc_dps2 a second time: give each limit once"
+    );
+    let err = plan_error(&["--model", "/dev/zero"]);
+    assert!(
+        err.starts_with("error: --model /dev/zero: larger than 1 MiB"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_stderr_that_cannot_be_written_is_no_panic() {
+    for args in [vec!["plan", "--bogus"], vec!["fit"]] {
+        let o = std::process::Command::new(rehabplan_tests::binary())
+            .args(&args)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::fs::File::create("/dev/full").unwrap())
+            .output()
+            .unwrap();
+        let want = if args[0] == "fit" { 0 } else { 2 };
+        assert_eq!(o.status.code(), Some(want), "{args:?}");
+    }
 }

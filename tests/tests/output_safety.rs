@@ -392,3 +392,34 @@ proptest::proptest! {
         outputs_hold_their_promises(command, paths, force);
     }
 }
+
+#[test]
+fn a_run_that_fails_part_way_leaves_no_output_and_a_stale_link_blocks_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let o = in_dir(d, &["simulate", "--csv", "ok.csv", "--svg", "/proc/x.svg"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(!d.join("ok.csv").exists(), "{:?}", names(d));
+    // a stale rejects file that is a link is left alone by a run that rejects nothing
+    std::fs::write(
+        d.join("good.csv"),
+        "patient,height_cm,weight_kg\nA,180,78\n",
+    )
+    .unwrap();
+    std::os::unix::fs::symlink("elsewhere", d.join("o.rejects.csv")).unwrap();
+    let o = in_dir(d, &["batch", "good.csv", "--out", "o.csv"])
+        .output()
+        .unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(std::fs::symlink_metadata(d.join("o.rejects.csv"))
+        .unwrap()
+        .file_type()
+        .is_symlink());
+}

@@ -84,7 +84,10 @@ impl PlanFields {
                 return Err(rehabplan_model::ModelError::Invalid {
                     field: "limit",
                     value: spec.clone(),
-                    allowed: format!("sets {} a second time: give each limit once", o.limit.name()),
+                    allowed: format!(
+                        "sets {} a second time: give each limit once",
+                        o.limit.name()
+                    ),
                 }
                 .into());
             }

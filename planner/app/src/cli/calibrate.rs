@@ -3,8 +3,8 @@
 use std::process::ExitCode;
 
 use clap::Args;
-use rehabplan_model::error::short_number;
 use rehabplan_model::calibration::{calibrate, CalibrationSettings, RangeTarget};
+use rehabplan_model::error::short_number;
 use rehabplan_model::{DeviceParams, ModelError};
 use rehabplan_planner::report::RangesReport;
 use serde::Serialize;

@@ -209,10 +209,7 @@ impl FitObserver for Observer<'_> {
             .clone()
             .expect("skip mode has a rejects path");
         if self.pending.is_none() {
-            let mut w = self
-                .files
-                .csv(&path)
-                .map_err(|e| self.output_failed(e))?;
+            let mut w = self.files.csv(&path).map_err(|e| self.output_failed(e))?;
             let mut header = vec![
                 "line".to_string(),
                 "column".to_string(),

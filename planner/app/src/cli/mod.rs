@@ -131,8 +131,14 @@ pub fn parse() -> Result<Cli, ExitCode> {
             }
             ErrorKind::InvalidValue | ErrorKind::ValueValidation => {
                 use clap::error::{ContextKind, ContextValue};
-                match (e.get(ContextKind::InvalidArg), e.get(ContextKind::InvalidValue)) {
-                    (Some(ContextValue::String(arg)), Some(ContextValue::String(value))) => {
+                match (
+                    e.get(ContextKind::InvalidArg),
+                    e.get(ContextKind::InvalidValue),
+                ) {
+                    // (an empty value is a missing one: clap's words say so)
+                    (Some(ContextValue::String(arg)), Some(ContextValue::String(value)))
+                        if !value.is_empty() =>
+                    {
                         let flag = arg.split([' ', '=']).next().unwrap_or(arg);
                         tell!("error: {}", messages::unparsed_in_flags(flag, value));
                     }

@@ -3,9 +3,9 @@
 //! and only with `--force`, and writes each file whole (a temporary file beside it, renamed).
 //! Temporary files are removed on SIGINT, SIGTERM and SIGHUP ([`remove_temporaries_on_signals`]).
 
+use std::cell::RefCell;
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::cell::RefCell;
 use std::sync::Mutex;
 
 use anyhow::Context;
@@ -204,9 +204,9 @@ fn write_error(flag: &str, path: &Path, e: std::io::Error) -> anyhow::Error {
         .into()
     } else {
         // the operating system's words, without the temporary file's name
-        let why = e
-            .raw_os_error()
-            .map_or(e.to_string(), |code| std::io::Error::from_raw_os_error(code).to_string());
+        let why = e.raw_os_error().map_or(e.to_string(), |code| {
+            std::io::Error::from_raw_os_error(code).to_string()
+        });
         anyhow::Error::msg(format!("cannot write {}: {why}", path.display()))
     }
 }
@@ -283,7 +283,11 @@ impl Temporary {
     fn persist(mut self, path: &Path, replace: bool) -> std::io::Result<()> {
         let tmp = self.file.take().expect("renamed once");
         if replace {
-            if let Some(old) = path.symlink_metadata().ok().filter(|m| m.file_type().is_file()) {
+            if let Some(old) = path
+                .symlink_metadata()
+                .ok()
+                .filter(|m| m.file_type().is_file())
+            {
                 tmp.as_file().set_permissions(old.permissions())?;
             }
         }
@@ -469,8 +473,20 @@ mod tests {
         assert_eq!(std::fs::read_to_string(&b).unwrap(), "'=1+2,-3\n");
         files.write(&a, b"y").unwrap();
         let err = files.commit().unwrap_err().to_string();
-        assert!(err.contains("--a") && err.contains("already exists"), "{err}");
+        assert!(
+            err.contains("--a") && err.contains("already exists"),
+            "{err}"
+        );
         assert!(lock_temporaries().is_empty());
+    }
+
+    #[test]
+    fn files_not_yet_written_are_one_when_their_folders_are() {
+        let dir = tempfile::tempdir().unwrap();
+        let link = dir.path().join("same-folder");
+        std::os::unix::fs::symlink(dir.path(), &link).unwrap();
+        assert!(same_file(&dir.path().join("x.csv"), &link.join("x.csv")));
+        assert!(!same_file(&dir.path().join("x.csv"), &link.join("y.csv")));
     }
 
     #[test]
