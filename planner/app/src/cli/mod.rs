@@ -243,3 +243,42 @@ pub fn exit_code_of(err: &anyhow::Error) -> u8 {
         1
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn negative_values_are_joined_to_their_flags_and_nothing_else_is() {
+        let args = [
+            "rehabplan",
+            "simulate",
+            "--n",
+            "-3",
+            "--knee-deg",
+            "-5:10",
+            "--crank-height-mm",
+            "-inf",
+            "--json",
+            "--out",
+            "-x.csv",
+            "--crank-phase-deg=-7",
+        ];
+        let joined = negative_numbers_joined(args.iter().map(std::ffi::OsString::from));
+        let joined: Vec<&str> = joined.iter().map(|a| a.to_str().unwrap()).collect();
+        assert_eq!(
+            joined,
+            [
+                "rehabplan",
+                "simulate",
+                "--n=-3",
+                "--knee-deg=-5:10",
+                "--crank-height-mm=-inf",
+                "--json",
+                "--out",
+                "-x.csv",
+                "--crank-phase-deg=-7",
+            ]
+        );
+    }
+}
