@@ -190,14 +190,15 @@ fn explain_binding(
     ))
 }
 
-/// Why no setting in the box works, and the nearest one that would, in words. `grid` is the
-/// seeding scan and `best` the solver's least-violating end.
+/// Why no setting in the box works, and the nearest one that would, in words. `coarse` is
+/// the seeding scan (coarse evaluations) and `best` the solver's least-violating end.
 pub fn infeasibility(
     problem: &Problem,
-    grid: &[Evaluation],
+    coarse: &[Evaluation],
     best: &Evaluation,
     bounds: &Bounds,
 ) -> PlanStatus {
+    let grid = needed_in_full(problem, coarse);
     let (n, d) = (bounds.n, bounds.distance_mm);
     let setting = format!(
         "n in [{:.1}, {:.1}] deg and distance in [{:.0}, {:.0}] mm",
@@ -262,6 +263,37 @@ pub fn infeasibility(
         sentence: format!("{sentence}{nearest_words}"),
         nearest,
     }
+}
+
+/// The points of the scan's `coarse` grid that [`infeasibility`] reads, evaluated in full:
+/// for each limit, and for the total violation, the grid point of least value in full. A
+/// coarse value is a lower bound of the full one (its samples are a subset of the full
+/// ones), so each least point is found by evaluating in the coarse order until no bound can
+/// beat the best found: a few full evaluations instead of the whole grid, the same answer.
+fn needed_in_full(problem: &Problem, coarse: &[Evaluation]) -> Vec<Evaluation> {
+    let mut full: Vec<Option<Evaluation>> = vec![None; coarse.len()];
+    let mut scratch = CycleAnalysis::default();
+    let limits = coarse.first().map_or(0, |e| e.constraints.len());
+    let keys = (0..limits).map(Some).chain(std::iter::once(None));
+    for key in keys {
+        let value = |e: &Evaluation| match key {
+            Some(j) => e.constraints[j].g(),
+            None => e.violation(),
+        };
+        let mut order: Vec<usize> = (0..coarse.len()).filter(|&i| coarse[i].closes()).collect();
+        order.sort_by(|&a, &b| value(&coarse[a]).total_cmp(&value(&coarse[b])));
+        let mut least = f64::INFINITY;
+        for i in order {
+            if value(&coarse[i]) > least {
+                break;
+            }
+            let e = full[i].get_or_insert_with(|| problem.evaluate(coarse[i].x, &mut scratch));
+            if e.closes() {
+                least = least.min(value(e));
+            }
+        }
+    }
+    full.into_iter().flatten().collect()
 }
 
 /// The limit whose best value over `closing` is furthest past it (scaled), with the

@@ -26,8 +26,8 @@ const APART: [f64; 2] = [1.0, 50.0];
 pub struct Solution {
     /// The setting's evaluation, re-simulated at the setting itself.
     pub evaluation: Evaluation,
-    /// When nothing is feasible, the scan's grid evaluated in full (what `explain` reads to
-    /// say why); empty otherwise.
+    /// The seeding scan's grid, evaluated coarsely (what `explain` bounds the full values by
+    /// when nothing is feasible).
     pub grid: Vec<Evaluation>,
     /// SQP iterations of the winning start.
     pub iterations: usize,
@@ -122,11 +122,7 @@ pub fn solve(
     }
     Ok(Solution {
         evaluation,
-        grid: if feasible {
-            Vec::new()
-        } else {
-            scan(problem, bounds, &mut scratch)
-        },
+        grid,
         iterations,
         feasible,
         converged: stationary || sqp_converged,
