@@ -14,6 +14,7 @@
 use nalgebra::Vector2;
 
 use crate::device::Device;
+use crate::lanes::{self, Lane, LANES, X4};
 use crate::subject::Subject;
 
 /// Index of the thigh in per-segment arrays.
@@ -134,38 +135,207 @@ pub fn close_loop_with(
     crank: f64,
     e4: Vector2<f64>,
 ) -> Result<Pose, NoClosure> {
-    let [a1, a2, a3, a4] = link.lengths;
-    let knee = a1 * e1;
-    let pedal = link.crank_axis + a4 * e4;
-    let kp = pedal - knee;
-    let l2 = kp.norm_squared();
-    let (lo, hi) = link.closable_interval();
-    if !(lo * lo..=hi * hi).contains(&l2) || l2 == 0.0 {
+    let (knee, pedal, kp, l2) = knee_pedal(link, V::from(e1), V::from(e4));
+    if !closes(link, l2) {
         return Err(NoClosure {
             knee_pedal_m: l2.sqrt(),
         });
     }
-    // circle(K, a2) ∩ circle(P, a3): the ankle sits a fraction xr of the way along K→P and yr
-    // across it (both relative to |K − P|, so no square root of l² is needed)
-    let inv_l2 = 1.0 / l2;
-    let xr = 0.5 * (l2 + a2 * a2 - a3 * a3) * inv_l2;
-    let yr = (a2 * a2 * inv_l2 - xr * xr).max(0.0).sqrt();
+    let (ankle, e2, e3) = ankle(link, knee, kp, l2);
+    Ok(Pose {
+        angles: [thigh, e2.y.atan2(e2.x), e3.y.atan2(e3.x), crank],
+        dirs: [e1, e2.into(), e3.into(), e4],
+        knee: knee.into(),
+        ankle: ankle.into(),
+        pedal: pedal.into(),
+    })
+}
+
+/// A plane vector of one point (`f64`) or of four (`X4`: their xs and ys), so that the
+/// closure's geometry is written once for [`close_loop_with`] and [`close_loops`].
+#[derive(Clone, Copy)]
+struct V<T> {
+    x: T,
+    y: T,
+}
+
+impl From<Vector2<f64>> for V<f64> {
+    #[inline(always)]
+    fn from(v: Vector2<f64>) -> Self {
+        V { x: v.x, y: v.y }
+    }
+}
+
+impl From<V<f64>> for Vector2<f64> {
+    #[inline(always)]
+    fn from(v: V<f64>) -> Self {
+        Vector2::new(v.x, v.y)
+    }
+}
+
+impl V<X4> {
+    /// Point `l` of the four.
+    #[inline(always)]
+    fn lane(&self, l: usize) -> Vector2<f64> {
+        Vector2::new(self.x.as_array_ref()[l], self.y.as_array_ref()[l])
+    }
+}
+
+/// The knee K = a₁e(θ₁), the pedal joint P = C + a₄e(φ), K→P and |K→P|².
+#[inline(always)]
+fn knee_pedal<T: Lane>(link: &Linkage, e1: V<T>, e4: V<T>) -> (V<T>, V<T>, V<T>, T) {
+    let [a1, _, _, a4] = link.lengths.map(T::splat);
+    let knee = V {
+        x: a1 * e1.x,
+        y: a1 * e1.y,
+    };
+    let pedal = V {
+        x: T::splat(link.crank_axis.x) + a4 * e4.x,
+        y: T::splat(link.crank_axis.y) + a4 * e4.y,
+    };
+    let kp = V {
+        x: pedal.x - knee.x,
+        y: pedal.y - knee.y,
+    };
+    (knee, pedal, kp, kp.x * kp.x + kp.y * kp.y)
+}
+
+/// Whether a knee–pedal distance² [m²] lets the loop close.
+#[inline(always)]
+fn closes(link: &Linkage, l2: f64) -> bool {
+    let (lo, hi) = link.closable_interval();
+    (lo * lo..=hi * hi).contains(&l2) && l2 != 0.0
+}
+
+/// circle(K, a₂) ∩ circle(P, a₃) on `link.branch`, given K, K→P and a closing |K→P|²: the
+/// ankle and the shank and foot directions e(ψ₂), e(ψ₃).
+#[inline(always)]
+fn ankle<T: Lane>(link: &Linkage, knee: V<T>, kp: V<T>, l2: T) -> (V<T>, V<T>, V<T>) {
+    let [_, a2, a3, _] = link.lengths;
+    // the ankle sits a fraction xr of the way along K→P and yr across it (both relative to
+    // |K − P|, so no square root of l² is needed)
+    let inv_l2 = T::splat(1.0) / l2;
+    let xr = T::splat(0.5) * (l2 + T::splat(a2 * a2) - T::splat(a3 * a3)) * inv_l2;
+    let yr = (T::splat(a2 * a2) * inv_l2 - xr * xr)
+        .max(T::splat(0.0))
+        .sqrt();
     let side = match link.branch {
         Branch::KneeUp => -1.0,
         Branch::KneeDown => 1.0,
     };
-    let across = side * yr * perp(kp);
-    let to_ankle = xr * kp + across;
-    let ankle = knee + to_ankle;
-    let e2 = to_ankle * (1.0 / a2);
-    let e3 = (kp - to_ankle) * (1.0 / a3);
-    Ok(Pose {
-        angles: [thigh, e2.y.atan2(e2.x), e3.y.atan2(e3.x), crank],
-        dirs: [e1, e2, e3, e4],
-        knee,
-        ankle,
-        pedal,
-    })
+    let across = T::splat(side) * yr;
+    let to_ankle = V {
+        x: xr * kp.x + across * -kp.y,
+        y: xr * kp.y + across * kp.x,
+    };
+    let ankle = V {
+        x: knee.x + to_ankle.x,
+        y: knee.y + to_ankle.y,
+    };
+    let (inv_a2, inv_a3) = (T::splat(1.0 / a2), T::splat(1.0 / a3));
+    let e2 = V {
+        x: to_ankle.x * inv_a2,
+        y: to_ankle.y * inv_a2,
+    };
+    let e3 = V {
+        x: (kp.x - to_ankle.x) * inv_a3,
+        y: (kp.y - to_ankle.y) * inv_a3,
+    };
+    (ankle, e2, e3)
+}
+
+/// What closes the loop at one point: thigh angle θ₁ and crank angle φ [rad], and e(φ).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LoopInput {
+    /// θ₁ [rad].
+    pub thigh: f64,
+    /// φ [rad].
+    pub crank: f64,
+    /// e(φ), the crank's unit vector.
+    pub e_crank: Vector2<f64>,
+}
+
+/// [`close_loop_with`] at each input into the matching slot of `out`, with e(θ₁) computed from
+/// θ₁: four points at a time on four-lane arithmetic, the last `len % 4` one by one through
+/// the scalar path.
+///
+/// Everything but the shank and foot angles equals the scalar path's bit for bit (the same
+/// correctly rounded operations in the same order). Those two come from a four-lane atan2
+/// that is not correctly rounded: within a few ulp of the scalar ones (see `lanes`). On a
+/// failure the error carries the index of the first input that does not close, and `out` is
+/// unspecified.
+///
+/// # Panics
+/// If `inputs` and `out` differ in length.
+pub fn close_loops(
+    link: &Linkage,
+    inputs: &[LoopInput],
+    out: &mut [Pose],
+) -> Result<(), (usize, NoClosure)> {
+    assert_eq!(inputs.len(), out.len(), "one pose per input");
+    let batched = inputs.len() - inputs.len() % LANES;
+    let (head, tail) = inputs.split_at(batched);
+    let (head_out, tail_out) = out.split_at_mut(batched);
+    for (b, (inp, poses)) in head
+        .chunks_exact(LANES)
+        .zip(head_out.chunks_exact_mut(LANES))
+        .enumerate()
+    {
+        close_four(link, inp, poses).map_err(|(l, e)| (b * LANES + l, e))?;
+    }
+    for (k, (inp, pose)) in tail.iter().zip(tail_out).enumerate() {
+        *pose = close_loop_with(link, inp.thigh, unit(inp.thigh), inp.crank, inp.e_crank)
+            .map_err(|e| (batched + k, e))?;
+    }
+    Ok(())
+}
+
+/// [`close_loops`] for exactly [`LANES`] inputs; the error carries the lane.
+#[inline(always)]
+fn close_four(
+    link: &Linkage,
+    inp: &[LoopInput],
+    poses: &mut [Pose],
+) -> Result<(), (usize, NoClosure)> {
+    // std's sin/cos, not wide's: e(θ₁) then equals the scalar path's bit for bit, and so does
+    // everything but the two atan2 (wide's would save little, and its few-ulp differences
+    // grow near the ankle's singular poses)
+    let e1s: [Vector2<f64>; LANES] = std::array::from_fn(|l| unit(inp[l].thigh));
+    let e1 = V {
+        x: lanes::gather(|l| e1s[l].x),
+        y: lanes::gather(|l| e1s[l].y),
+    };
+    let e4 = V {
+        x: lanes::gather(|l| inp[l].e_crank.x),
+        y: lanes::gather(|l| inp[l].e_crank.y),
+    };
+    let (knee, pedal, kp, l2) = knee_pedal(link, e1, e4);
+    let l2s = l2.to_array();
+    if let Some(l) = (0..LANES).find(|&l| !closes(link, l2s[l])) {
+        return Err((
+            l,
+            NoClosure {
+                knee_pedal_m: l2s[l].sqrt(),
+            },
+        ));
+    }
+    let (ankle, e2, e3) = ankle(link, knee, kp, l2);
+    let (psi2, psi3) = (lanes::atan2(e2.y, e2.x), lanes::atan2(e3.y, e3.x));
+    for (l, pose) in poses.iter_mut().enumerate() {
+        *pose = Pose {
+            angles: [
+                inp[l].thigh,
+                psi2.as_array_ref()[l],
+                psi3.as_array_ref()[l],
+                inp[l].crank,
+            ],
+            dirs: [e1s[l], e2.lane(l), e3.lane(l), inp[l].e_crank],
+            knee: knee.lane(l),
+            ankle: ankle.lane(l),
+            pedal: pedal.lane(l),
+        };
+    }
+    Ok(())
 }
 
 /// Time derivatives of the four segment angles (index with [`THIGH`] … [`CRANK`]).
@@ -382,6 +552,7 @@ pub fn inverse_kinematics(
 mod tests {
     use super::*;
     use crate::dh::forward_points;
+    use proptest::prelude::*;
 
     fn reference() -> Linkage {
         Linkage::new(&Subject::reference(), &Device::reference())
@@ -420,6 +591,153 @@ mod tests {
             let pts = forward_points(l, cfg.dh_angles);
             assert!((pts[2] - p).norm() < 1e-12);
         }
+    }
+
+    /// Allowed difference of the four-lane atan2 from std's [ulp] (measured: 2; see `lanes`).
+    const LANE_ULPS: f64 = 4.0;
+
+    /// The scalar pose at `inp`.
+    fn scalar(link: &Linkage, inp: &LoopInput) -> Result<Pose, NoClosure> {
+        close_loop_with(link, inp.thigh, unit(inp.thigh), inp.crank, inp.e_crank)
+    }
+
+    fn input(thigh: f64, crank: f64) -> LoopInput {
+        LoopInput {
+            thigh,
+            crank,
+            e_crank: unit(crank),
+        }
+    }
+
+    /// The batched pose equals the scalar one but for the shank and foot angles, which are
+    /// within LANE_ULPS of theirs; returns the largest angle difference [rad].
+    fn assert_agrees(b: &Pose, s: &Pose) -> f64 {
+        let mut same = *b;
+        let mut worst = 0.0f64;
+        for i in [SHANK, FOOT] {
+            let d = (b.angles[i] - s.angles[i]).abs();
+            let ulp = f64::EPSILON * s.angles[i].abs().max(f64::MIN_POSITIVE);
+            assert!(
+                d <= LANE_ULPS * ulp,
+                "segment {i}: {} vs {}",
+                b.angles[i],
+                s.angles[i]
+            );
+            worst = worst.max(d);
+            same.angles[i] = s.angles[i];
+        }
+        assert_eq!(&same, s);
+        worst
+    }
+
+    fn random_linkage() -> impl Strategy<Value = Linkage> {
+        (
+            (0.35..0.60f64, 0.30..0.50f64, 0.08..0.20f64, 0.08..0.20f64),
+            (0.35..0.90f64, -0.60..0.05f64, any::<bool>()),
+        )
+            .prop_map(|((a1, a2, a3, a4), (d, h, up))| Linkage {
+                lengths: [a1, a2, a3, a4],
+                crank_axis: Vector2::new(d, h),
+                crank_phase: 0.0,
+                crank_sign: 1.0,
+                branch: if up { Branch::KneeUp } else { Branch::KneeDown },
+            })
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+
+        /// Up to 13 points that close: three full batches and every length of tail.
+        #[test]
+        fn batched_closure_agrees_with_the_scalar_one(
+            link in random_linkage(),
+            points in prop::collection::vec((-1.2..1.2f64, -3.2..3.2f64), 1..14),
+        ) {
+            let inputs: Vec<LoopInput> = points
+                .iter()
+                .map(|&(t, c)| input(t, c))
+                .filter(|inp| scalar(&link, inp).is_ok())
+                .collect();
+            prop_assume!(!inputs.is_empty());
+            let mut out = vec![Pose::default(); inputs.len()];
+            close_loops(&link, &inputs, &mut out).unwrap();
+            for (inp, b) in inputs.iter().zip(&out) {
+                assert_agrees(b, &scalar(&link, inp).unwrap());
+            }
+        }
+    }
+
+    #[test]
+    fn batched_closure_reports_the_first_point_that_does_not_close() {
+        let link = reference();
+        for (len, bad) in [
+            (4, vec![2]),
+            (10, vec![6, 2]),
+            (10, vec![9]),
+            (7, vec![5, 6]),
+        ] {
+            // points of a cycle that closes, some thighs then turned back to 3 rad, which puts
+            // the knee behind the hip, out of the pedal's reach
+            let cycle = crate::CycleParams {
+                samples: len,
+                ..Default::default()
+            }
+            .build()
+            .unwrap();
+            let mut inputs: Vec<LoopInput> = (0..len)
+                .map(|k| {
+                    let q = cycle.input(&link, cycle.time(k));
+                    input(q.thigh[0], q.crank[0])
+                })
+                .collect();
+            assert!(inputs.iter().all(|i| scalar(&link, i).is_ok()));
+            for &k in &bad {
+                inputs[k].thigh = 3.0;
+                assert!(scalar(&link, &inputs[k]).is_err());
+            }
+            let mut out = vec![Pose::default(); len];
+            let (at, _) = close_loops(&link, &inputs, &mut out).unwrap_err();
+            assert_eq!(at, *bad.iter().min().unwrap());
+        }
+    }
+
+    /// The deviation that matters: the clinical knee and ankle angles over the cycles a plan
+    /// explores (the reference subject, amplitudes up to the 45° the model accepts, the whole
+    /// seat travel at 1 cm), near the ankle's singular poses too: a few ulp of π (measured:
+    /// 4.4e-16 rad on the segment angles, 8.9e-16 on the joint angles), far below the 1e-13
+    /// the model is validated to.
+    #[test]
+    fn batched_joint_angles_on_cycles_stay_within_a_few_ulps() {
+        let subject = Subject::reference();
+        let (mut worst_segment, mut worst_joint) = (0.0f64, 0.0f64);
+        for d_mm in (400..=900).step_by(10) {
+            let device = Device::reference().at_distance(d_mm as f64 / 1e3);
+            let link = Linkage::new(&subject, &device);
+            for n_deg in [3.0f64, 7.0, 20.0, 45.0] {
+                let inputs: Vec<LoopInput> = (0..=200)
+                    .map(|k| {
+                        let wt = std::f64::consts::TAU * k as f64 / 200.0;
+                        input(n_deg.to_radians() * wt.sin(), link.crank_phase + wt)
+                    })
+                    .filter(|inp| scalar(&link, inp).is_ok())
+                    .collect();
+                let mut out = vec![Pose::default(); inputs.len()];
+                close_loops(&link, &inputs, &mut out).unwrap();
+                for (inp, b) in inputs.iter().zip(&out) {
+                    let s = scalar(&link, inp).unwrap();
+                    worst_segment = worst_segment.max(assert_agrees(b, &s));
+                    let none = SegmentDerivatives::default();
+                    let (jb, js) = (joint_motion(b, &none), joint_motion(&s, &none));
+                    for j in [KNEE, ANKLE] {
+                        worst_joint = worst_joint.max((jb.angle[j] - js.angle[j]).abs());
+                    }
+                }
+            }
+        }
+        eprintln!(
+            "batched − scalar: shank/foot {worst_segment:e} rad, knee/ankle {worst_joint:e} rad"
+        );
+        assert!(worst_joint <= 2.0 * LANE_ULPS * f64::EPSILON * std::f64::consts::PI);
     }
 
     #[test]

@@ -11,6 +11,7 @@ pub mod error;
 pub mod input_range;
 pub mod integrator;
 pub mod kinematics;
+mod lanes;
 pub mod peaks;
 pub mod smoothness;
 pub mod subject;
