@@ -1,1 +1,3 @@
-//! Benchmarks live in `benches/`.
+//! Benchmarks live in `benches/`; this library holds what they share.
+
+pub mod batched_cycle;
