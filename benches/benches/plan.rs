@@ -1,8 +1,12 @@
-//! Planning one patient: scan, SQP from three starts, re-check and explanations.
+//! Planning one patient: scan, SQP from three starts, re-check and explanations; and 20
+//! patients of the fixed cohort in a row. Criterion gives means; the cohort's per-plan median
+//! and tail come from `cargo run --release -p rehabplan-benches --bin plan_cohort`.
 #![allow(missing_docs)] // criterion_group! generates undocumented public items
 
-use criterion::{black_box, criterion_group, criterion_main, Criterion};
+use criterion::{black_box, criterion_group, criterion_main, Criterion, SamplingMode, Throughput};
+use rehabplan_benches::cohort::{cohort, COHORT_SIZE};
 use rehabplan_planner::{plan, PlanParams};
+use std::time::Duration;
 
 fn plan_one(c: &mut Criterion) {
     let mut group = c.benchmark_group("plan");
@@ -30,5 +34,32 @@ fn plan_one(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, plan_one);
+/// Patients of the cohort in the criterion group (every 50th: a fixed sample of it).
+const FIXED: usize = 20;
+
+fn plan_cohort20(c: &mut Criterion) {
+    let requests: Vec<_> = cohort(COHORT_SIZE)
+        .iter()
+        .step_by(COHORT_SIZE / FIXED)
+        .map(|p| p.request())
+        .collect();
+    assert_eq!(requests.len(), FIXED);
+    let mut group = c.benchmark_group("plan_cohort");
+    // an iteration takes seconds: ten of them, not criterion's 1 + 2 + … + 10
+    group.sample_size(10);
+    group.sampling_mode(SamplingMode::Flat);
+    group.measurement_time(Duration::from_secs(60));
+    // one iteration plans all 20: criterion's time is 20 plans, its throughput plans/s
+    group.throughput(Throughput::Elements(FIXED as u64));
+    group.bench_function("20_fixed_patients", |b| {
+        b.iter(|| {
+            for req in &requests {
+                black_box(plan(black_box(req)).expect("plans"));
+            }
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, plan_one, plan_cohort20);
 criterion_main!(benches);

@@ -1,3 +1,5 @@
-//! Benchmarks live in `benches/`; this library holds what they share.
+//! Benchmarks live in `benches/`; this library holds what they and the cohort reporter
+//! (`src/bin/plan_cohort.rs`) share.
 
 pub mod batched_cycle;
+pub mod cohort;
