@@ -1,11 +1,10 @@
-//! One training cycle: kinematics (closure, rates, accelerations, jerks at every point), the
-//! same with the loop closed four points at a time (the batched prototype), the closure alone
-//! both ways, and kinematics + inverse dynamics + peaks.
+//! One training cycle: kinematics (closure, rates, accelerations, jerks at every point; the
+//! loop closed four points at a time), the closure alone one point and four points at a
+//! time, and kinematics + inverse dynamics + peaks.
 
 #![allow(missing_docs)] // criterion_group! generates undocumented public items
 
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion};
-use rehabplan_benches::batched_cycle::{largest_difference, simulate_batched_into};
 use rehabplan_model::cycle::simulate_into;
 use rehabplan_model::dynamics::DynamicModel;
 use rehabplan_model::kinematics::{close_loop_with, close_loops, unit, Linkage, LoopInput, Pose};
@@ -27,36 +26,6 @@ fn cycle_kinematics(c: &mut Criterion) {
             b.iter(|| {
                 simulate_into(black_box(&link), black_box(cycle), &mut buf).expect("closes");
                 black_box(buf.len())
-            })
-        });
-    }
-    group.finish();
-}
-
-fn cycle_kinematics_batched(c: &mut Criterion) {
-    let link = Linkage::new(&Subject::reference(), &Device::reference());
-    let mut group = c.benchmark_group("kinematics_cycle_batched");
-    for samples in [50usize, 200] {
-        let cycle = CycleParams {
-            samples,
-            ..CycleParams::default()
-        }
-        .build()
-        .expect("valid cycle");
-        // measure nothing that disagrees with the cycle it stands in for
-        let (mut batched, mut scalar) = (Vec::new(), Vec::new());
-        simulate_batched_into(&link, &cycle, &mut batched).expect("closes");
-        simulate_into(&link, &cycle, &mut scalar).expect("closes");
-        let (angle, derivative) = largest_difference(&batched, &scalar);
-        assert!(
-            angle < 1e-13 && derivative < 1e-12,
-            "{angle:e} {derivative:e}"
-        );
-        group.bench_with_input(BenchmarkId::from_parameter(samples), &cycle, |b, cycle| {
-            b.iter(|| {
-                simulate_batched_into(black_box(&link), black_box(cycle), &mut batched)
-                    .expect("closes");
-                black_box(batched.len())
             })
         });
     }
@@ -123,11 +92,5 @@ fn cycle_dynamics(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(
-    benches,
-    cycle_kinematics,
-    cycle_kinematics_batched,
-    closure_only,
-    cycle_dynamics
-);
+criterion_group!(benches, cycle_kinematics, closure_only, cycle_dynamics);
 criterion_main!(benches);

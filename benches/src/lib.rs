@@ -1,5 +1,4 @@
 //! Benchmarks live in `benches/`; this library holds what they and the cohort reporter
 //! (`src/bin/plan_cohort.rs`) share.
 
-pub mod batched_cycle;
 pub mod cohort;

@@ -7,8 +7,8 @@
 use crate::error::{ClosureFailure, ModelError, Result};
 use crate::input_range::{AMPLITUDE_DEG, PERIOD_S};
 use crate::kinematics::{
-    close_loop, close_loop_with, joint_motion, segment_derivatives, unit, InputMotion, JointMotion,
-    Linkage, Pose, SegmentDerivatives,
+    close_loop, close_loop_with, close_loops, joint_motion, segment_derivatives, unit, InputMotion,
+    JointMotion, Linkage, LoopInput, Pose, SegmentDerivatives,
 };
 use nalgebra::Vector2;
 use std::f64::consts::TAU;
@@ -135,11 +135,7 @@ fn fill_sample(
     out: &mut Sample,
 ) -> std::result::Result<(), f64> {
     let input = cycle.input_from(link, t, s, c);
-    let sc = link.crank_sign * s;
-    let e4 = Vector2::new(
-        e_phase.x * c - e_phase.y * sc,
-        e_phase.y * c + e_phase.x * sc,
-    );
+    let e4 = crank_direction(link, (s, c), e_phase);
     let thigh = input.thigh[0];
     out.t_s = t;
     out.pose = close_loop_with(link, thigh, unit(thigh), input.crank[0], e4)
@@ -147,6 +143,16 @@ fn fill_sample(
     out.segments = segment_derivatives(link, &out.pose, &input);
     out.joints = joint_motion(&out.pose, &out.segments);
     Ok(())
+}
+
+/// The crank's direction e(φ₀ ± ωt) from (sin ωt, cos ωt) and e(φ₀).
+#[inline(always)]
+fn crank_direction(link: &Linkage, (s, c): (f64, f64), e_phase: Vector2<f64>) -> Vector2<f64> {
+    let sc = link.crank_sign * s;
+    Vector2::new(
+        e_phase.x * c - e_phase.y * sc,
+        e_phase.y * c + e_phase.x * sc,
+    )
 }
 
 fn closure_failure(link: &Linkage, cycle: &Cycle, t: f64, knee_pedal_m: f64) -> ModelError {
@@ -163,7 +169,8 @@ fn closure_failure(link: &Linkage, cycle: &Cycle, t: f64, knee_pedal_m: f64) -> 
 }
 
 /// Simulates the N + 1 sample points of the cycle into `out` (resized to N + 1; on an error
-/// its contents are unspecified).
+/// its contents are unspecified). The loop is closed [`BATCH`] points at a time
+/// ([`close_loops`]: four-lane arithmetic, the angles within 2 ulp of [`sample_at`]'s).
 pub fn simulate_into(link: &Linkage, cycle: &Cycle, out: &mut Vec<Sample>) -> Result<()> {
     // every slot is overwritten below, so a reused buffer is not cleared first
     out.resize(cycle.steps + 1, Sample::default());
@@ -172,17 +179,39 @@ pub fn simulate_into(link: &Linkage, cycle: &Cycle, out: &mut Vec<Sample>) -> Re
     // RE_ANCHOR points so that rounding cannot accumulate beyond a few ulps
     let (sd, cd) = (TAU / cycle.steps as f64).sin_cos();
     let (mut s, mut c) = (0.0, 1.0);
-    for (k, slot) in out.iter_mut().enumerate() {
-        let t = cycle.time(k);
-        if k % RE_ANCHOR == 0 {
-            (s, c) = (TAU * k as f64 / cycle.steps as f64).sin_cos();
+    let mut motions = [InputMotion::default(); BATCH];
+    let mut inputs = [LoopInput::default(); BATCH];
+    let mut poses = [Pose::default(); BATCH];
+    for (b, chunk) in out.chunks_mut(BATCH).enumerate() {
+        for (l, slot) in chunk.iter_mut().enumerate() {
+            let k = b * BATCH + l;
+            if k % RE_ANCHOR == 0 {
+                (s, c) = (TAU * k as f64 / cycle.steps as f64).sin_cos();
+            }
+            let t = cycle.time(k);
+            motions[l] = cycle.input_from(link, t, s, c);
+            inputs[l] = LoopInput {
+                thigh: motions[l].thigh[0],
+                crank: motions[l].crank[0],
+                e_crank: crank_direction(link, (s, c), e_phase),
+            };
+            slot.t_s = t;
+            (s, c) = (s * cd + c * sd, c * cd - s * sd);
         }
-        fill_sample(link, cycle, t, (s, c), e_phase, slot)
-            .map_err(|l| closure_failure(link, cycle, t, l))?;
-        (s, c) = (s * cd + c * sd, c * cd - s * sd);
+        let m = chunk.len();
+        close_loops(link, &inputs[..m], &mut poses[..m])
+            .map_err(|(l, e)| closure_failure(link, cycle, chunk[l].t_s, e.knee_pedal_m))?;
+        for (l, slot) in chunk.iter_mut().enumerate() {
+            slot.pose = poses[l];
+            slot.segments = segment_derivatives(link, &slot.pose, &motions[l]);
+            slot.joints = joint_motion(&slot.pose, &slot.segments);
+        }
     }
     Ok(())
 }
+
+/// Points whose loops [`simulate_into`] closes together.
+const BATCH: usize = 4;
 
 /// Points between exact evaluations of sin/cos ωt in [`simulate_into`].
 const RE_ANCHOR: usize = 16;
@@ -391,6 +420,39 @@ pub fn simulate_checked(link: &Linkage, cycle: &Cycle, travel: (f64, f64)) -> Re
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_simulated_cycle_is_its_points_evaluated_one_by_one() {
+        // simulate_into closes four loops at a time; sample_at one: the same cycle to a few
+        // ulps (wide's atan2 is within 2 ulp of std's)
+        for (n, d) in [(5.0, 560.0), (10.0, 582.0), (20.0, 620.0)] {
+            let device = crate::DeviceParams {
+                distance_mm: d,
+                ..crate::DeviceParams::default()
+            }
+            .build()
+            .unwrap();
+            let link = Linkage::new(&crate::Subject::reference(), &device);
+            let cycle = CycleParams {
+                n_deg: n,
+                samples: 203,
+                ..CycleParams::default()
+            }
+            .build()
+            .unwrap();
+            for s in simulate(&link, &cycle).unwrap() {
+                let one = sample_at(&link, &cycle, s.t_s).unwrap();
+                for j in 0..3 {
+                    let tol = |x: f64| 1e-14 * x.abs().max(1.0);
+                    assert!((s.joints.angle[j] - one.joints.angle[j]).abs() <= 4e-15);
+                    assert!(
+                        (s.joints.rate[j] - one.joints.rate[j]).abs() <= tol(one.joints.rate[j])
+                    );
+                    assert!((s.joints.acc[j] - one.joints.acc[j]).abs() <= tol(one.joints.acc[j]));
+                }
+            }
+        }
+    }
     use crate::device::Device;
     use crate::kinematics::{HIP, KNEE};
     use crate::subject::Subject;
