@@ -1,7 +1,8 @@
 //! The one output layer: every file a command writes goes through [`Files`]. It never replaces
 //! an input (even with `--force`), refuses two outputs on one path, replaces only regular files
-//! and only with `--force`, and writes each file whole (a temporary file beside it, renamed).
-//! Temporary files are removed on SIGINT, SIGTERM and SIGHUP ([`remove_temporaries_on_signals`]).
+//! and only with `--force`, and writes each file whole (a temporary file beside it; all of a
+//! run's files renamed together at the end). Temporary files are removed on SIGINT, SIGTERM
+//! and SIGHUP ([`remove_temporaries_on_signals`]). Every CSV cell is [`spreadsheet_safe`].
 
 use std::cell::RefCell;
 use std::io::Write;
