@@ -100,8 +100,11 @@ impl Feature {
         let mut out = Vec::new();
         for word in s.split(',').map(str::trim) {
             let f = word.parse::<Feature>().map_err(|_| {
+                // the word as typed, but short: the whole value is in the message already
+                let shown: String = word.chars().take(40).collect();
+                let cut = if shown.len() < word.len() { "…" } else { "" };
                 invalid(&format!(
-                    "{word:?} is not a feature: must be a comma-separated list of {}",
+                    "\"{shown}{cut}\" is not a feature: must be a comma-separated list of {}",
                     Feature::names()
                 ))
             })?;
