@@ -233,3 +233,54 @@ fn a_stderr_that_cannot_be_written_is_no_panic() {
         assert_eq!(o.status.code(), Some(want), "{args:?}");
     }
 }
+
+/// A value of any shape for a number flag: numbers of every size and sign, words, empty,
+/// long, unicode.
+fn any_value() -> impl proptest::strategy::Strategy<Value = String> {
+    use proptest::prelude::*;
+    prop_oneof![
+        any::<f64>().prop_map(|x| x.to_string()),
+        (-1e4f64..1e4).prop_map(|x| format!("{x:.3}")),
+        Just("-inf".to_string()),
+        Just("NaN".to_string()),
+        Just(String::new()),
+        "[a-z0-9.:=+-]{1,12}",
+        "\\PC{1,60}",
+    ]
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(32))]
+
+    /// Any value for any number flag of `simulate` and `evaluate`: exit 0, 1 or 2, never a
+    /// panic; an error is one short line.
+    #[test]
+    fn any_flag_value_gets_a_result_or_one_line(
+        command in 0usize..2,
+        flag in proptest::sample::select(vec![
+            "--height-cm", "--weight-kg", "--thigh-mm", "--crank-mm", "--crank-height-mm",
+            "--crank-phase-deg", "--period-s", "--n", "--distance-mm", "--distance-min-mm",
+        ]),
+        value in any_value(),
+    ) {
+        let mut args: Vec<&str> = match command {
+            0 => vec!["simulate", "--samples", "20"],
+            _ => vec!["evaluate", "--height-cm", "170", "--weight-kg", "70", "--n", "6",
+                      "--distance-mm", "600"],
+        };
+        // the flag given once: replace it where the base line has it
+        if let Some(i) = args.iter().position(|a| *a == flag) {
+            args.drain(i..i + 2);
+        }
+        args.extend([flag, value.as_str()]);
+        let o = run(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        let code = o.status.code();
+        proptest::prop_assert!(matches!(code, Some(0..=2)), "{args:?}: {code:?} {err}");
+        proptest::prop_assert!(!err.contains("panicked"), "{args:?}: {err}");
+        if code == Some(2) {
+            proptest::prop_assert_eq!(err.trim_end().lines().count(), 1, "{:?}: {}", args, err);
+            proptest::prop_assert!(err.len() < 400, "{:?}: {}", args, err);
+        }
+    }
+}
