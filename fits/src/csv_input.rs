@@ -440,18 +440,14 @@ pub fn first_names(names: &[String]) -> String {
     const LONGEST: usize = 40;
     // each name on one line and short: control characters escaped, long names cut
     let tidy = |name: &String| {
-        let mut t: String = name
-            .chars()
-            .flat_map(|c| {
-                let escaped: Vec<char> = if c.is_control() {
-                    c.escape_default().collect()
-                } else {
-                    vec![c]
-                };
-                escaped
-            })
-            .take(LONGEST + 1)
-            .collect();
+        let mut t = String::new();
+        for c in name.chars().take(LONGEST + 1) {
+            if c.is_control() {
+                t.extend(c.escape_default());
+            } else {
+                t.push(c);
+            }
+        }
         if t.chars().count() > LONGEST {
             t = t.chars().take(LONGEST).collect::<String>() + "…";
         }

@@ -2,6 +2,7 @@
 
 use std::fmt;
 
+use crate::input_range::InputRange;
 use crate::integrator::IntegrationFailure;
 
 /// What can go wrong when building or evaluating the model.
@@ -92,30 +93,15 @@ pub fn short_number(x: f64) -> String {
 /// Shorthand for results of this crate.
 pub type Result<T> = std::result::Result<T, ModelError>;
 
-/// Checks that `value` is finite and in `[min, max]`; the error names `field`.
+/// Checks that `value` is finite and in `[min, max]`; the error names `field` (a range of
+/// the settings, not one of the input-range tables).
 pub fn check_range(field: &'static str, value: f64, min: f64, max: f64) -> Result<f64> {
-    if value.is_finite() && (min..=max).contains(&value) {
-        Ok(value)
-    } else {
-        Err(ModelError::OutOfRange {
-            field,
-            value,
-            allowed: format!("must be a finite number in [{min}, {max}]"),
-        })
-    }
+    InputRange::closed(field, min, max, "").check(value)
 }
 
 /// Checks that `value` is finite and strictly positive and at most `max`.
 pub(crate) fn check_positive(field: &'static str, value: f64, max: f64) -> Result<f64> {
-    if value.is_finite() && value > 0.0 && value <= max {
-        Ok(value)
-    } else {
-        Err(ModelError::OutOfRange {
-            field,
-            value,
-            allowed: format!("must be a finite number in (0, {max}]"),
-        })
-    }
+    InputRange::positive(field, max, "").check(value)
 }
 
 /// Checks that `value` is finite and in the open interval `(min, max)`.

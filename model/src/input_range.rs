@@ -56,10 +56,12 @@ impl InputRange {
     /// The range in words: `a finite number in [100, 230] cm`.
     pub fn describe(&self) -> String {
         let open = if self.min_open { '(' } else { '[' };
-        format!(
-            "a finite number in {open}{}, {}] {}",
-            self.min, self.max, self.unit
-        )
+        let range = format!("a finite number in {open}{}, {}]", self.min, self.max);
+        if self.unit.is_empty() {
+            range
+        } else {
+            format!("{range} {}", self.unit)
+        }
     }
 
     /// `value` if allowed; otherwise the error naming the field, the value and the range.

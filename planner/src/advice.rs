@@ -15,7 +15,7 @@ use crate::outcome::{Plan, PlanStatus};
 use crate::plan::plan;
 use crate::problem::Problem;
 use crate::request::{PlanParams, PlanRequest};
-use crate::solve::scan_coarse;
+use crate::solve::scan_points;
 
 /// Crank-height changes tried [mm], smallest first, each way.
 const HEIGHT_STEPS_MM: [f64; 10] = [10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0, 90.0, 100.0];
@@ -148,9 +148,9 @@ fn try_change(req: &PlanRequest, change: &Change) -> Result<Option<Advice>> {
     let problem = Problem::new(&changed);
     let bounds = Bounds::of(&changed);
     let mut scratch = rehabplan_model::smoothness::CycleAnalysis::default();
-    if !scan_coarse(&problem, &bounds, &mut scratch)
-        .iter()
-        .any(|e| is_feasible(e, &bounds))
+    // (stopping at the first point it judges feasible)
+    if !scan_points(&bounds)
+        .any(|x| is_feasible(&problem.evaluate_coarse(x, &mut scratch), &bounds))
     {
         return Ok(None);
     }

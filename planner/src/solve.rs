@@ -1,8 +1,8 @@
 //! Finding the best setting in a box: a coarse scan (a cheap evaluation on a grid) seeds SQP
-//! runs from the best distinct starts (a run that reaches an earlier end stops there), the
-//! winner is re-simulated and checked in full, then, if its SQP did not converge, polished on
-//! the feasible set. Solving knows nothing of explanations; `explain` re-solves
-//! relaxed requests through it.
+//! runs from the best distinct starts (a run that reaches an earlier end stops there); the
+//! winner, a full evaluation as every candidate is, is checked and, if its SQP did not
+//! converge, polished on the feasible set. Solving knows nothing of explanations; `explain`
+//! re-solves relaxed requests through it.
 
 use rehabplan_model::smoothness::CycleAnalysis;
 
@@ -24,7 +24,7 @@ const APART: [f64; 2] = [1.0, 50.0];
 /// The best setting found in a box.
 #[derive(Debug, Clone)]
 pub struct Solution {
-    /// The setting's evaluation, re-simulated at the setting itself.
+    /// The setting's evaluation, a full one at the setting itself.
     pub evaluation: Evaluation,
     /// The seeding scan's grid, evaluated coarsely (what `explain` bounds the full values by
     /// when nothing is feasible).
@@ -35,13 +35,6 @@ pub struct Solution {
     pub feasible: bool,
     /// Whether the SQP's stopping rules or the polish's resolution were reached.
     pub converged: bool,
-}
-
-/// The scan's grid over a box, evaluated in full.
-pub fn scan(problem: &Problem, bounds: &Bounds, scratch: &mut CycleAnalysis) -> Vec<Evaluation> {
-    scan_points(bounds)
-        .map(|x| problem.evaluate(x, scratch))
-        .collect()
 }
 
 /// The scan's grid over a box, evaluated coarsely ([`Problem::evaluate_coarse`]): a ranking
@@ -57,7 +50,7 @@ pub fn scan_coarse(
 }
 
 /// The scan's grid: [`SCAN_N`] values of n by distances at most [`SCAN_D_MM`] apart.
-fn scan_points(bounds: &Bounds) -> impl Iterator<Item = [f64; 2]> {
+pub fn scan_points(bounds: &Bounds) -> impl Iterator<Item = [f64; 2]> {
     let (lo, hi) = (bounds.lo(), bounds.hi());
     let nd = (((hi[1] - lo[1]) / SCAN_D_MM).ceil() as usize).max(1);
     (0..SCAN_N).flat_map(move |i| {
@@ -112,8 +105,8 @@ pub fn solve(
         .into_iter()
         .reduce(|a, b| if better(&b.0, &a.0) { b } else { a })
         .unwrap_or_else(|| (problem.evaluate(grid[0].x, &mut scratch), 0, false));
-    // the plan is re-simulated and checked at the setting itself
-    let mut evaluation = problem.evaluate(best.x, &mut scratch);
+    // every candidate is a full evaluation at its own setting: checked as it is
+    let mut evaluation = best;
     let feasible = is_feasible(&evaluation, bounds);
     let mut stationary = false;
     // the polish is for an SQP that ran out of iterations (or a start the scan gave)

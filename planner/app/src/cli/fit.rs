@@ -75,18 +75,13 @@ struct FitRequest {
     files: Files,
 }
 
-/// A fitting error, kept whole: its exit code and its flag-worded message come from its kind.
-fn bad(e: FitsError) -> anyhow::Error {
-    anyhow::Error::new(e)
-}
-
 impl FitRequest {
     fn from_args(a: &FitArgs) -> anyhow::Result<FitRequest> {
         let options = FitOptions {
-            metric: Metric::parse(&a.metric).map_err(bad)?,
-            features: Feature::parse_list(&a.features).map_err(bad)?,
-            prior: PriorKind::parse(&a.prior).map_err(bad)?,
-            on_bad_row: BadRowPolicy::parse(&a.on_bad_row).map_err(bad)?,
+            metric: Metric::parse(&a.metric)?,
+            features: Feature::parse_list(&a.features)?,
+            prior: PriorKind::parse(&a.prior)?,
+            on_bad_row: BadRowPolicy::parse(&a.on_bad_row)?,
             ..FitOptions::default()
         };
         let rejects = (options.on_bad_row == BadRowPolicy::Skip).then(|| {
@@ -246,11 +241,9 @@ pub fn run(a: &FitArgs, out: &mut String) -> anyhow::Result<ExitCode> {
     let req = FitRequest::from_args(a)?;
     let (result, mut observer) = match &req.input {
         Some(path) => {
-            let file = File::open(path).map_err(|e| {
-                bad(FitsError::Io {
-                    path: path.display().to_string(),
-                    source: e,
-                })
+            let file = File::open(path).map_err(|e| FitsError::Io {
+                path: path.display().to_string(),
+                source: e,
             })?;
             let size = file.metadata().ok().map(|m| m.len());
             let mut obs = Observer::new(&req.files, req.rejects.clone(), size);
@@ -282,7 +275,8 @@ pub fn run(a: &FitArgs, out: &mut String) -> anyhow::Result<ExitCode> {
             } else {
                 observer.discard();
             }
-            return Err(bad(e));
+            // kept whole: its exit code and flag-worded message come from its kind
+            return Err(e.into());
         }
     };
     let rejects_file = observer.finish()?;
