@@ -3,7 +3,28 @@
 //! Exit codes: 0 success, 1 plan not possible / not solved or a failed write, 2 bad input,
 //! 128 + the signal when SIGINT, SIGTERM or SIGHUP ended it (its temporary files removed).
 
+/// Appends one formatted line to a `String` report (writing to a `String` cannot fail).
+macro_rules! say {
+    ($out:expr) => {{
+        $out.push('\n');
+    }};
+    ($out:expr, $($fmt:tt)*) => {{
+        use std::fmt::Write as _;
+        let _ = writeln!($out, $($fmt)*);
+    }};
+}
+
+/// Writes one line to stderr. A stderr that cannot be written (a full disk, a closed pipe)
+/// loses the line; it is no reason to panic.
+macro_rules! tell {
+    ($($fmt:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), $($fmt)*);
+    }};
+}
+
 mod cli;
+mod server;
 
 use std::io::Write;
 use std::process::ExitCode;
@@ -13,7 +34,11 @@ fn main() -> ExitCode {
         Ok(cli) => cli,
         Err(code) => return code,
     };
-    if let Err(e) = cli::output::remove_temporaries_on_signals() {
+    if let Err(e) = cli
+        .writes_files()
+        .then(cli::output::remove_temporaries_on_signals)
+        .transpose()
+    {
         let _ = writeln!(std::io::stderr(), "error: cannot watch for signals: {e}");
         return ExitCode::from(1);
     }

@@ -8,6 +8,6 @@ mod schema;
 pub use fields::PlanFields;
 pub use job::{plan_patients, split_error, BatchCounts, BatchObserver, Planned, BATCH_BYTES};
 pub use schema::{
-    empty_file, parse_header, plans_record, read_batch, PatientsHeader, Rejected, Row,
-    NUMERIC_COLUMNS, PLANS_COLUMNS, REQUIRED_COLUMNS, WORD_COLUMNS,
+    empty_file, parse_header, plan_fields, plans_record, read_batch, FieldError, PatientsHeader,
+    Rejected, Row, NUMERIC_COLUMNS, PLANS_COLUMNS, REQUIRED_COLUMNS, WORD_COLUMNS,
 };

@@ -154,23 +154,36 @@ pub fn empty_file(source: &str) -> PlanError {
     bad(source, "the file is empty".to_string())
 }
 
-/// Reads a row's plan fields; the error names the line and the column.
-fn parse_row(
-    header: &csv::StringRecord,
-    rec: &csv::StringRecord,
-    line: u64,
-) -> std::result::Result<PlanFields, String> {
+/// A field that cannot be read: its name and why (the caller says where: a line, a form).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FieldError {
+    /// The field's name, as in the patients file.
+    pub field: String,
+    /// Why it cannot be used.
+    pub reason: String,
+}
+
+/// Reads plan fields from `(name, text)` pairs in the patients file's names: empty values are
+/// left to their defaults, names that are no field are skipped (the caller decides whether
+/// that is a note or an error), and the required fields must have a value.
+pub fn plan_fields<'a>(
+    cells: impl IntoIterator<Item = (&'a str, &'a str)>,
+) -> std::result::Result<PlanFields, FieldError> {
     let mut f = PlanFields::default();
     let mut have = [false; 2];
-    for (name, cell) in header.iter().zip(rec.iter()) {
+    for (name, cell) in cells {
         let cell = cell.trim();
         if cell.is_empty() {
             continue;
         }
+        let bad = |reason: String| FieldError {
+            field: name.to_string(),
+            reason,
+        };
         if NUMERIC_COLUMNS.contains(&name) {
             let v: f64 = cell
                 .parse()
-                .map_err(|_| format!("line {line}, column {name}: {cell:?} is not a number"))?;
+                .map_err(|_| bad(format!("{cell:?} is not a number")))?;
             match name {
                 "height_cm" => {
                     f.subject.height_cm = v;
@@ -204,17 +217,28 @@ fn parse_row(
         } else if name == "limits" {
             f.limit_set = Some(cell.to_string());
         } else if name == "crank_direction" {
-            f.device.crank_direction = cell
-                .parse()
-                .map_err(|e| format!("line {line}, column crank_direction: {e}"))?;
+            f.device.crank_direction = cell.parse().map_err(|e| bad(format!("{e}")))?;
         }
     }
     for (i, col) in REQUIRED_COLUMNS.iter().enumerate() {
         if !have[i] {
-            return Err(format!("line {line}, column {col}: a value is required"));
+            return Err(FieldError {
+                field: col.to_string(),
+                reason: "a value is required".to_string(),
+            });
         }
     }
     Ok(f)
+}
+
+/// Reads a row's plan fields; the error names the line and the column.
+fn parse_row(
+    header: &csv::StringRecord,
+    rec: &csv::StringRecord,
+    line: u64,
+) -> std::result::Result<PlanFields, String> {
+    plan_fields(header.iter().zip(rec.iter()))
+        .map_err(|e| format!("line {line}, column {}: {}", e.field, e.reason))
 }
 
 /// A quote that opens on `line` and is never closed: the rest of the file would be one cell,

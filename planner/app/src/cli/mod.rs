@@ -1,25 +1,5 @@
 //! The command line: raw flags → domain requests → reports. The libraries never see clap types.
 
-/// Appends one formatted line to a `String` report (writing to a `String` cannot fail).
-macro_rules! say {
-    ($out:expr) => {{
-        $out.push('\n');
-    }};
-    ($out:expr, $($fmt:tt)*) => {{
-        use std::fmt::Write as _;
-        let _ = writeln!($out, $($fmt)*);
-    }};
-}
-
-/// Writes one line to stderr. A stderr that cannot be written (a full disk, a closed pipe)
-/// loses the line; it is no reason to panic.
-macro_rules! tell {
-    ($($fmt:tt)*) => {{
-        use std::io::Write as _;
-        let _ = writeln!(std::io::stderr(), $($fmt)*);
-    }};
-}
-
 mod args;
 mod batch;
 mod calibrate;
@@ -29,8 +9,9 @@ mod input_fuzz;
 mod messages;
 pub mod output;
 mod plan;
-mod plots;
-mod report;
+pub(crate) mod plots;
+mod records;
+pub(crate) mod report;
 mod reproduce;
 mod simulate;
 
@@ -74,6 +55,20 @@ enum Command {
     Reproduce(reproduce::ReproduceArgs),
     /// Fit the error models to cohort data (batch job; default: the article's cohort).
     Fit(fit::FitArgs),
+    /// The clinic server: pages for therapists, a JSON API and patient records (SQLite).
+    Serve(crate::server::ServeArgs),
+    /// The server's records: online backup and integrity check.
+    Db(records::DbArgs),
+    /// Accounts of the server (once one exists, everyone signs in).
+    User(records::UserArgs),
+}
+
+impl Cli {
+    /// Whether the run writes files through the output layer, whose temporaries a signal
+    /// must remove (the server stops on its own signals, gracefully).
+    pub fn writes_files(&self) -> bool {
+        !matches!(self.command, Command::Serve(_))
+    }
 }
 
 /// Whether an argument is a negative value (`-3`, `-.5`, `-inf`, `-nan`, `-5:10`), never a flag.
@@ -177,6 +172,9 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Calibrate(a) => calibrate::run(&a, &mut out),
         Command::Fit(a) => fit::run(&a, &mut out),
         Command::Reproduce(a) => reproduce::run(&a, &mut out),
+        Command::Serve(a) => crate::server::run(&a),
+        Command::Db(a) => records::run_db(&a, &mut out),
+        Command::User(a) => records::run_user(&a, &mut out),
     }?;
     emit(&out)?;
     Ok(code)
