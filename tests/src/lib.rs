@@ -1,6 +1,8 @@
 //! Helpers for the end-to-end tests in `tests/`: run the built `rehabplan` binary.
 #![deny(missing_docs)]
 
+pub mod server;
+
 use std::path::PathBuf;
 use std::process::{Command, Output};
 

@@ -34,6 +34,10 @@ fn object(body: Result<Json<Value>, JsonRejection>) -> Result<Map<String, Value>
             "the body is {}: a JSON object of fields is required",
             short(&other.to_string())
         ))),
+        Err(e) if e.status() == StatusCode::PAYLOAD_TOO_LARGE => Err(Failure::TooLarge(format!(
+            "the body is larger than the {} KiB allowed",
+            super::MAX_BODY_BYTES / 1024
+        ))),
         Err(e) => Err(Failure::BadInput(format!(
             "the body is not usable: {}",
             e.body_text().replace('\n', " ")

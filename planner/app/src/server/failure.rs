@@ -22,6 +22,8 @@ pub enum Failure {
     NotFound(String),
     /// The write breaks a rule of the records (409).
     Conflict(String),
+    /// The request body is over the limit (413).
+    TooLarge(String),
     /// Our failure (500); the message goes to the log only.
     Internal(String),
 }
@@ -35,6 +37,7 @@ impl Failure {
             Failure::Forbidden(_) => StatusCode::FORBIDDEN,
             Failure::NotFound(_) => StatusCode::NOT_FOUND,
             Failure::Conflict(_) => StatusCode::CONFLICT,
+            Failure::TooLarge(_) => StatusCode::PAYLOAD_TOO_LARGE,
             Failure::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
         }
     }
@@ -51,7 +54,8 @@ impl Failure {
             | Failure::Unauthorized(m)
             | Failure::Forbidden(m)
             | Failure::NotFound(m)
-            | Failure::Conflict(m) => m.replace('\n', " "),
+            | Failure::Conflict(m)
+            | Failure::TooLarge(m) => m.replace('\n', " "),
         }
     }
 }

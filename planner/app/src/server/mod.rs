@@ -49,7 +49,7 @@ pub struct ServeArgs {
 pub struct DbArg {
     /// The records file (SQLite), created on first use [default: rehabplan.sqlite in
     /// $XDG_DATA_HOME/rehabplan, else ~/.local/share/rehabplan].
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", global = true)]
     db: Option<PathBuf>,
 }
 

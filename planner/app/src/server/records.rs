@@ -775,7 +775,7 @@ mod tests {
         };
         assert_eq!(names("A_"), ["A_1"]);
         assert_eq!(names("%"), ["x%y"]);
-        assert_eq!(names(""), ["A_1", "AB1", "x%y"]);
+        assert_eq!(names(""), ["AB1", "A_1", "x%y"]);
     }
 
     #[test]

@@ -4,7 +4,7 @@
 
 use axum::http::StatusCode;
 use maud::{html, Markup, PreEscaped, DOCTYPE};
-use rehabplan_planner::Limit;
+use rehabplan_planner::{Limit, Sense};
 use serde_json::Value;
 
 use super::records::{AuditEntry, Measurements, Patient, StoredPlan};
@@ -424,6 +424,26 @@ fn limit_words(name: &str) -> String {
         .map_or(name.to_string(), |l| l.words().to_string())
 }
 
+/// Whether a limit is an upper bound (`≤`); a lower bound is `≥`.
+fn at_most(name: &str) -> bool {
+    name.parse::<Limit>().map_or(true, |l| l.sense() == Sense::AtMost)
+}
+
+/// Whether a constraint of a document holds (as the planner checks it: within 1e-6 of its
+/// scale); one whose loop does not close does not.
+fn holds(c: &Value) -> bool {
+    let name = c["constraint"].as_str().unwrap_or("");
+    let (Some(v), Some(limit)) = (c["value"].as_f64(), c["limit"].as_f64()) else {
+        return false;
+    };
+    let slack = 1e-6 * limit.abs().max(1.0);
+    if at_most(name) {
+        v <= limit + slack
+    } else {
+        v >= limit - slack
+    }
+}
+
 fn limit_unit(name: &str) -> String {
     name.parse::<Limit>()
         .map_or(String::new(), |l| l.unit().to_string())
@@ -508,28 +528,35 @@ pub fn setting_details(doc: &Value) -> Markup {
             }
             p.muted { "Hip: thigh to the downward vertical (90° = thigh horizontal). Knee: between thigh and shank (180° = straight). Ankle: the model's angle between the shank and the ankle-to-pedal link, not the anatomical foot angle." }
         }
-        h2 { "Why the plan is what it is" }
         @let binding = doc["binding"].as_array().cloned().unwrap_or_default();
-        @if doc["status"] == "solved" && binding.is_empty() { p { "No limit binds: the plan balances the predicted errors against the target range of motion." } }
-        ul { @for b in &binding { li { (b["explanation"].as_str().unwrap_or("")) } } }
+        @if doc["status"] == "solved" {
+            h2 { "Why the plan is what it is" }
+            @if binding.is_empty() { p { "No limit binds: the plan balances the predicted errors against the target range of motion." } }
+            ul { @for b in &binding { li { (b["explanation"].as_str().unwrap_or("")) } } }
+        }
         @if has_setting {
+            @let constraints = doc["constraints"].as_array().cloned().unwrap_or_default();
+            @let broken = constraints.iter().filter(|c| !holds(c)).count();
             h2 { "Every limit at this setting" }
+            p { @if broken == 0 { span.ok { "All " (constraints.len()) " limits hold." } } @else { span.broken { (broken) " of " (constraints.len()) " limits are broken." } } }
+            details open[broken > 0] {
+                summary { "Show every limit" }
             table {
                 thead { tr { th { "" } th { "Limit" } th { "Value" } th { "Allowed" } } }
                 tbody {
                     @for c in doc["constraints"].as_array().into_iter().flatten() {
                         @let name = c["constraint"].as_str().unwrap_or("");
                         @let (value, limit) = (c["value"].as_f64(), c["limit"].as_f64().unwrap_or(f64::NAN));
-                        @let at_most = c["kind"] != "min";
-                        @let holds = value.is_some_and(|v| if at_most { v <= limit + 1e-6 * limit.abs().max(1.0) } else { v >= limit - 1e-6 * limit.abs().max(1.0) });
+                        @let at_most = at_most(name);
                         tr {
-                            td { @if holds { span.ok { "ok" } } @else { span.broken { "BROKEN" } } }
+                            td { @if holds(c) { span.ok { "ok" } } @else { span.broken { "BROKEN" } } }
                             td { (limit_words(name)) }
                             td.num { @match value { Some(v) => { (format!("{v:.2}")) " " (limit_unit(name)) }, None => { "the loop does not close" } } }
                             td.num { (if at_most { "≤ " } else { "≥ " }) (format!("{limit:.2}")) " " (limit_unit(name)) }
                         }
                     }
                 }
+            }
             }
         }
         @for w in doc["warnings"].as_array().into_iter().flatten() { p.note { "Note: " (w.as_str().unwrap_or("")) } }

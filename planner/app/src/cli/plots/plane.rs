@@ -211,8 +211,12 @@ fn draw_limits(chart: &mut Plane<'_, '_>, grid: &PlaneGrid, plan: &Plan) -> anyh
     Ok(())
 }
 
-/// The plan's cross.
+/// The plan's cross; a plan with no setting gets none (its last iterate is no setting, and
+/// a cross with numbers would look like one).
 fn draw_plan(chart: &mut Plane<'_, '_>, plan: &Plan) -> anyhow::Result<()> {
+    if !matches!(plan.status, rehabplan_planner::PlanStatus::Solved) {
+        return Ok(());
+    }
     let [n, d] = plan.evaluation.x;
     let mark = SERIES[0];
     chart
