@@ -132,6 +132,61 @@ fn csv_has_one_row_per_point_and_is_never_overwritten() {
 }
 
 #[test]
+fn mot_is_an_opensim_motion_file_of_the_cycle() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("cycle.mot");
+    let p = path.to_str().unwrap();
+    let steps = 10;
+    let out = run(&["simulate", "--samples", "10", "--mot", p]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(&path).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    let end = lines.iter().position(|l| *l == "endheader").unwrap();
+    let header = &lines[..end];
+    assert_eq!(header[0], "cycle", "the name is the file's stem");
+    for key in ["version=1", "nRows=11", "nColumns=4", "inDegrees=yes"] {
+        assert!(header.contains(&key), "{key} missing from {header:?}");
+    }
+    assert_eq!(
+        lines[end + 1],
+        "time\thip_flexion_r\tknee_angle_r\tshank_pedal_link_angle_r"
+    );
+    let rows: Vec<Vec<f64>> = lines[end + 2..]
+        .iter()
+        .map(|l| l.split('\t').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), steps + 1);
+    assert!(rows.iter().all(|r| r.len() == 4));
+    // the first row is the first sample of `simulate --json`, mapped
+    let doc = run_json(&["simulate", "--samples", "10", "--json"]);
+    let s = &doc["samples"][0];
+    let want = [
+        s["t_s"].as_f64().unwrap(),
+        s["hip_deg"].as_f64().unwrap(),
+        s["knee_deg"].as_f64().unwrap() - 180.0,
+        s["ankle_deg"].as_f64().unwrap(),
+    ];
+    for (got, want) in rows[0].iter().zip(want) {
+        assert!((got - want).abs() < 1e-6, "{:?} vs {want:?}", rows[0]);
+    }
+    assert!((rows[0][1] - 90.0).abs() < 1e-9 && rows[0][2] < 0.0);
+    assert!(rows.windows(2).all(|w| w[0][0] < w[1][0]));
+    // like --csv: never overwritten without --force, refused with a sweep
+    let err = run_error(&["simulate", "--mot", p], 2);
+    assert!(
+        err.contains("--mot") && err.contains("already exists"),
+        "{err}"
+    );
+    let err = run_error(&["simulate", "--sweep-n", "6:8", "--mot", p], 2);
+    assert!(err.contains("--mot is not allowed with --sweep-n"), "{err}");
+    assert_eq!(std::fs::read_to_string(&path).unwrap(), text);
+}
+
+#[test]
 fn bad_input_gives_one_line_and_exit_code_2() {
     let cases: &[(&[&str], &str)] = &[
         (

@@ -24,6 +24,7 @@ macro_rules! tell {
 }
 
 mod cli;
+mod exports;
 mod server;
 
 use std::io::Write;

@@ -14,6 +14,8 @@ use rehabplan_planner::report::{
 };
 use serde::Serialize;
 
+use crate::exports::mot::mot_file;
+
 use super::args::{CycleArgs, DeviceArgs, SubjectArgs};
 use super::output::{deg, Files};
 use super::plots::draw_cycle;
@@ -43,7 +45,12 @@ pub struct SimulateArgs {
     /// linkage at 8 poses (refused if it exists, unless --force).
     #[arg(long, value_name = "FILE")]
     svg: Option<PathBuf>,
-    /// Replace the --csv and --svg files if they exist.
+    /// Also write the cycle to this OpenSim motion file (.mot): hip_flexion_r and
+    /// knee_angle_r in gait2392's convention, and the shank-to-pedal-link angle (refused if it
+    /// exists, unless --force).
+    #[arg(long, value_name = "FILE")]
+    mot: Option<PathBuf>,
+    /// Replace the --csv, --svg and --mot files if they exist.
     #[arg(long)]
     force: bool,
 }
@@ -168,7 +175,7 @@ pub fn run(a: &SimulateArgs, out: &mut String) -> anyhow::Result<ExitCode> {
         .into());
     }
     let mut files = Files::new(a.force, &[]);
-    for (flag, path) in [("--csv", &a.csv), ("--svg", &a.svg)] {
+    for (flag, path) in [("--csv", &a.csv), ("--svg", &a.svg), ("--mot", &a.mot)] {
         if let Some(path) = path {
             if a.sweep_n.is_some() {
                 return Err(BadInput(format!(
@@ -209,6 +216,11 @@ pub fn run(a: &SimulateArgs, out: &mut String) -> anyhow::Result<ExitCode> {
         );
         let svg = draw_cycle(&model.link, &analysis.samples, &title)?;
         files.write(path, svg.as_bytes())?;
+    }
+    if let Some(path) = &a.mot {
+        let name = path.file_stem().map(|s| s.to_string_lossy());
+        let mot = mot_file(name.as_deref().unwrap_or(""), &analysis.samples);
+        files.write(path, mot.as_bytes())?;
     }
     files.commit()?;
 
