@@ -5,6 +5,7 @@ use std::io::{BufRead, BufReader, Read, Write};
 use std::net::TcpStream;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 /// A running server; killed when dropped.
@@ -15,6 +16,7 @@ pub struct Server {
     pub addr: String,
     /// Its records file.
     pub db: PathBuf,
+    errors: Arc<Mutex<Vec<String>>>,
 }
 
 impl Server {
@@ -39,13 +41,28 @@ impl Server {
             .and_then(|rest| rest.split('/').next())
             .unwrap_or_else(|| panic!("no address in {first:?}"))
             .to_string();
-        // keep draining the request log so the server never blocks on a full pipe
-        std::thread::spawn(move || for _ in lines {});
+        // keep draining the request log so the server never blocks on a full pipe; its
+        // error lines are kept for a failing test to show
+        let errors = Arc::new(Mutex::new(Vec::new()));
+        let kept = errors.clone();
+        std::thread::spawn(move || {
+            for line in lines.map_while(Result::ok) {
+                if line.contains("error") {
+                    kept.lock().unwrap().push(line);
+                }
+            }
+        });
         Server {
             child,
             addr,
             db: db.to_path_buf(),
+            errors,
         }
+    }
+
+    /// The error lines the server logged so far.
+    pub fn errors(&self) -> Vec<String> {
+        self.errors.lock().unwrap().clone()
     }
 
     /// `http://127.0.0.1:PORT` + `path`.
@@ -74,8 +91,7 @@ impl Drop for Server {
 
 /// One HTTP/1.1 request with `Connection: close`; the status and the body.
 pub fn request(addr: &str, method: &str, path: &str, json_body: Option<&str>) -> (u16, String) {
-    try_request(addr, method, path, json_body)
-        .unwrap_or_else(|e| panic!("{method} {path}: {e}"))
+    try_request(addr, method, path, json_body).unwrap_or_else(|e| panic!("{method} {path}: {e}"))
 }
 
 /// [`request`], with a refused or cut connection as an error (a server being killed).

@@ -34,7 +34,11 @@ fn find_program(names: &[&str]) -> Option<PathBuf> {
 
 /// chromedriver on a free loopback port, and its URL.
 fn start_driver(chromedriver: &PathBuf) -> (Driver, String) {
-    let port = TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let port = TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
     let child = Command::new(chromedriver)
         .arg(format!("--port={port}"))
         .stdout(Stdio::null())
@@ -43,7 +47,10 @@ fn start_driver(chromedriver: &PathBuf) -> (Driver, String) {
         .expect("chromedriver starts");
     let started = Instant::now();
     while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
-        assert!(started.elapsed() < Duration::from_secs(30), "chromedriver did not listen");
+        assert!(
+            started.elapsed() < Duration::from_secs(30),
+            "chromedriver did not listen"
+        );
         std::thread::sleep(Duration::from_millis(100));
     }
     (Driver(child), format!("http://127.0.0.1:{port}"))
@@ -105,20 +112,31 @@ async fn text_when(c: &Client, css: &str, want: impl Fn(&str) -> bool) -> String
         if want(&t) {
             return t;
         }
-        assert!(started.elapsed() < Duration::from_secs(60), "{css} is still {t:?}");
+        assert!(
+            started.elapsed() < Duration::from_secs(60),
+            "{css} is still {t:?}"
+        );
         tokio::time::sleep(Duration::from_millis(100)).await;
     }
 }
 
 async fn type_into(c: &Client, name: &str, value: &str) {
-    let input = c.find(Locator::Css(&format!("input[name='{name}']"))).await.unwrap();
+    let input = c
+        .find(Locator::Css(&format!("input[name='{name}']")))
+        .await
+        .unwrap();
     input.clear().await.unwrap();
     input.send_keys(value).await.unwrap();
 }
 
 async fn click(c: &Client, css: &str) {
     text(c, css).await;
-    c.find(Locator::Css(css)).await.unwrap().click().await.unwrap();
+    c.find(Locator::Css(css))
+        .await
+        .unwrap()
+        .click()
+        .await
+        .unwrap();
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -127,7 +145,10 @@ async fn a_therapist_plans_saves_and_prints() {
         find_program(&["chromium", "chromium-browser"]),
         find_program(&["chromedriver"]),
     ) else {
-        assert!(std::env::var_os("CI").is_none(), "CI must install chromium and chromium-driver");
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI must install chromium and chromium-driver"
+        );
         eprintln!("skipped: chromium or chromedriver is not installed (apt-get install chromium chromium-driver)");
         return;
     };
@@ -145,9 +166,19 @@ async fn a_therapist_plans_saves_and_prints() {
     click(&c, "form[action='/patients'] button[type='submit']").await;
     let err = text(&c, "input[name='height_cm'] + .field-error").await;
     assert!(err.starts_with("height_cm = 1780 is not allowed"), "{err}");
-    let bad = c.find(Locator::Css("input[name='height_cm']")).await.unwrap();
-    assert_eq!(bad.attr("aria-invalid").await.unwrap().as_deref(), Some("true"));
-    assert_eq!(bad.prop("value").await.unwrap().as_deref(), Some("1780"), "what was typed stays");
+    let bad = c
+        .find(Locator::Css("input[name='height_cm']"))
+        .await
+        .unwrap();
+    assert_eq!(
+        bad.attr("aria-invalid").await.unwrap().as_deref(),
+        Some("true")
+    );
+    assert_eq!(
+        bad.prop("value").await.unwrap().as_deref(),
+        Some("1780"),
+        "what was typed stays"
+    );
     shot(&c, "02-bad-value").await;
     type_into(&c, "height_cm", "178").await;
     click(&c, "form[action='/patients'] button[type='submit']").await;
@@ -155,26 +186,40 @@ async fn a_therapist_plans_saves_and_prints() {
     shot(&c, "03-patient").await;
 
     // plan with the knee focus, save it, find it in the history
-    c.find(Locator::Css("select[name='focus']")).await.unwrap().select_by_value("knee").await.unwrap();
+    c.find(Locator::Css("select[name='focus']"))
+        .await
+        .unwrap()
+        .select_by_value("knee")
+        .await
+        .unwrap();
     click(&c, "form[action$='/plan'] button[type='submit']").await;
     assert_eq!(text(&c, ".setting .big").await, "Set on the machine");
     let seat = text(&c, ".setting dd .big").await;
     assert!(seat.ends_with(" mm"), "{seat}");
-    assert!(c.source().await.unwrap().contains("<svg"), "the figures are inline");
+    assert!(
+        c.source().await.unwrap().contains("<svg"),
+        "the figures are inline"
+    );
     shot(&c, "04-plan").await;
     click(&c, "form[action$='/plans'] button[type='submit']").await;
     text_when(&c, "h1", |t| t.starts_with("Plan #1 for BR-0001")).await;
     shot(&c, "05-stored-plan").await;
     click(&c, "a.button.secondary").await;
     let history = text_when(&c, "table.history", |t| t.contains("current")).await;
-    assert!(history.contains("#1") && history.contains("current"), "{history}");
+    assert!(
+        history.contains("#1") && history.contains("current"),
+        "{history}"
+    );
     assert!(history.contains(&format!("seat {seat}")), "{history}");
 
     // the printable setup sheet
     c.goto(&server.url("/plans/1/sheet")).await.unwrap();
     text_when(&c, "h1", |t| t.starts_with("Pedal trainer setup")).await;
     shot(&c, "06-setup-sheet").await;
-    let pdf = c.print(fantoccini::wd::PrintConfiguration::default()).await.unwrap();
+    let pdf = c
+        .print(fantoccini::wd::PrintConfiguration::default())
+        .await
+        .unwrap();
     assert!(pdf.starts_with(b"%PDF"), "the sheet prints");
     std::fs::write(screenshots().join("06-setup-sheet.pdf"), pdf).unwrap();
 
@@ -189,8 +234,16 @@ async fn a_therapist_plans_saves_and_prints() {
     assert_eq!(text(&c, ".nothing .big").await, "Nothing to set");
     shot(&c, "07-infeasible").await;
     let setting_shown = c.find(Locator::Css(".setting")).await.is_ok();
-    assert!(!setting_shown, "no setting is shown for an infeasible patient");
-    c.find(Locator::LinkText("Plan with this change")).await.unwrap().click().await.unwrap();
+    assert!(
+        !setting_shown,
+        "no setting is shown for an infeasible patient"
+    );
+    c.find(Locator::LinkText("Plan with this change"))
+        .await
+        .unwrap()
+        .click()
+        .await
+        .unwrap();
     text_when(&c, ".setting .big", |t| t == "Set on the machine").await;
     shot(&c, "08-advice-followed").await;
 

@@ -2,6 +2,10 @@
 //! concurrent clients lose nothing, and a process killed (SIGKILL) in the middle of writes
 //! leaves a file that passes SQLite's integrity check with every acknowledged plan in it.
 
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
 use rehabplan_tests::server::{request, try_request, Server};
 use rehabplan_tests::{run, run_ok};
 use serde_json::Value;
@@ -14,7 +18,9 @@ fn new_patient(s: &Server, id: &str) -> i64 {
     let (status, body) = s.request(
         "POST",
         "/api/patients",
-        Some(&format!(r#"{{"patient": "{id}", "height_cm": 178, "weight_kg": 74}}"#)),
+        Some(&format!(
+            r#"{{"patient": "{id}", "height_cm": 178, "weight_kg": 74}}"#
+        )),
     );
     assert_eq!(status, 201, "{body}");
     json(&body)["id"].as_i64().unwrap()
@@ -37,7 +43,11 @@ fn a_restart_keeps_every_record() {
     let db = dir.path().join("records.sqlite");
     let s = Server::start(&db);
     let id = new_patient(&s, "R-1");
-    let (status, body) = s.request("POST", &format!("/api/patients/{id}/plans"), Some(r#"{"focus": "hip"}"#));
+    let (status, body) = s.request(
+        "POST",
+        &format!("/api/patients/{id}/plans"),
+        Some(r#"{"focus": "hip"}"#),
+    );
     assert_eq!(status, 201, "{body}");
     let stored = json(&body);
     drop(s);
@@ -60,11 +70,14 @@ fn a_restart_keeps_every_record() {
 #[test]
 fn concurrent_clients_lose_no_plan() {
     const CLIENTS: usize = 50;
-    const PLANS: usize = 4;
+    const PLANS: usize = 20;
     let dir = tempfile::tempdir().unwrap();
     let s = Server::start(&dir.path().join("records.sqlite"));
-    let patients: Vec<i64> = (0..CLIENTS).map(|i| new_patient(&s, &format!("L-{i}"))).collect();
+    let patients: Vec<i64> = (0..CLIENTS)
+        .map(|i| new_patient(&s, &format!("L-{i}")))
+        .collect();
     let acknowledged: Vec<Vec<i64>> = std::thread::scope(|scope| {
+        let errors = || s.errors().join("\n");
         let workers: Vec<_> = patients
             .iter()
             .map(|&p| {
@@ -79,7 +92,7 @@ fn concurrent_clients_lose_no_plan() {
                                 &format!("/api/patients/{p}/plans"),
                                 Some(&format!(r#"{{"focus": "{focus}"}}"#)),
                             );
-                            assert_eq!(status, 201, "{body}");
+                            assert_eq!(status, 201, "{body}: {}", errors());
                             json(&body)["plan_id"].as_i64().unwrap()
                         })
                         .collect()
@@ -95,7 +108,10 @@ fn concurrent_clients_lose_no_plan() {
     for (p, acked) in patients.iter().zip(&acknowledged) {
         let mut stored = plan_ids(&s, *p);
         stored.reverse();
-        assert_eq!(&stored, acked, "patient {p}: the stored plans are the acknowledged ones, in order");
+        assert_eq!(
+            &stored, acked,
+            "patient {p}: the stored plans are the acknowledged ones, in order"
+        );
     }
 }
 
@@ -106,34 +122,59 @@ fn a_killed_server_leaves_consistent_records() {
     let s = Server::start(&db);
     let id = new_patient(&s, "K-1");
     let addr = s.addr.clone();
+    let stored_so_far = Arc::new(AtomicUsize::new(0));
     // writers keep storing plans; the server is killed while they do
     let writers: Vec<_> = (0..4)
         .map(|_| {
-            let addr = addr.clone();
+            let (addr, count) = (addr.clone(), stored_so_far.clone());
             std::thread::spawn(move || {
                 let mut acked = Vec::new();
-                for _ in 0..200 {
-                    let sent = try_request(&addr, "POST", &format!("/api/patients/{id}/plans"), Some("{}"));
+                for _ in 0..500 {
+                    let sent = try_request(
+                        &addr,
+                        "POST",
+                        &format!("/api/patients/{id}/plans"),
+                        Some("{}"),
+                    );
                     match sent {
                         Ok((201, body)) => acked.push(json(&body)["plan_id"].as_i64().unwrap()),
                         _ => break,
                     }
+                    count.fetch_add(1, Ordering::SeqCst);
                 }
                 acked
             })
         })
         .collect();
-    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let started = Instant::now();
+    while stored_so_far.load(Ordering::SeqCst) < 12 {
+        assert!(
+            started.elapsed() < Duration::from_secs(120),
+            "the writers stored too few plans"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
     s.kill();
-    let acked: Vec<i64> = writers.into_iter().flat_map(|w| w.join().unwrap()).collect();
+    let acked: Vec<i64> = writers
+        .into_iter()
+        .flat_map(|w| w.join().unwrap())
+        .collect();
     assert!(!acked.is_empty(), "some plans were stored before the kill");
 
     let out = run(&["db", "check", "--db", db.to_str().unwrap()]);
-    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stdout));
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
     let s = Server::start(&db);
     let stored = plan_ids(&s, id);
     for plan in &acked {
-        assert!(stored.contains(plan), "acknowledged plan {plan} is in the records");
+        assert!(
+            stored.contains(plan),
+            "acknowledged plan {plan} is in the records"
+        );
     }
 }
 
@@ -144,15 +185,29 @@ fn backup_copies_the_records_and_never_replaces_a_file() {
     let s = Server::start(&db);
     new_patient(&s, "B-1");
     let copy = dir.path().join("copy.sqlite");
-    let out = run_ok(&["db", "backup", copy.to_str().unwrap(), "--db", db.to_str().unwrap()]);
+    let out = run_ok(&[
+        "db",
+        "backup",
+        copy.to_str().unwrap(),
+        "--db",
+        db.to_str().unwrap(),
+    ]);
     assert!(String::from_utf8_lossy(&out.stdout).contains("(checked: ok)"));
     drop(s);
     let s = Server::start(&copy);
     let (_, body) = s.request("GET", "/api/patients/1", None);
     assert_eq!(json(&body)["pseudonym"], "B-1");
-    let again = run(&["db", "backup", copy.to_str().unwrap(), "--db", db.to_str().unwrap()]);
+    let again = run(&[
+        "db",
+        "backup",
+        copy.to_str().unwrap(),
+        "--db",
+        db.to_str().unwrap(),
+    ]);
     assert_eq!(again.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&again.stderr).contains("exists: a backup never replaces a file"));
+    assert!(
+        String::from_utf8_lossy(&again.stderr).contains("exists: a backup never replaces a file")
+    );
 }
 
 #[test]
@@ -162,7 +217,10 @@ fn a_public_address_needs_accounts() {
     let out = run(&["serve", "--addr", "0.0.0.0:0", "--db", db.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.starts_with("error: --addr 0.0.0.0:0 is not allowed without accounts"), "{err}");
+    assert!(
+        err.starts_with("error: --addr 0.0.0.0:0 is not allowed without accounts"),
+        "{err}"
+    );
     assert_eq!(err.lines().count(), 1, "{err}");
     let bad = run(&["serve", "--addr", "localhost", "--db", db.to_str().unwrap()]);
     assert_eq!(bad.status.code(), Some(2));

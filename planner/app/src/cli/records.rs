@@ -150,7 +150,7 @@ pub fn run_user(a: &UserArgs, out: &mut String) -> anyhow::Result<ExitCode> {
     let password = read_password()?;
     check_new_password(&password).map_err(BadInput)?;
     let hash = hash_password(&password)?;
-    db.with(|c| records::add_user(c, name, &hash))
+    db.write(|c| records::add_user(c, name, &hash))
         .map_err(|e| BadInput(e.to_string()))?;
     say!(
         out,

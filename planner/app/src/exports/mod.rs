@@ -5,6 +5,4 @@
 
 pub mod mot;
 
-// used by the clinic server (planner/app/src/server/); only the tests call it for now
-#[allow(dead_code)]
 pub mod fhir;

@@ -163,7 +163,7 @@ pub async fn create_patient(
         let m = measurements_of(&state, &fields)?;
         Ok(state
             .db
-            .with(|c| records::create_patient(c, &pseudonym, &m, &who.user))?)
+            .write(|c| records::create_patient(c, &pseudonym, &m, &who.user))?)
     })
     .await?;
     Ok((StatusCode::CREATED, Json(json!({ "id": id }))))
@@ -201,7 +201,7 @@ pub fn plan_and_store(
         .unwrap_or("reference")
         .to_string();
     let inputs = super::compute::fields_json(&fields);
-    let stored = state.db.with(|c| {
+    let stored = state.db.write(|c| {
         records::save_plan(
             c,
             &records::NewPlan {

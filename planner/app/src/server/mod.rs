@@ -120,6 +120,8 @@ pub fn router(state: Arc<AppState>) -> Router {
         .route("/patients/{id}/whatif", get(pages::what_if))
         .route("/plans/{id}", get(pages::stored_plan))
         .route("/plans/{id}/sheet", get(pages::setup_sheet))
+        .route("/plans/{id}/fhir.json", get(pages::fhir_export))
+        .route("/plans/{id}/cycle.mot", get(pages::mot_export))
         .route("/audit", get(pages::audit))
         .route("/login", get(pages::login_form).post(pages::login))
         .route("/logout", post(pages::logout))

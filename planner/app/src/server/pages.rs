@@ -108,7 +108,7 @@ pub async fn create_patient(
         let m = measurements_of(&st, &measured)?;
         Ok(st
             .db
-            .with(|c| records::create_patient(c, &pseudonym, &m, &who))?)
+            .write(|c| records::create_patient(c, &pseudonym, &m, &who))?)
     })
     .await;
     match made {
@@ -180,7 +180,7 @@ pub async fn record_measurements(
         let m = measurements_of(&st, &measured)?;
         Ok(st
             .db
-            .with(|c| records::record_measurements(c, id, &m, &who))?)
+            .write(|c| records::record_measurements(c, id, &m, &who))?)
     })
     .await;
     match done {
@@ -302,6 +302,8 @@ fn plan_body(
         div.actions {
             @if let Some(s) = stored {
                 a.button href={ "/plans/" (s.plan_id) "/sheet" } { "Printable setup sheet" }
+                a.button.secondary href={ "/plans/" (s.plan_id) "/fhir.json" } { "FHIR R4B export" }
+                @if solved { a.button.secondary href={ "/plans/" (s.plan_id) "/cycle.mot" } { "Cycle for OpenSim (.mot)" } }
             } @else {
                 form method="post" action={ "/patients/" (patient.id) "/plans" } {
                     (views::csrf_field(v))
@@ -629,7 +631,7 @@ pub async fn login(
     let old = v.session.clone();
     let hash = auth::token_hash(&token);
     blocking(move || {
-        state.db.with(|c| {
+        state.db.write(|c| {
             if let Some(old) = &old {
                 records::end_session(c, old)?;
             }
@@ -655,7 +657,131 @@ pub async fn logout(
 ) -> Result<Response, PageError> {
     check_csrf(&v, &form)?;
     if let Some(hash) = v.session.clone() {
-        blocking(move || Ok(state.db.with(|c| records::end_session(c, &hash))?)).await?;
+        blocking(move || Ok(state.db.write(|c| records::end_session(c, &hash))?)).await?;
     }
     Ok(Redirect::to("/login").into_response())
+}
+
+/// `GET /plans/{id}/fhir.json`: the stored plan as a FHIR R4B Bundle (CarePlan and
+/// ServiceRequest, the setting as UCUM quantities, the patient by pseudonym only).
+pub async fn fhir_export(
+    State(state): State<Arc<AppState>>,
+    Extension(v): Extension<Visitor>,
+    Path(id): Path<String>,
+) -> Result<Response, PageError> {
+    use crate::exports::fhir::{bundle, PlanForExport, PredictedError};
+    let (plan, patient, newer) = stored(&state, &id).await?;
+    let doc = &plan.plan;
+    let predicted = doc["predicted_error_pct"]["hip"]
+        .as_f64()
+        .zip(doc["predicted_error_pct"]["knee"].as_f64())
+        .map(|(hip_pct, knee_pct)| PredictedError { hip_pct, knee_pct });
+    let export = PlanForExport {
+        plan_id: plan.plan_id,
+        patient: patient.pseudonym.clone(),
+        created: plan.created_at.clone(),
+        author: plan.created_by.clone(),
+        status: match plan.status.as_str() {
+            "solved" => "solved",
+            "infeasible" => "infeasible",
+            _ => "not_converged",
+        },
+        superseded: newer.is_some(),
+        focus: plan
+            .inputs
+            .get("focus")
+            .and_then(Value::as_str)
+            .unwrap_or("balanced")
+            .to_string(),
+        n_deg: plan.n_deg,
+        distance_mm: plan.distance_mm,
+        period_s: plan.period_s,
+        predicted_error_pct: predicted,
+        reason: doc
+            .pointer("/reason/sentence")
+            .and_then(Value::as_str)
+            .map(str::to_string),
+        binary_version: plan.binary_version.clone(),
+        model_hash: plan.model_sha256.clone(),
+    };
+    let body = serde_json::to_string_pretty(&bundle(&export))
+        .map_err(|e| Failure::Internal(e.to_string()))?;
+    let (st, who, plan_id, patient_id) = (state.clone(), v.user.clone(), plan.plan_id, patient.id);
+    blocking(move || {
+        Ok(st.db.write(|c| {
+            records::note(
+                c,
+                &who,
+                "exported the plan (FHIR)",
+                Some(patient_id),
+                Some(plan_id),
+            )
+        })?)
+    })
+    .await?;
+    Ok((
+        [
+            (
+                axum::http::header::CONTENT_TYPE,
+                "application/fhir+json".to_string(),
+            ),
+            (
+                axum::http::header::CONTENT_DISPOSITION,
+                format!("attachment; filename=\"rehabplan-plan-{plan_id}.fhir.json\""),
+            ),
+        ],
+        body,
+    )
+        .into_response())
+}
+
+/// `GET /plans/{id}/cycle.mot`: the stored plan's training cycle as an OpenSim motion file.
+pub async fn mot_export(
+    State(state): State<Arc<AppState>>,
+    Path(id): Path<String>,
+) -> Result<Response, PageError> {
+    let (plan, _patient, _) = stored(&state, &id).await?;
+    let (Some(n), Some(d)) = (plan.n_deg, plan.distance_mm) else {
+        return Err(Failure::NotFound(format!(
+            "plan #{} has no setting, so no cycle",
+            plan.plan_id
+        ))
+        .into());
+    };
+    let fields = inputs_of(&plan);
+    let st = state.clone();
+    let plan_id = plan.plan_id;
+    let text = blocking(move || {
+        let req = super::compute::request(&st.model, &fields)?;
+        let link = rehabplan_model::kinematics::Linkage::new(
+            &req.subject,
+            &req.device.at_distance(d / 1000.0),
+        );
+        let cycle = rehabplan_model::Cycle {
+            amplitude_rad: n.to_radians(),
+            period_s: req.params.period_s,
+            steps: 200,
+        };
+        let samples = rehabplan_model::cycle::simulate(&link, &cycle)
+            .map_err(|e| Failure::Internal(e.to_string()))?;
+        Ok(crate::exports::mot::mot_file(
+            &format!("rehabplan plan {plan_id}"),
+            &samples,
+        ))
+    })
+    .await?;
+    Ok((
+        [
+            (
+                axum::http::header::CONTENT_TYPE,
+                "text/plain; charset=utf-8".to_string(),
+            ),
+            (
+                axum::http::header::CONTENT_DISPOSITION,
+                format!("attachment; filename=\"rehabplan-plan-{plan_id}.mot\""),
+            ),
+        ],
+        text,
+    )
+        .into_response())
 }

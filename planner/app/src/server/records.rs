@@ -45,10 +45,12 @@ impl From<rusqlite::Error> for RecordError {
 /// Result of a records operation.
 pub type Result<T> = std::result::Result<T, RecordError>;
 
-/// The records file and a few open connections to it (a connection serves one request at a
-/// time; SQLite's own locking orders the writers).
+/// The records file: one connection that writes, behind a lock (SQLite has one writer at a
+/// time, and its busy handler polls: under load a writer can starve, a queue cannot), and a
+/// few idle connections that read.
 pub struct Db {
     path: PathBuf,
+    writer: Mutex<Connection>,
     idle: Mutex<Vec<Connection>>,
 }
 
@@ -96,7 +98,8 @@ impl Db {
         tx.commit()?;
         Ok(Db {
             path: path.to_path_buf(),
-            idle: Mutex::new(vec![conn]),
+            writer: Mutex::new(conn),
+            idle: Mutex::new(Vec::new()),
         })
     }
 
@@ -105,7 +108,18 @@ impl Db {
         &self.path
     }
 
-    /// Runs `f` on a connection of the pool (blocking: call from a blocking thread).
+    /// Runs `f`, which writes, on the writing connection (blocking: call from a blocking
+    /// thread). Writers wait for each other here, in turn.
+    pub fn write<T>(&self, f: impl FnOnce(&mut Connection) -> Result<T>) -> Result<T> {
+        let mut conn = self
+            .writer
+            .lock()
+            .map_err(|_| RecordError::Conflict("a writer of the records failed".to_string()))?;
+        f(&mut conn)
+    }
+
+    /// Runs `f`, which only reads, on a connection of the pool (blocking: call from a
+    /// blocking thread).
     pub fn with<T>(&self, f: impl FnOnce(&mut Connection) -> Result<T>) -> Result<T> {
         let conn = self.idle.lock().map_or(None, |mut idle| idle.pop());
         let mut conn = match conn {
@@ -698,9 +712,9 @@ mod tests {
     #[test]
     fn pseudonyms_are_unique_and_measurements_append() {
         let (_dir, db) = temp_db();
-        let id = db.with(|c| create_patient(c, "P-1", &M, "local")).unwrap();
+        let id = db.write(|c| create_patient(c, "P-1", &M, "local")).unwrap();
         let e = db
-            .with(|c| create_patient(c, "P-1", &M, "local"))
+            .write(|c| create_patient(c, "P-1", &M, "local"))
             .unwrap_err();
         assert_eq!(
             e.to_string(),
@@ -710,7 +724,7 @@ mod tests {
             weight_kg: 72.5,
             ..M
         };
-        db.with(|c| record_measurements(c, id, &newer, "local"))
+        db.write(|c| record_measurements(c, id, &newer, "local"))
             .unwrap();
         let p = db.with(|c| patient(c, id)).unwrap();
         assert_eq!(p.measurements, newer);
@@ -723,7 +737,7 @@ mod tests {
     #[test]
     fn plans_are_immutable_and_supersede() {
         let (_dir, db) = temp_db();
-        let id = db.with(|c| create_patient(c, "P-2", &M, "local")).unwrap();
+        let id = db.write(|c| create_patient(c, "P-2", &M, "local")).unwrap();
         let inputs = serde_json::Map::new();
         let new = |status| NewPlan {
             patient_id: id,
@@ -737,8 +751,8 @@ mod tests {
             report: "{}",
             who: "local",
         };
-        let first = db.with(|c| save_plan(c, &new("solved"))).unwrap();
-        let second = db.with(|c| save_plan(c, &new("solved"))).unwrap();
+        let first = db.write(|c| save_plan(c, &new("solved"))).unwrap();
+        let second = db.write(|c| save_plan(c, &new("solved"))).unwrap();
         assert_eq!(first.supersedes, None);
         assert_eq!(second.supersedes, Some(first.plan_id));
         assert_eq!(
@@ -764,7 +778,7 @@ mod tests {
     fn search_escapes_wildcards() {
         let (_dir, db) = temp_db();
         for name in ["A_1", "AB1", "x%y"] {
-            db.with(|c| create_patient(c, name, &M, "local")).unwrap();
+            db.write(|c| create_patient(c, name, &M, "local")).unwrap();
         }
         let names = |q: &str| -> Vec<String> {
             db.with(|c| search_patients(c, q, 50))
@@ -781,7 +795,7 @@ mod tests {
     #[test]
     fn backup_copies_everything() {
         let (dir, db) = temp_db();
-        db.with(|c| create_patient(c, "P-3", &M, "local")).unwrap();
+        db.write(|c| create_patient(c, "P-3", &M, "local")).unwrap();
         let copy = dir.path().join("copy.sqlite");
         db.backup(&copy).unwrap();
         let other = Db::open(&copy).unwrap();

@@ -145,7 +145,7 @@ pub async fn layer(State(state): State<Arc<AppState>>, mut req: Request, next: N
                 let stored = {
                     let (state, hash, csrf) = (state.clone(), hash.clone(), csrf.clone());
                     blocking(move || {
-                        Ok(state.db.with(|c| {
+                        Ok(state.db.write(|c| {
                             records::add_session(c, &hash, None, &csrf, auth::session_expiry())
                         })?)
                     })

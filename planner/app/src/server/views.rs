@@ -426,7 +426,8 @@ fn limit_words(name: &str) -> String {
 
 /// Whether a limit is an upper bound (`≤`); a lower bound is `≥`.
 fn at_most(name: &str) -> bool {
-    name.parse::<Limit>().map_or(true, |l| l.sense() == Sense::AtMost)
+    name.parse::<Limit>()
+        .map_or(true, |l| l.sense() == Sense::AtMost)
 }
 
 /// Whether a constraint of a document holds (as the planner checks it: within 1e-6 of its

@@ -25,7 +25,7 @@ fn app(accounts: bool) -> App {
     let db = records::Db::open(&dir.path().join("records.sqlite")).unwrap();
     if accounts {
         let hash = auth::hash_password("a long enough password").unwrap();
-        db.with(|c| records::add_user(c, "anna", &hash)).unwrap();
+        db.write(|c| records::add_user(c, "anna", &hash)).unwrap();
     }
     let state = Arc::new(AppState {
         db,
@@ -100,7 +100,10 @@ fn untimed(mut v: Value) -> Value {
 
 /// The library's plan document for fields, as `plan --json` makes it.
 fn library_plan(app: &App, fields: &[(&str, &str)]) -> Value {
-    let fields: Vec<(String, String)> = fields.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
+    let fields: Vec<(String, String)> = fields
+        .iter()
+        .map(|(k, v)| (k.to_string(), v.to_string()))
+        .collect();
     let req = crate::server::compute::request(&app.state.model, &fields).unwrap();
     let p = rehabplan_planner::plan(&req).unwrap();
     let advice = rehabplan_planner::advice_for(&req, &p).unwrap();
@@ -110,10 +113,18 @@ fn library_plan(app: &App, fields: &[(&str, &str)]) -> Value {
 #[tokio::test]
 async fn the_plan_document_is_the_command_lines() {
     let app = app(false);
-    let r = post_json(&app, "/api/plan", r#"{"height_cm": 180, "weight_kg": 78, "focus": "knee"}"#).await;
+    let r = post_json(
+        &app,
+        "/api/plan",
+        r#"{"height_cm": 180, "weight_kg": 78, "focus": "knee"}"#,
+    )
+    .await;
     assert_eq!(r.status, StatusCode::OK, "{}", r.text);
     assert_eq!(r.headers[header::CONTENT_TYPE], "application/json");
-    let expected = library_plan(&app, &[("height_cm", "180"), ("weight_kg", "78"), ("focus", "knee")]);
+    let expected = library_plan(
+        &app,
+        &[("height_cm", "180"), ("weight_kg", "78"), ("focus", "knee")],
+    );
     assert_eq!(untimed(r.json()), untimed(expected));
     assert_eq!(r.json()["status"], "solved");
 }
@@ -121,7 +132,12 @@ async fn the_plan_document_is_the_command_lines() {
 #[tokio::test]
 async fn the_what_if_document_is_the_command_lines() {
     let app = app(false);
-    let r = post_json(&app, "/api/evaluate", r#"{"height_cm": 180, "weight_kg": 78, "n": 6, "distance_mm": 600}"#).await;
+    let r = post_json(
+        &app,
+        "/api/evaluate",
+        r#"{"height_cm": 180, "weight_kg": 78, "n": 6, "distance_mm": 600}"#,
+    )
+    .await;
     assert_eq!(r.status, StatusCode::OK, "{}", r.text);
     let fields: Vec<(String, String)> = [("height_cm", "180"), ("weight_kg", "78")]
         .iter()
@@ -131,25 +147,63 @@ async fn the_what_if_document_is_the_command_lines() {
     let (e, violations) = rehabplan_planner::evaluate(&req, 6.0, 600.0);
     let expected = serde_json::to_value(EvaluateReport::of(&req, &e, &violations)).unwrap();
     assert_eq!(r.json(), expected);
-    let r = post_json(&app, "/api/evaluate", r#"{"height_cm": 180, "weight_kg": 78, "n": 6}"#).await;
-    assert_eq!((r.status, r.error()), (StatusCode::BAD_REQUEST, "distance_mm: a value is required".to_string()));
-    let r = post_json(&app, "/api/evaluate", r#"{"height_cm": 180, "weight_kg": 78, "n": 60, "distance_mm": 600}"#).await;
+    let r = post_json(
+        &app,
+        "/api/evaluate",
+        r#"{"height_cm": 180, "weight_kg": 78, "n": 6}"#,
+    )
+    .await;
+    assert_eq!(
+        (r.status, r.error()),
+        (
+            StatusCode::BAD_REQUEST,
+            "distance_mm: a value is required".to_string()
+        )
+    );
+    let r = post_json(
+        &app,
+        "/api/evaluate",
+        r#"{"height_cm": 180, "weight_kg": 78, "n": 60, "distance_mm": 600}"#,
+    )
+    .await;
     assert_eq!(r.status, StatusCode::BAD_REQUEST);
-    assert!(r.error().starts_with("n = 60 is not allowed"), "{}", r.error());
+    assert!(
+        r.error().starts_with("n = 60 is not allowed"),
+        "{}",
+        r.error()
+    );
 }
 
 #[tokio::test]
 async fn bad_input_is_a_400_with_one_line() {
     let app = app(false);
     let cases = [
-        (r#"{"height_cm": 5, "weight_kg": 70}"#, "height_cm = 5 is not allowed: must be a finite number in [100, 230] cm"),
-        (r#"{"height_cm": "tall", "weight_kg": 70}"#, "height_cm: \"tall\" is not a number"),
+        (
+            r#"{"height_cm": 5, "weight_kg": 70}"#,
+            "height_cm = 5 is not allowed: must be a finite number in [100, 230] cm",
+        ),
+        (
+            r#"{"height_cm": "tall", "weight_kg": 70}"#,
+            "height_cm: \"tall\" is not a number",
+        ),
         (r#"{"weight_kg": 70}"#, "height_cm: a value is required"),
-        (r#"{"height_cm": true, "weight_kg": 70}"#, "height_cm: true is not allowed: a number or text"),
-        (r#"{"height_cm": 170, "weight_kg": 70, "focus": "sideways"}"#, "focus = \"sideways\" is not allowed"),
-        (r#"[1, 2]"#, "the body is [1,2]: a JSON object of fields is required"),
+        (
+            r#"{"height_cm": true, "weight_kg": 70}"#,
+            "height_cm: true is not allowed: a number or text",
+        ),
+        (
+            r#"{"height_cm": 170, "weight_kg": 70, "focus": "sideways"}"#,
+            "focus = \"sideways\" is not allowed",
+        ),
+        (
+            r#"[1, 2]"#,
+            "the body is [1,2]: a JSON object of fields is required",
+        ),
         (r#"{"height_cm": 170,"#, "the body is not usable"),
-        (r#"{"heigth_cm": 170}"#, "\"heigth_cm\" is no field: allowed are height_cm, weight_kg"),
+        (
+            r#"{"heigth_cm": 170}"#,
+            "\"heigth_cm\" is no field: allowed are height_cm, weight_kg",
+        ),
     ];
     for (body, message) in cases {
         let r = post_json(&app, "/api/plan", body).await;
@@ -161,8 +215,15 @@ async fn bad_input_is_a_400_with_one_line() {
     let plain = Request::post("/api/plan").body(Body::from("{}")).unwrap();
     let r = send(&app, plain).await;
     assert_eq!(r.status, StatusCode::BAD_REQUEST);
-    assert!(r.error().contains("Content-Type: application/json"), "{}", r.error());
-    let huge = format!(r#"{{"patient": "{}"}}"#, "x".repeat(crate::server::MAX_BODY_BYTES));
+    assert!(
+        r.error().contains("Content-Type: application/json"),
+        "{}",
+        r.error()
+    );
+    let huge = format!(
+        r#"{{"patient": "{}"}}"#,
+        "x".repeat(crate::server::MAX_BODY_BYTES)
+    );
     let r = post_json(&app, "/api/plan", &huge).await;
     assert_eq!(r.status, StatusCode::PAYLOAD_TOO_LARGE, "{}", r.text);
     assert_eq!(r.error(), "the body is larger than the 64 KiB allowed");
@@ -171,36 +232,84 @@ async fn bad_input_is_a_400_with_one_line() {
 #[tokio::test]
 async fn stored_plans_supersede_and_keep_their_inputs() {
     let app = app(false);
-    let r = post_json(&app, "/api/patients", r#"{"patient": "P-7", "height_cm": 176, "weight_kg": 72}"#).await;
-    assert_eq!((r.status, r.json()), (StatusCode::CREATED, json!({"id": 1})));
-    let r = post_json(&app, "/api/patients", r#"{"patient": "P-7", "height_cm": 176, "weight_kg": 72}"#).await;
+    let r = post_json(
+        &app,
+        "/api/patients",
+        r#"{"patient": "P-7", "height_cm": 176, "weight_kg": 72}"#,
+    )
+    .await;
+    assert_eq!(
+        (r.status, r.json()),
+        (StatusCode::CREATED, json!({"id": 1}))
+    );
+    let r = post_json(
+        &app,
+        "/api/patients",
+        r#"{"patient": "P-7", "height_cm": 176, "weight_kg": 72}"#,
+    )
+    .await;
     assert_eq!(r.status, StatusCode::CONFLICT);
-    assert_eq!(r.error(), "patient = \"P-7\" is taken (patient record 1): give another pseudonymous id");
-    let r = post_json(&app, "/api/patients", r#"{"height_cm": 176, "weight_kg": 72}"#).await;
+    assert_eq!(
+        r.error(),
+        "patient = \"P-7\" is taken (patient record 1): give another pseudonymous id"
+    );
+    let r = post_json(
+        &app,
+        "/api/patients",
+        r#"{"height_cm": 176, "weight_kg": 72}"#,
+    )
+    .await;
     assert_eq!(r.status, StatusCode::BAD_REQUEST);
-    assert!(r.error().starts_with("patient: a pseudonymous id is required"), "{}", r.error());
+    assert!(
+        r.error()
+            .starts_with("patient: a pseudonymous id is required"),
+        "{}",
+        r.error()
+    );
 
     let first = post_json(&app, "/api/patients/1/plans", r#"{"focus": "hip"}"#).await;
     assert_eq!(first.status, StatusCode::CREATED, "{}", first.text);
     let second = post_json(&app, "/api/patients/1/plans", r#"{"focus": "knee"}"#).await;
     let (first, second) = (first.json(), second.json());
     assert_eq!(second["supersedes"], first["plan_id"]);
-    assert_eq!(second["inputs"], json!({"focus": "knee", "height_cm": "176", "weight_kg": "72"}));
+    assert_eq!(
+        second["inputs"],
+        json!({"focus": "knee", "height_cm": "176", "weight_kg": "72"})
+    );
     assert_eq!(second["binary_version"], env!("CARGO_PKG_VERSION"));
-    assert_eq!(second["model_sha256"].as_str().unwrap(), app.state.model.sha256);
-    let expected = library_plan(&app, &[("focus", "knee"), ("height_cm", "176"), ("weight_kg", "72")]);
+    assert_eq!(
+        second["model_sha256"].as_str().unwrap(),
+        app.state.model.sha256
+    );
+    let expected = library_plan(
+        &app,
+        &[("focus", "knee"), ("height_cm", "176"), ("weight_kg", "72")],
+    );
     assert_eq!(untimed(second["plan"].clone()), untimed(expected));
     assert_eq!(second["n_deg"], second["plan"]["n"]);
 
     let listed = get(&app, "/api/patients/1/plans", None).await.json();
-    let ids: Vec<&Value> = listed.as_array().unwrap().iter().map(|p| &p["plan_id"]).collect();
+    let ids: Vec<&Value> = listed
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| &p["plan_id"])
+        .collect();
     assert_eq!(ids, [&second["plan_id"], &first["plan_id"]]);
 
     let r = post_json(&app, "/api/patients/1/plans", r#"{"height_cm": 150}"#).await;
     assert_eq!(r.status, StatusCode::BAD_REQUEST);
-    assert!(r.error().starts_with("height_cm: the measurements come from the patient's record"), "{}", r.error());
+    assert!(
+        r.error()
+            .starts_with("height_cm: the measurements come from the patient's record"),
+        "{}",
+        r.error()
+    );
     let r = post_json(&app, "/api/patients/9/plans", r#"{}"#).await;
-    assert_eq!((r.status, r.error()), (StatusCode::NOT_FOUND, "no patient record 9".to_string()));
+    assert_eq!(
+        (r.status, r.error()),
+        (StatusCode::NOT_FOUND, "no patient record 9".to_string())
+    );
     let r = get(&app, "/api/patients/abc/plans", None).await;
     assert_eq!(r.status, StatusCode::NOT_FOUND);
     assert_eq!(get(&app, "/healthz", None).await.json()["status"], "ok");
@@ -212,7 +321,11 @@ async fn session_of(app: &App, uri: &str) -> (String, String) {
     let cookie = r.headers[header::SET_COOKIE].to_str().unwrap();
     assert!(cookie.contains("HttpOnly; SameSite=Strict"), "{cookie}");
     let cookie = cookie.split(';').next().unwrap().to_string();
-    let at = r.text.find("name=\"csrf\" value=\"").expect("a form with a CSRF token") + 19;
+    let at = r
+        .text
+        .find("name=\"csrf\" value=\"")
+        .expect("a form with a CSRF token")
+        + 19;
     (cookie, r.text[at..at + 64].to_string())
 }
 
@@ -220,13 +333,38 @@ async fn session_of(app: &App, uri: &str) -> (String, String) {
 async fn forms_need_their_csrf_token_and_show_errors_at_the_field() {
     let app = app(false);
     let (cookie, csrf) = session_of(&app, "/").await;
-    let r = post_form(&app, "/patients", &cookie, "patient=P-1&height_cm=172&weight_kg=70").await;
+    let r = post_form(
+        &app,
+        "/patients",
+        &cookie,
+        "patient=P-1&height_cm=172&weight_kg=70",
+    )
+    .await;
     assert_eq!(r.status, StatusCode::FORBIDDEN, "{}", r.text);
-    let r = post_form(&app, "/patients", &cookie, &format!("csrf={csrf}&patient=P-1&height_cm=1720&weight_kg=70")).await;
+    let r = post_form(
+        &app,
+        "/patients",
+        &cookie,
+        &format!("csrf={csrf}&patient=P-1&height_cm=1720&weight_kg=70"),
+    )
+    .await;
     assert_eq!(r.status, StatusCode::BAD_REQUEST);
-    assert!(r.text.contains(r#"name="height_cm" value="1720" aria-invalid="true">"#), "the bad value stays in its field");
-    assert!(r.text.contains("height_cm = 1720 is not allowed"), "the message is next to it");
-    let r = post_form(&app, "/patients", &cookie, &format!("csrf={csrf}&patient=P-1&height_cm=172&weight_kg=70")).await;
+    assert!(
+        r.text
+            .contains(r#"name="height_cm" value="1720" aria-invalid="true">"#),
+        "the bad value stays in its field"
+    );
+    assert!(
+        r.text.contains("height_cm = 1720 is not allowed"),
+        "the message is next to it"
+    );
+    let r = post_form(
+        &app,
+        "/patients",
+        &cookie,
+        &format!("csrf={csrf}&patient=P-1&height_cm=172&weight_kg=70"),
+    )
+    .await;
     assert_eq!(r.status, StatusCode::SEE_OTHER);
     assert_eq!(r.headers[header::LOCATION], "/patients/1");
     let page = get(&app, "/patients/1", Some(&cookie)).await;
@@ -246,10 +384,18 @@ async fn accounts_make_everyone_sign_in() {
         let table = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
         let mut out = String::new();
         for chunk in raw.as_bytes().chunks(3) {
-            let b = [chunk[0], *chunk.get(1).unwrap_or(&0), *chunk.get(2).unwrap_or(&0)];
+            let b = [
+                chunk[0],
+                *chunk.get(1).unwrap_or(&0),
+                *chunk.get(2).unwrap_or(&0),
+            ];
             let n = (b[0] as u32) << 16 | (b[1] as u32) << 8 | b[2] as u32;
             for i in 0..4 {
-                out.push(if i <= chunk.len() { table[(n >> (18 - 6 * i) & 63) as usize] as char } else { '=' });
+                out.push(if i <= chunk.len() {
+                    table[(n >> (18 - 6 * i) & 63) as usize] as char
+                } else {
+                    '='
+                });
             }
         }
         format!("Basic {out}")
@@ -261,29 +407,78 @@ async fn accounts_make_everyone_sign_in() {
             .body(Body::from(r#"{"height_cm": 180, "weight_kg": 78}"#))
             .unwrap()
     };
-    assert_eq!(send(&app, req(basic("a long enough password"))).await.status, StatusCode::OK);
-    assert_eq!(send(&app, req(basic("wrong"))).await.status, StatusCode::UNAUTHORIZED);
+    assert_eq!(
+        send(&app, req(basic("a long enough password")))
+            .await
+            .status,
+        StatusCode::OK
+    );
+    assert_eq!(
+        send(&app, req(basic("wrong"))).await.status,
+        StatusCode::UNAUTHORIZED
+    );
 
     let r = get(&app, "/", None).await;
-    assert_eq!((r.status, r.headers[header::LOCATION].to_str().unwrap()), (StatusCode::SEE_OTHER, "/login"));
+    assert_eq!(
+        (r.status, r.headers[header::LOCATION].to_str().unwrap()),
+        (StatusCode::SEE_OTHER, "/login")
+    );
     let (cookie, csrf) = session_of(&app, "/login").await;
-    let r = post_form(&app, "/login", &cookie, &format!("csrf={csrf}&name=anna&password=wrong")).await;
+    let r = post_form(
+        &app,
+        "/login",
+        &cookie,
+        &format!("csrf={csrf}&name=anna&password=wrong"),
+    )
+    .await;
     assert_eq!(r.status, StatusCode::UNAUTHORIZED);
-    let r = post_form(&app, "/login", &cookie, &format!("csrf={csrf}&name=anna&password=a+long+enough+password")).await;
+    let r = post_form(
+        &app,
+        "/login",
+        &cookie,
+        &format!("csrf={csrf}&name=anna&password=a+long+enough+password"),
+    )
+    .await;
     assert_eq!(r.status, StatusCode::SEE_OTHER, "{}", r.text);
-    let signed = r.headers[header::SET_COOKIE].to_str().unwrap().split(';').next().unwrap().to_string();
+    let signed = r.headers[header::SET_COOKIE]
+        .to_str()
+        .unwrap()
+        .split(';')
+        .next()
+        .unwrap()
+        .to_string();
     assert_ne!(signed, cookie, "signing in starts a new session");
     let page = get(&app, "/", Some(&signed)).await;
     assert_eq!(page.status, StatusCode::OK);
     assert!(page.text.contains("signed in as anna"));
-    assert_eq!(get(&app, "/", Some(&cookie)).await.status, StatusCode::SEE_OTHER, "the old session is ended");
+    assert_eq!(
+        get(&app, "/", Some(&cookie)).await.status,
+        StatusCode::SEE_OTHER,
+        "the old session is ended"
+    );
 
     let (cookie, csrf) = session_of(&app, "/login").await;
     for _ in 1..auth::LOGIN_ATTEMPTS {
-        let r = post_form(&app, "/login", &cookie, &format!("csrf={csrf}&name=anna&password=guess")).await;
+        let r = post_form(
+            &app,
+            "/login",
+            &cookie,
+            &format!("csrf={csrf}&name=anna&password=guess"),
+        )
+        .await;
         assert_eq!(r.status, StatusCode::UNAUTHORIZED);
     }
-    let r = post_form(&app, "/login", &cookie, &format!("csrf={csrf}&name=anna&password=a+long+enough+password")).await;
-    assert_eq!(r.status, StatusCode::TOO_MANY_REQUESTS, "even the right password waits");
+    let r = post_form(
+        &app,
+        "/login",
+        &cookie,
+        &format!("csrf={csrf}&name=anna&password=a+long+enough+password"),
+    )
+    .await;
+    assert_eq!(
+        r.status,
+        StatusCode::TOO_MANY_REQUESTS,
+        "even the right password waits"
+    );
     assert!(r.text.contains("Too many failed sign-ins: wait"));
 }
