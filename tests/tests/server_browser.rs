@@ -165,7 +165,7 @@ async fn a_therapist_plans_saves_and_prints() {
     type_into(&c, "weight_kg", "74").await;
     click(&c, "form[action='/patients'] button[type='submit']").await;
     let err = text(&c, "input[name='height_cm'] + .field-error").await;
-    assert!(err.starts_with("height_cm = 1780 is not allowed"), "{err}");
+    assert_eq!(err, "1780 is not allowed: must be a finite number in [100, 230] cm");
     let bad = c
         .find(Locator::Css("input[name='height_cm']"))
         .await

@@ -563,10 +563,15 @@ pub async fn setup_sheet(
                         li { "Set the cadence to one pedal revolution every " strong { (dialled(plan.period_s)) " s" } "." }
                         li { "Stop if the motion is not smooth or the patient reports pain." }
                     }
-                }
-                h2 { "Predicted errors" }
-                p { "Hip " (format!("{:.1}", doc["predicted_error_pct"]["hip"].as_f64().unwrap_or(f64::NAN))) " %, knee " (format!("{:.1}", doc["predicted_error_pct"]["knee"].as_f64().unwrap_or(f64::NAN))) " %." }
-                div.sign { div { "Set up by (name, date)" } div { "Checked by (name, date)" } }
+                    h2 { "Predicted errors" }
+                p { @for (i, joint) in ["hip", "knee"].iter().enumerate() {
+                    @if i > 0 { "; " }
+                    (joint) " " (format!("{:.1}", doc["predicted_error_pct"][joint].as_f64().unwrap_or(f64::NAN))) " % (95 % prediction interval "
+                    (format!("{:.1}", doc["prediction_interval_pct"][joint][0].as_f64().unwrap_or(f64::NAN))) "–"
+                    (format!("{:.1}", doc["prediction_interval_pct"][joint][1].as_f64().unwrap_or(f64::NAN))) " %)"
+                } "." }
+            }
+            div.sign { div { "Set up by (name, date)" } div { "Checked by (name, date)" } }
                 p.noprint { a.button href={ "/plans/" (plan.plan_id) } { "Back to the plan" } " " span.muted { "Print with the browser's print command: the navigation is left out." } }
             }
         },

@@ -28,7 +28,8 @@ th { font-weight: 600; color: var(--muted); font-size: .9rem; } td.num { font-va
 .nothing { border-left: 6px solid var(--bad); } .nothing .big { font-size: 1.3rem; font-weight: 700; color: var(--bad); }
 .ok { color: var(--ok); font-weight: 600; } .broken { color: var(--bad); font-weight: 700; }
 .muted { color: var(--muted); font-size: .92rem; } .note { background: #fff8e1; border: 1px solid #f0d98a; padding: .4rem .7rem; border-radius: 4px; margin: .3rem 0; }
-form.grid { display: grid; grid-template-columns: repeat(auto-fill, minmax(220px, 1fr)); gap: .6rem 1rem; align-items: end; }
+form.grid { display: grid; grid-template-columns: repeat(auto-fill, minmax(220px, 1fr)); gap: .6rem 1rem; align-items: start; }
+form.grid > div:last-child { align-self: end; }
 label { display: flex; flex-direction: column; font-size: .9rem; color: var(--muted); gap: .15rem; }
 input, select { font: inherit; padding: .35rem .45rem; border: 1px solid #aab4bf; border-radius: 4px; color: var(--ink); }
 button, .button { font: inherit; background: var(--accent); color: #fff; border: 0; border-radius: 4px; padding: .45rem 1rem; cursor: pointer; text-decoration: none; display: inline-block; }
@@ -127,9 +128,19 @@ pub fn number_input(
         label {
             (label)
             input type="text" inputmode="decimal" name=(name) value=(value) aria-invalid=[err.map(|_| "true")];
-            @if let Some((_, msg)) = err { span.field-error role="alert" { (msg) } }
+            @if let Some((field, msg)) = err { span.field-error role="alert" { (at_field(field, msg)) } }
         }
     }
+}
+
+/// A message shown at its field, without the field's name (`height_cm = 1780 is not
+/// allowed: …` → `1780 is not allowed: …`).
+fn at_field(field: &str, message: &str) -> String {
+    message
+        .strip_prefix(field)
+        .and_then(|rest| rest.strip_prefix(" = ").or_else(|| rest.strip_prefix(": ")))
+        .unwrap_or(message)
+        .to_string()
 }
 
 /// The patients page: search, the list, a new patient.
@@ -184,7 +195,7 @@ pub fn patients(
                 label {
                     "Pseudonymous id (no names)"
                     input type="text" name="patient" value=(value("patient")) required aria-invalid=[error.filter(|(f, _)| f == "patient").map(|_| "true")];
-                    @if let Some((_, msg)) = error.filter(|(f, _)| f == "patient") { span.field-error role="alert" { (msg) } }
+                    @if let Some((f, msg)) = error.filter(|(f, _)| f == "patient") { span.field-error role="alert" { (at_field(f, msg)) } }
                 }
                 (measurement_inputs(&|k| value(k), error))
                 div { button type="submit" { "Add patient" } }
@@ -272,15 +283,15 @@ pub fn plan_form(
             p.error role="alert" { @if !f.is_empty() { (f) ": " } (msg) }
         }
         form method="get" action={ "/patients/" (patient_id) "/plan" } {
-            div.grid style="display:grid;grid-template-columns:repeat(auto-fill,minmax(220px,1fr));gap:.6rem 1rem;align-items:end" {
+            div.grid style="display:grid;grid-template-columns:repeat(auto-fill,minmax(220px,1fr));gap:.6rem 1rem;align-items:start" {
                 (select("focus", "Training focus", &[("balanced", "balanced: hip and knee"), ("hip", "hip: lowest hip error"), ("knee", "knee: lowest knee error")], &value("focus")))
-                (select("limits", "Smoothness limits", &[("reference", "reference (default)"), ("article", "article (Fig. 7, n ≤ 7)"), ("article-linear", "article, linear in n")], &value("limits")))
+                (select("limits", "Smoothness limits", &[("reference", "reference: the model at the article's motion (default)"), ("article", "article: Fig. 9 peaks as segment rates"), ("article-linear", "article-linear: Fig. 9 as centre-of-mass motion")], &value("limits")))
                 (select("crank_direction", "Crank turns", &[("ccw", "counter-clockwise (default)"), ("cw", "clockwise")], &value("crank_direction")))
                 @for (name, label) in PLAN_FORM { (number_input(name, label, &value(name), error)) }
             }
             details open[advanced_error] {
                 summary { "More limits and device settings" }
-                div style="display:grid;grid-template-columns:repeat(auto-fill,minmax(220px,1fr));gap:.6rem 1rem;align-items:end" {
+                div style="display:grid;grid-template-columns:repeat(auto-fill,minmax(220px,1fr));gap:.6rem 1rem;align-items:start" {
                     @for (name, label) in PLAN_FORM_MORE { (number_input(name, label, &value(name), error)) }
                 }
             }
