@@ -165,7 +165,10 @@ async fn a_therapist_plans_saves_and_prints() {
     type_into(&c, "weight_kg", "74").await;
     click(&c, "form[action='/patients'] button[type='submit']").await;
     let err = text(&c, "input[name='height_cm'] + .field-error").await;
-    assert_eq!(err, "1780 is not allowed: must be a finite number in [100, 230] cm");
+    assert_eq!(
+        err,
+        "1780 is not allowed: must be a finite number in [100, 230] cm"
+    );
     let bad = c
         .find(Locator::Css("input[name='height_cm']"))
         .await
@@ -204,7 +207,32 @@ async fn a_therapist_plans_saves_and_prints() {
     click(&c, "form[action$='/plans'] button[type='submit']").await;
     text_when(&c, "h1", |t| t.starts_with("Plan #1 for BR-0001")).await;
     shot(&c, "05-stored-plan").await;
-    click(&c, "a.button.secondary").await;
+    for (link, starts) in [
+        ("FHIR R4B export", "{"),
+        ("Cycle for OpenSim (.mot)", "rehabplan plan 1"),
+    ] {
+        let href = c
+            .find(Locator::LinkText(link))
+            .await
+            .unwrap()
+            .attr("href")
+            .await
+            .unwrap()
+            .unwrap();
+        let (status, body) = server.request("GET", &href, None);
+        assert_eq!(status, 200, "{link}: {body}");
+        assert!(
+            body.starts_with(starts),
+            "{link}: {}",
+            &body[..body.len().min(200)]
+        );
+    }
+    c.find(Locator::LinkText("Back to BR-0001"))
+        .await
+        .unwrap()
+        .click()
+        .await
+        .unwrap();
     let history = text_when(&c, "table.history", |t| t.contains("current")).await;
     assert!(
         history.contains("#1") && history.contains("current"),

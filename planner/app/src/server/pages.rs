@@ -330,11 +330,13 @@ pub async fn plan(
 ) -> Result<Response, PageError> {
     let id = record_id(&id, "patient")?;
     let st = state.clone();
-    let form2 = form.clone();
+    let (form2, who) = (form.clone(), v.user.clone());
     let done = blocking(move || {
         let p = st.db.with(|c| records::patient(c, id))?;
         let fields = with_measurements(&form2, &p);
         let c = plan_of(&st.model, &fields)?;
+        st.db
+            .write(|c| records::note(c, &who, "planned (not saved)", Some(id), None))?;
         let figures = figures_of(&c)?;
         Ok((p, fields, c.document, c.req.params.period_s, figures))
     })

@@ -355,8 +355,8 @@ async fn forms_need_their_csrf_token_and_show_errors_at_the_field() {
         "the bad value stays in its field"
     );
     assert!(
-        r.text.contains("height_cm = 1720 is not allowed"),
-        "the message is next to it"
+        r.text.contains(r#"<span class="field-error" role="alert">1720 is not allowed: must be a finite number in [100, 230] cm</span>"#),
+        "the message is next to it, without the field's name"
     );
     let r = post_form(
         &app,
