@@ -11,7 +11,7 @@ use axum::response::{IntoResponse, Response};
 use axum::{Extension, Json};
 use serde_json::{json, Map, Value};
 
-use super::compute::{fields_of_json, plan_of, short, what_if_of, Fields, SETTING_FIELDS};
+use super::compute::{field, fields_of_json, plan_of, short, what_if_of, Fields, SETTING_FIELDS};
 use super::failure::{blocking, ApiError, Failure};
 use super::records::{self, Measurements};
 use super::session::Visitor;
@@ -153,12 +153,7 @@ pub async fn create_patient(
         .into());
     }
     let fields = fields_of_json(&body, &[], &[])?;
-    let pseudonym = check_pseudonym(
-        fields
-            .iter()
-            .find(|(k, _)| k == "patient")
-            .map(|(_, v)| v.as_str()),
-    )?;
+    let pseudonym = check_pseudonym(field(&fields, "patient"))?;
     let id = blocking(move || {
         let m = measurements_of(&state, &fields)?;
         Ok(state

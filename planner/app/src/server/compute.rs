@@ -3,6 +3,7 @@
 //! `evaluate --json`.
 
 use rehabplan_model::input_range::{check_distance_mm, AMPLITUDE_DEG};
+use rehabplan_model::kinematics::Linkage;
 use rehabplan_planner::batch::{plan_fields, NUMERIC_COLUMNS, WORD_COLUMNS};
 use rehabplan_planner::report::{EvaluateReport, PlanReport};
 use rehabplan_planner::{advice_for, evaluate, plan, Plan, PlanRequest};
@@ -16,6 +17,31 @@ pub type Fields = Vec<(String, String)>;
 
 /// The two extra fields of a what-if: the setting.
 pub const SETTING_FIELDS: [&str; 2] = ["n", "distance_mm"];
+
+/// The text of field `name`, if given.
+pub fn field<'a>(fields: &'a Fields, name: &str) -> Option<&'a str> {
+    fields
+        .iter()
+        .find(|(k, _)| k == name)
+        .map(|(_, v)| v.as_str())
+}
+
+/// The training cycle of `req`'s patient at n [deg] and distance d [mm], 200 steps.
+pub fn cycle_at(
+    req: &PlanRequest,
+    n: f64,
+    d: f64,
+) -> Result<(Linkage, Vec<rehabplan_model::cycle::Sample>), Failure> {
+    let link = Linkage::new(&req.subject, &req.device.at_distance(d / 1000.0));
+    let cycle = rehabplan_model::Cycle {
+        amplitude_rad: n.to_radians(),
+        period_s: req.params.period_s,
+        steps: 200,
+    };
+    let samples = rehabplan_model::cycle::simulate(&link, &cycle)
+        .map_err(|e| Failure::Internal(format!("the cycle at the stored setting: {e}")))?;
+    Ok((link, samples))
+}
 
 /// Whether `name` is a field of a plan request.
 pub fn is_plan_field(name: &str) -> bool {
@@ -115,10 +141,8 @@ pub fn plan_of(model: &ModelInUse, fields: &Fields) -> Result<Computed, Failure>
 pub fn what_if_of(model: &ModelInUse, fields: &Fields) -> Result<(PlanRequest, Value), Failure> {
     let req = request(model, fields)?;
     let value = |name: &str| -> Result<f64, Failure> {
-        let text = fields
-            .iter()
-            .find(|(k, _)| k == name)
-            .map(|(_, v)| v.trim())
+        let text = field(fields, name)
+            .map(str::trim)
             .filter(|v| !v.is_empty())
             .ok_or_else(|| Failure::BadInput(format!("{name}: a value is required")))?;
         text.parse()

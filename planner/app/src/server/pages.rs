@@ -16,7 +16,9 @@ use serde_json::{Map, Value};
 
 use super::api::{check_pseudonym, measurements_of, plan_and_store, record_id, MEASUREMENT_FIELDS};
 use super::auth;
-use super::compute::{is_plan_field, plan_of, what_if_of, Computed, Fields, SETTING_FIELDS};
+use super::compute::{
+    cycle_at, field, is_plan_field, plan_of, what_if_of, Computed, Fields, SETTING_FIELDS,
+};
 use super::failure::{blocking, Failure, PageError};
 use super::records::{self, StoredPlan};
 use super::session::Visitor;
@@ -95,12 +97,7 @@ pub async fn create_patient(
     check_csrf(&v, &form)?;
     let (st, who, fields) = (state.clone(), v.user.clone(), form.clone());
     let made = blocking(move || {
-        let pseudonym = check_pseudonym(
-            fields
-                .iter()
-                .find(|(k, _)| k == "patient")
-                .map(|(_, v)| v.as_str()),
-        )?;
+        let pseudonym = check_pseudonym(field(&fields, "patient"))?;
         let measured: Fields = fields
             .into_iter()
             .filter(|(k, _)| MEASUREMENT_FIELDS.contains(&k.as_str()))
@@ -228,23 +225,9 @@ fn figures_of(c: &Computed) -> Result<(Option<String>, Option<String>), Failure>
     let cycle = match c.plan.status {
         PlanStatus::Solved => {
             let [n, d] = c.plan.evaluation.x;
-            let link = rehabplan_model::kinematics::Linkage::new(
-                &c.req.subject,
-                &c.req.device.at_distance(d / 1000.0),
-            );
-            let cycle = rehabplan_model::Cycle {
-                amplitude_rad: n.to_radians(),
-                period_s: c.req.params.period_s,
-                steps: 200,
-            };
-            match rehabplan_model::cycle::simulate(&link, &cycle) {
-                Ok(samples) => Some(draw_cycle(
-                    &link,
-                    &samples,
-                    &format!("n = {} deg, seat {} mm", dialled(n), dialled(d)),
-                )?),
-                Err(_) => None,
-            }
+            let (link, samples) = cycle_at(&c.req, n, d)?;
+            let title = format!("n = {} deg, seat {} mm", dialled(n), dialled(d));
+            Some(draw_cycle(&link, &samples, &title)?)
         }
         _ => None,
     };
@@ -602,11 +585,7 @@ pub async fn login(
     Form(form): Form<Fields>,
 ) -> Result<Response, PageError> {
     check_csrf(&v, &form)?;
-    let get = |k: &str| {
-        form.iter()
-            .find(|(n, _)| n == k)
-            .map_or(String::new(), |(_, v)| v.clone())
-    };
+    let get = |k: &str| field(&form, k).unwrap_or("").to_string();
     let (name, password) = (get("name"), get("password"));
     let keys = [format!("user:{name}"), format!("addr:{}", v.client)];
     let key_refs = [keys[0].as_str(), keys[1].as_str()];
@@ -726,20 +705,11 @@ pub async fn fhir_export(
         })?)
     })
     .await?;
-    Ok((
-        [
-            (
-                axum::http::header::CONTENT_TYPE,
-                "application/fhir+json".to_string(),
-            ),
-            (
-                axum::http::header::CONTENT_DISPOSITION,
-                format!("attachment; filename=\"rehabplan-plan-{plan_id}.fhir.json\""),
-            ),
-        ],
+    Ok(attachment(
+        "application/fhir+json",
+        &format!("rehabplan-plan-{plan_id}.fhir.json"),
         body,
-    )
-        .into_response())
+    ))
 }
 
 /// `GET /plans/{id}/cycle.mot`: the stored plan's training cycle as an OpenSim motion file.
@@ -760,35 +730,30 @@ pub async fn mot_export(
     let plan_id = plan.plan_id;
     let text = blocking(move || {
         let req = super::compute::request(&st.model, &fields)?;
-        let link = rehabplan_model::kinematics::Linkage::new(
-            &req.subject,
-            &req.device.at_distance(d / 1000.0),
-        );
-        let cycle = rehabplan_model::Cycle {
-            amplitude_rad: n.to_radians(),
-            period_s: req.params.period_s,
-            steps: 200,
-        };
-        let samples = rehabplan_model::cycle::simulate(&link, &cycle)
-            .map_err(|e| Failure::Internal(e.to_string()))?;
+        let (_, samples) = cycle_at(&req, n, d)?;
         Ok(crate::exports::mot::mot_file(
             &format!("rehabplan plan {plan_id}"),
             &samples,
         ))
     })
     .await?;
-    Ok((
-        [
-            (
-                axum::http::header::CONTENT_TYPE,
-                "text/plain; charset=utf-8".to_string(),
-            ),
-            (
-                axum::http::header::CONTENT_DISPOSITION,
-                format!("attachment; filename=\"rehabplan-plan-{plan_id}.mot\""),
-            ),
-        ],
+    Ok(attachment(
+        "text/plain; charset=utf-8",
+        &format!("rehabplan-plan-{plan_id}.mot"),
         text,
+    ))
+}
+
+/// A download: `body` as `content_type`, saved as `file_name`.
+fn attachment(content_type: &'static str, file_name: &str, body: String) -> Response {
+    use axum::http::header::{CONTENT_DISPOSITION, CONTENT_TYPE};
+    let disposition = format!("attachment; filename=\"{file_name}\"");
+    (
+        [
+            (CONTENT_TYPE, content_type.to_string()),
+            (CONTENT_DISPOSITION, disposition),
+        ],
+        body,
     )
-        .into_response())
+        .into_response()
 }
