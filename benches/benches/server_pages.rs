@@ -15,6 +15,7 @@ fn pages(c: &mut Criterion) {
         Some(r#"{"patient": "BENCH-1", "height_cm": 178, "weight_kg": 74}"#),
     );
     assert_eq!(status, 201);
+    let server = &server;
     let mut g = c.benchmark_group("server_pages");
     g.sample_size(30);
     let get = |path: &'static str| {

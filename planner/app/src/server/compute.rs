@@ -5,7 +5,9 @@
 use rehabplan_model::input_range::{check_distance_mm, AMPLITUDE_DEG};
 use rehabplan_model::kinematics::Linkage;
 use rehabplan_planner::batch::{plan_fields, NUMERIC_COLUMNS, WORD_COLUMNS};
+use rehabplan_planner::plane::PlaneGrid;
 use rehabplan_planner::report::{EvaluateReport, PlanReport};
+use rehabplan_planner::Bounds;
 use rehabplan_planner::{advice_for, evaluate, plan, Plan, PlanRequest};
 use serde_json::{Map, Value};
 
@@ -125,7 +127,25 @@ pub struct Computed {
 
 /// Plans `fields` (blocking: CPU work).
 pub fn plan_of(model: &ModelInUse, fields: &Fields) -> Result<Computed, Failure> {
+    planned(request(model, fields)?)
+}
+
+/// The plan of `fields` and the (n, d) plane of its request on a `points` grid, computed
+/// side by side (the plane needs only the request's box, not the plan).
+pub fn plan_with_plane(
+    model: &ModelInUse,
+    fields: &Fields,
+    points: (usize, usize),
+) -> Result<(Computed, PlaneGrid), Failure> {
     let req = request(model, fields)?;
+    let (computed, grid) = rayon::join(
+        || planned(req.clone()),
+        || PlaneGrid::sample(&req, &Bounds::of(&req), points),
+    );
+    Ok((computed?, grid))
+}
+
+fn planned(req: PlanRequest) -> Result<Computed, Failure> {
     let p = plan(&req).map_err(|e| Failure::BadInput(e.to_string()))?;
     let advice = advice_for(&req, &p).map_err(|e| Failure::BadInput(e.to_string()))?;
     let document = serde_json::to_value(PlanReport::of(&req, &p, &advice))

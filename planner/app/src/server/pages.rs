@@ -17,7 +17,7 @@ use serde_json::{Map, Value};
 use super::api::{check_pseudonym, measurements_of, plan_and_store, record_id, MEASUREMENT_FIELDS};
 use super::auth;
 use super::compute::{
-    cycle_at, field, is_plan_field, plan_of, what_if_of, Computed, Fields, SETTING_FIELDS,
+    cycle_at, field, is_plan_field, plan_with_plane, what_if_of, Computed, Fields, SETTING_FIELDS,
 };
 use super::failure::{blocking, Failure, PageError};
 use super::records::{self, StoredPlan};
@@ -219,9 +219,8 @@ fn form_fields(fields: &Fields) -> Fields {
 }
 
 /// The figures of a computed plan: the (n, d) plane and, with a setting, the cycle.
-fn figures_of(c: &Computed) -> Result<(Option<String>, Option<String>), Failure> {
-    let grid = PlaneGrid::sample(&c.req, &c.plan.bounds, PAGE_PLANE_POINTS);
-    let plane = draw_plane(&grid, &c.plan, "the (n, distance) plane of this plan")?;
+fn figures_of(c: &Computed, grid: &PlaneGrid) -> Result<(Option<String>, Option<String>), Failure> {
+    let plane = draw_plane(grid, &c.plan, "the (n, distance) plane of this plan")?;
     let cycle = match c.plan.status {
         PlanStatus::Solved => {
             let [n, d] = c.plan.evaluation.x;
@@ -317,10 +316,10 @@ pub async fn plan(
     let done = blocking(move || {
         let p = st.db.with(|c| records::patient(c, id))?;
         let fields = with_measurements(&form2, &p);
-        let c = plan_of(&st.model, &fields)?;
+        let (c, grid) = plan_with_plane(&st.model, &fields, PAGE_PLANE_POINTS)?;
         st.db
             .write(|c| records::note(c, &who, "planned (not saved)", Some(id), None))?;
-        let figures = figures_of(&c)?;
+        let figures = figures_of(&c, &grid)?;
         Ok((p, fields, c.document, c.req.params.period_s, figures))
     })
     .await;
@@ -496,9 +495,9 @@ pub async fn stored_plan(
         if !same_model {
             return Ok(None);
         }
-        let c = plan_of(&st.model, &f2)?;
+        let (c, grid) = plan_with_plane(&st.model, &f2, PAGE_PLANE_POINTS)?;
         let again = matches!(c.plan.status, PlanStatus::Solved).then_some(c.plan.evaluation.x);
-        Ok(Some((figures_of(&c)?, again)))
+        Ok(Some((figures_of(&c, &grid)?, again)))
     })
     .await
     .ok()
