@@ -2,6 +2,7 @@
 //! first), one patient, each page requested as a browser would (a new connection each).
 //!
 //! `cargo build --release && cargo bench -p rehabplan-benches --bench server_pages`
+#![allow(missing_docs)] // criterion_group! generates undocumented public items
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use rehabplan_tests::server::Server;
