@@ -226,3 +226,13 @@ fn a_public_address_needs_accounts() {
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--addr \"localhost\" is not allowed"));
 }
+
+#[test]
+fn db_commands_need_an_existing_records_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("none.sqlite");
+    let out = run(&["db", "check", "--db", missing.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no records file there"));
+    assert!(!missing.exists(), "checking creates nothing");
+}

@@ -54,6 +54,14 @@ enum UserAction {
 
 /// Runs `db`.
 pub fn run_db(a: &DbArgs, out: &mut String) -> anyhow::Result<ExitCode> {
+    let path = a.db.path()?;
+    if !path.is_file() {
+        return Err(BadInput(format!(
+            "--db {}: no records file there (the server creates it on its first start)",
+            path.display()
+        ))
+        .into());
+    }
     match &a.action {
         DbAction::Backup { file } => {
             if std::fs::symlink_metadata(file).is_ok() {
