@@ -74,6 +74,14 @@ pub enum FitsError {
         /// What is wrong and what to do about it.
         reason: String,
     },
+    /// A fit-statistics file (`fit --stats`) that cannot be used: the reason names the field.
+    #[error("{path}: {reason}")]
+    StatsFile {
+        /// The statistics file.
+        path: String,
+        /// What is wrong, naming the field.
+        reason: String,
+    },
     /// A numerical failure that the input does not explain (a bug, or extreme data).
     #[error("numerical failure: {0}")]
     Numerical(String),

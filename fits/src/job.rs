@@ -384,24 +384,38 @@ fn handle_row(
     }
 }
 
-type Scored = ([f64; DIM], [Option<f64>; 2]);
+/// One row's z = (height_cm, weight_kg, bmi, n, distance_mm, hip_err_pct, knee_err_pct) and its
+/// stated errors (hip, knee), if the file gives them.
+pub type Scored = ([f64; DIM], [Option<f64>; 2]);
 
 fn score_row(
     ctx: &Ctx<'_>,
     rec: &Record<'_>,
     cache: &mut SimCache,
 ) -> std::result::Result<Scored, RowError> {
-    let row = ctx.schema.parse_row(rec, &ctx.defaults)?;
-    let sims = resolve_ranges(&row, ctx.schema, cache)?;
-    let m = &ctx.opts.metric;
+    score_record(ctx.schema, &ctx.defaults, &ctx.opts.metric, rec, cache)
+}
+
+/// Validates one record of a cohort with `schema` and scores it: its features and its errors
+/// under `metric` (simulating the ranges the row lacks, through `cache`). This is the whole
+/// per-row work of the job; the Spark job's native module calls it on its rows.
+pub fn score_record(
+    schema: &Schema,
+    defaults: &Defaults,
+    metric: &Metric,
+    rec: &Record<'_>,
+    cache: &mut SimCache,
+) -> std::result::Result<Scored, RowError> {
+    let row = schema.parse_row(rec, defaults)?;
+    let sims = resolve_ranges(&row, schema, cache)?;
     let error = |rule, j: Joint| {
         bounded_error_pct(rule, j, sims[j.index()], row.exp[j.index()]).map_err(|reason| RowError {
             column: None,
             reason,
         })
     };
-    let hip = error(m.hip, Joint::Hip)?;
-    let knee = error(m.knee, Joint::Knee)?;
+    let hip = error(metric.hip, Joint::Hip)?;
+    let knee = error(metric.knee, Joint::Knee)?;
     Ok((
         [
             row.height_cm,

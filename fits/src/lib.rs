@@ -14,6 +14,7 @@ pub mod number;
 pub mod prior;
 pub mod regression;
 pub mod stats;
+pub mod stats_file;
 pub mod stream;
 pub mod student_t;
 

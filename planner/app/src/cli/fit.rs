@@ -8,6 +8,7 @@ use std::process::ExitCode;
 use clap::Args;
 use rehabplan_fits::job::{PAPER_COHORT_CSV, PAPER_COHORT_NAME, UNIVARIATE_FEATURES};
 use rehabplan_fits::regression::{Posterior, Univariate};
+use rehabplan_fits::stats_file::StatsFile;
 use rehabplan_fits::{
     fit_reader, BadRowPolicy, CohortFit, ErrorModel, Feature, FitObserver, FitOptions, FitsError,
     Joint, Metric, PriorKind, Reject,
@@ -26,10 +27,14 @@ use super::report::json_document;
 pub struct FitArgs {
     /// Cohort CSV (default: the article's cohort, embedded).
     file: Option<PathBuf>,
+    /// Finish the fit from a fit-statistics file (written by the Spark job, fits/spark/)
+    /// instead of reading a cohort: the same models as fitting the rows themselves.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["file", "on_bad_row", "rejects"])]
+    stats: Option<PathBuf>,
     /// Error metric: paper (hip mean, knee max-end), mean, max-end, min-end, worst, or
-    /// hip=RULE,knee=RULE.
-    #[arg(long, value_name = "METRIC", default_value = "paper")]
-    metric: String,
+    /// hip=RULE,knee=RULE [default: paper; with --stats, the file's].
+    #[arg(long, value_name = "METRIC")]
+    metric: Option<String>,
     /// Features of the multivariate model, comma-separated, from height_cm, weight_kg, bmi, n,
     /// distance_mm.
     #[arg(
@@ -68,6 +73,7 @@ pub struct FitArgs {
 /// A validated fitting request.
 struct FitRequest {
     input: Option<PathBuf>,
+    stats: Option<PathBuf>,
     options: FitOptions,
     out: Option<PathBuf>,
     rejects: Option<PathBuf>,
@@ -78,7 +84,7 @@ struct FitRequest {
 impl FitRequest {
     fn from_args(a: &FitArgs) -> anyhow::Result<FitRequest> {
         let options = FitOptions {
-            metric: Metric::parse(&a.metric)?,
+            metric: Metric::parse(a.metric.as_deref().unwrap_or("paper"))?,
             features: Feature::parse_list(&a.features)?,
             prior: PriorKind::parse(&a.prior)?,
             on_bad_row: BadRowPolicy::parse(&a.on_bad_row)?,
@@ -99,7 +105,13 @@ impl FitRequest {
                 }
             })
         });
-        let mut files = Files::new(a.force, &[("cohort", a.file.as_deref())]);
+        let mut files = Files::new(
+            a.force,
+            &[
+                ("cohort", a.file.as_deref()),
+                ("--stats", a.stats.as_deref()),
+            ],
+        );
         if let Some(path) = &a.out {
             files.output("--out", path)?;
         }
@@ -116,6 +128,7 @@ impl FitRequest {
         }
         Ok(FitRequest {
             input: a.file.clone(),
+            stats: a.stats.clone(),
             options,
             out: a.out.clone(),
             rejects,
@@ -238,7 +251,15 @@ impl FitObserver for Observer<'_> {
 
 /// Runs `fit`.
 pub fn run(a: &FitArgs, out: &mut String) -> anyhow::Result<ExitCode> {
-    let req = FitRequest::from_args(a)?;
+    let mut req = FitRequest::from_args(a)?;
+    if let Some(path) = req.stats.clone() {
+        let stats = StatsFile::load(&path)?;
+        if a.metric.is_none() {
+            req.options.metric = stats.metric();
+        }
+        let fit = stats.fit(&req.options)?;
+        return finish(a, &req, &fit, None, out);
+    }
     let (result, mut observer) = match &req.input {
         Some(path) => {
             let file = File::open(path).map_err(|e| FitsError::Io {
@@ -283,22 +304,33 @@ pub fn run(a: &FitArgs, out: &mut String) -> anyhow::Result<ExitCode> {
     if let (None, Some(path)) = (&rejects_file, &req.rejects) {
         req.files.stale(path)?;
     }
-    let model = ErrorModel::from_fit(&fit);
+    finish(a, &req, &fit, rejects_file, out)
+}
+
+/// The model file, the figure and the report of a finished fit.
+fn finish(
+    a: &FitArgs,
+    req: &FitRequest,
+    fit: &CohortFit,
+    rejects_file: Option<PathBuf>,
+    out: &mut String,
+) -> anyhow::Result<ExitCode> {
+    let model = ErrorModel::from_fit(fit);
     if let Some(path) = &req.out {
         req.files.write(path, model.to_json().as_bytes())?;
     }
     if let Some(path) = &req.svg {
         let title = format!("error models of {} ({} rows)", fit.source, fit.rows);
-        req.files.write(path, draw_fit(&fit, &title)?.as_bytes())?;
+        req.files.write(path, draw_fit(fit, &title)?.as_bytes())?;
     }
     req.files.commit()?;
     if a.json {
-        let doc = report_json(&fit, &model, req.out.as_deref(), rejects_file.as_deref());
+        let doc = report_json(fit, &model, req.out.as_deref(), rejects_file.as_deref());
         say!(out, "{}", json_document(&doc)?);
     } else {
         report_text(
             out,
-            &fit,
+            fit,
             &model,
             req.out.as_deref(),
             rejects_file.as_deref(),
