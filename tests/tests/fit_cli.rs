@@ -339,3 +339,140 @@ fn a_cohort_too_small_for_its_features_is_refused_with_the_reason() {
         );
     }
 }
+
+/// The Spark job's statistics of `tests/data/spark_cohort.csv` (600 generated rows, half of
+/// them without simulated ranges: both tiers; 24 rejected, 6 broken on purpose and 18 whose
+/// loop cannot close), made by
+/// `python3 fits/spark/tools/gen_cohort.py 600 spark_cohort.csv --sims mixed --bad 97 --seed 7`
+/// and `fits/spark/fit-local spark_cohort.csv --out spark_cohort.stats.json` in tests/data.
+const SPARK_COHORT: &str = include_str!("../data/spark_cohort.csv");
+const SPARK_STATS: &str = include_str!("../data/spark_cohort.stats.json");
+
+fn number_at(v: &Value, path: &[&str]) -> f64 {
+    path.iter()
+        .fold(v, |v, k| &v[*k])
+        .as_f64()
+        .unwrap_or_else(|| panic!("{path:?} is a number"))
+}
+
+#[test]
+fn fit_stats_gives_the_model_of_fitting_the_rows() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("spark_cohort.csv"), SPARK_COHORT).unwrap();
+    std::fs::write(dir.path().join("s.json"), SPARK_STATS).unwrap();
+    let rows = fit_in(
+        dir.path(),
+        &[
+            "spark_cohort.csv",
+            "--on-bad-row",
+            "skip",
+            "--out",
+            "rows.json",
+        ],
+    );
+    assert_eq!(rows.status.code(), Some(0), "{}", stderr(&rows));
+    let stats = fit_in(dir.path(), &["--stats", "s.json", "--out", "stats.json"]);
+    assert_eq!(stats.status.code(), Some(0), "{}", stderr(&stats));
+    let read = |name: &str| -> Value {
+        serde_json::from_slice(&std::fs::read(dir.path().join(name)).unwrap()).unwrap()
+    };
+    let (a, b) = (read("rows.json"), read("stats.json"));
+    for key in [
+        "rows",
+        "rejected",
+        "features",
+        "metric",
+        "prior",
+        "input",
+        "cohort_ranges",
+    ] {
+        assert_eq!(a[key], b[key], "{key}");
+    }
+    assert_eq!(a["rejected"], 24);
+    for j in ["hip", "knee"] {
+        let names: Vec<String> = a["joints"][j]["coefficients"]
+            .as_object()
+            .unwrap()
+            .keys()
+            .cloned()
+            .collect();
+        for k in &names {
+            let (x, y) = (
+                number_at(&a, &["joints", j, "coefficients", k]),
+                number_at(&b, &["joints", j, "coefficients", k]),
+            );
+            assert!((x - y).abs() <= 1e-9 * x.abs(), "{j} {k}: {x} vs {y}");
+        }
+        for k in ["sigma_pct", "p_eff", "dof"] {
+            let (x, y) = (
+                number_at(&a, &["joints", j, k]),
+                number_at(&b, &["joints", j, k]),
+            );
+            assert!((x - y).abs() <= 1e-9 * x.abs(), "{j} {k}: {x} vs {y}");
+        }
+        let (ca, cb) = (&a["joints"][j]["covariance"], &b["joints"][j]["covariance"]);
+        for r in 0..names.len() {
+            for c in 0..names.len() {
+                let (x, y) = (ca[r][c].as_f64().unwrap(), cb[r][c].as_f64().unwrap());
+                let scale = (ca[r][r].as_f64().unwrap() * ca[c][c].as_f64().unwrap()).sqrt();
+                assert!((x - y).abs() <= 1e-9 * scale, "{j} covariance[{r}][{c}]");
+            }
+        }
+        // 576 rows: `fit` keeps them for the exact leave-one-out RMSE, the statistics cannot
+        assert_eq!(a["joints"][j]["diagnostics"]["loo_method"], "exact");
+        assert_eq!(b["joints"][j]["diagnostics"]["loo_method"], "gcv");
+    }
+    // the model file loads and plans like any other
+    ErrorModel::load(&dir.path().join("stats.json")).unwrap();
+}
+
+#[test]
+fn a_bad_statistics_file_gives_one_line_naming_the_field_and_exit_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let good: Value = serde_json::from_str(SPARK_STATS).unwrap();
+    let edited = |edit: &dyn Fn(&mut Value)| {
+        let mut v = good.clone();
+        edit(&mut v);
+        v.to_string()
+    };
+    let cases: Vec<(String, &[&str], &str)> = vec![
+        (
+            edited(&|v| v["comoment"][1][1] = serde_json::json!(-2.0)),
+            &[],
+            "error: s.json: comoment[1][1] = -2 is not allowed: must be at least 0 (a sum of squares, weight_kg)\n",
+        ),
+        (
+            edited(&|v| v["version"] = serde_json::json!(9)),
+            &[],
+            "error: s.json: version = 9 is not supported: this rehabplan reads version 1\n",
+        ),
+        (
+            "[]".to_string(),
+            &[],
+            "error: s.json: not a rehabplan fit-statistics file (expected \"format\": \"rehabplan-fit-stats\")\n",
+        ),
+        (
+            SPARK_STATS.to_string(),
+            &["--metric", "worst"],
+            "error: --metric \"worst\" is not allowed: must be the statistics' own metric, paper: the errors were computed with it\n",
+        ),
+    ];
+    for (text, extra, want) in cases {
+        std::fs::write(dir.path().join("s.json"), text).unwrap();
+        let mut args = vec!["--stats", "s.json"];
+        args.extend_from_slice(extra);
+        let o = fit_in(dir.path(), &args);
+        assert_eq!(stderr(&o), want);
+        assert_eq!(o.status.code(), Some(2));
+    }
+    let o = fit_in(dir.path(), &["--stats", "s.json", "c.csv"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("cannot be used with"), "{}", stderr(&o));
+    let o = fit_in(dir.path(), &["--stats", "missing.json"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).starts_with("error: missing.json: "),
+        "{}",
+        stderr(&o)
+    );
+}

@@ -593,7 +593,9 @@ fn subjects_text(out: &mut String, fit: &CohortFit) {
             if s.agrees { "yes" } else { "NO" }
         );
     }
-    if (fit.rows as usize) > shown {
+    if fit.subjects.is_empty() && fit.rows > 0 {
+        say!(out, "(fitted from statistics: no row is listed)");
+    } else if (fit.rows as usize) > shown {
         say!(
             out,
             "... {} more rows (--json lists the first 1000)",
