@@ -219,6 +219,12 @@ def run(args):
     builder = SparkSession.builder.appName("rehabplan-fit-stats")
     if args.master:
         builder = builder.master(args.master)
+    if (args.master or "").startswith("local"):
+        # a local run prints one line, not Spark's log and progress bars
+        log4j = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "log4j2.properties")
+        builder = (builder.config("spark.ui.showConsoleProgress", "false")
+                   .config("spark.ui.enabled", "false")
+                   .config("spark.driver.extraJavaOptions", f"-Dlog4j.configurationFile=file:{log4j}"))
     spark = builder.getOrCreate()
     spark.sparkContext.setLogLevel("ERROR")
     paths = [p if not is_local(p) or p.startswith("file://") else "file://" + os.path.abspath(p) for p in args.cohort]

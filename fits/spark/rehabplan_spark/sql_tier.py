@@ -36,16 +36,16 @@ DEFAULT_N_DEG = 10.0
 MAX_ERROR_PCT = 1000.0
 STATED_TOLERANCE_PCT = 0.005
 
-# Rust's f64 parse accepts these (and `+`/`-` signs); the regex keeps Java's extras out
-# (`1d`, `0x1p3`), which Spark's cast would take.
-DECIMAL = r"^[+-]?([0-9]+[.]?[0-9]*|[.][0-9]+)([eE][+-]?[0-9]+)?$"
-INFINITY = r"^[+-]?([iI][nN][fF]|[iI][nN][fF][iI][nN][iI][tT][yY])$"
-NAN = r"^[+-]?[nN][aA][nN]$"
+# What Rust's f64 parse accepts: decimals with an optional exponent, `inf`, `infinity`, `nan`
+# (any case, a sign allowed). One regex per cell; it keeps Java's extras out (`1d`, `0x1p3`),
+# which Spark's cast would take.
+NUMBER = (r"^[+-]?(([0-9]+[.]?[0-9]*|[.][0-9]+)([eE][+-]?[0-9]+)?"
+          r"|[iI][nN][fF]([iI][nN][iI][tT][yY])?|[nN][aA][nN])$")
 
 
 def trimmed(c: Column) -> Column:
     """The cell without leading and trailing spaces and tabs (null stays null)."""
-    return F.regexp_replace(c.cast("string"), r"^[ \t]+|[ \t]+$", "")
+    return F.btrim(c.cast("string"), F.lit(" \t"))
 
 
 def show(v: Column) -> Column:
@@ -82,12 +82,11 @@ class Cell:
         c = F.col(f"`{name}`")
         if dtype == "string":
             t = trimmed(c)
-            return [t.alias(f"_t{k}"), (t.isNull() | (t == "")).alias(f"_e{k}"),
-                    (t.rlike(DECIMAL) | t.rlike(INFINITY) | t.rlike(NAN)).alias(f"_n{k}"),
-                    (F.when(t.rlike(DECIMAL), t.try_cast("double"))
-                     .when(t.rlike(NAN), F.lit(float("nan")))
-                     .when(t.rlike(INFINITY) & t.startswith("-"), F.lit(float("-inf")))
-                     .when(t.rlike(INFINITY), F.lit(float("inf")))).alias(f"_v{k}")]
+            number = t.rlike(NUMBER)
+            # Spark's cast reads `inf`, `infinity` and `nan` too; a sign on `nan` it does not,
+            # and that is NaN for rehabplan
+            return [t.alias(f"_t{k}"), (t.isNull() | (t == "")).alias(f"_e{k}"), number.alias(f"_n{k}"),
+                    F.when(number, F.coalesce(t.try_cast("double"), F.lit(float("nan")))).alias(f"_v{k}")]
         return [c.cast("string").alias(f"_t{k}"), c.isNull().alias(f"_e{k}"), F.lit(True).alias(f"_n{k}"),
                 c.cast("double").alias(f"_v{k}")]
 

@@ -3,12 +3,16 @@
 
     python compare.py NAME FIT_MODEL.json STATS_MODEL.json [FIT_REJECTS.csv SPARK_REJECTS.csv]
 
+With REHABPLAN_COMPARE_INPUT=other the inputs are different files of the same rows (a CSV
+and its Parquet copy), so their SHA-256 and size are not compared.
+
 The models are `rehabplan fit --out` and `rehabplan fit --stats --out` files: same rows and
 rejects, every coefficient, covariance entry, sigma, p_eff and centre to 1e-9 relative, the
 same cohort ranges. The rejects files must give the same reasons, row for row (by subject).
 """
 import csv
 import json
+import os
 import sys
 
 REL = 1e-9
@@ -36,7 +40,8 @@ def models(t, fa, fb):
     t.check("rows", a["rows"] == b["rows"], f"{a['rows']} vs {b['rows']}")
     t.check("rejected", a["rejected"] == b["rejected"], f"{a['rejected']} vs {b['rejected']}")
     t.check("features, metric, prior", (a["features"], a["metric"], a["prior"]) == (b["features"], b["metric"], b["prior"]))
-    t.check("input sha256 and bytes", a["input"]["sha256"] == b["input"]["sha256"] and a["input"]["bytes"] == b["input"]["bytes"])
+    if os.environ.get("REHABPLAN_COMPARE_INPUT") != "other":
+        t.check("input sha256 and bytes", a["input"]["sha256"] == b["input"]["sha256"] and a["input"]["bytes"] == b["input"]["bytes"])
     worst = 0.0
     for f, (lo, hi) in a["cohort_ranges"].items():
         lo2, hi2 = b["cohort_ranges"][f]
