@@ -165,6 +165,8 @@ def native_scorer(names, metric):
 def write_rejects(rejects, names, path, force):
     """One CSV: `file, column, reason` and the row's own cells (written by Spark to a folder,
     then moved to `path` when it is local)."""
+    from pyspark.sql import functions as F
+
     out = rejects.select(
         F.col("_file").alias("file"),
         F.when(F.col("_rcol") > 0, F.col("_rcol").cast("string")).alias("column"),
@@ -192,7 +194,6 @@ def main(argv=None):
 
 
 def run(args):
-    global F
     check_paths(args)
     fmt = input_format(args.cohort, args.format)
     try:
@@ -209,10 +210,9 @@ def run(args):
 
     os.environ.setdefault("PYSPARK_PYTHON", sys.executable)
     from pyspark.sql import SparkSession
-    from pyspark.sql import functions as F_
     from pyspark import StorageLevel
+    from pyspark.sql import functions as F
     from pyspark.sql.types import StructType, StructField, StringType, DoubleType, IntegerType
-    F = F_
     from rehabplan_spark import sql_tier
 
     t0 = time.time()
@@ -254,11 +254,10 @@ def run(args):
             complete = complete & present(c)
     else:
         complete = F.lit(False)
-    tier_a = df.filter(complete)
     tier_b = df.filter(~complete)
     parts = []
     if all(c in names for c in sql_tier.SIM_COLUMNS):
-        parts.append(sql_tier.score(tier_a, names, dtypes, (hip_rule, knee_rule),
+        parts.append(sql_tier.score(df.filter(complete), names, dtypes, (hip_rule, knee_rule),
                                     rehabplan_native.default_distance_mm()).withColumn("_tier", F.lit(0)))
     out_schema = StructType([StructField(c, StringType()) for c in names + ["_file"]]
                             + [StructField(f"_z{j}", DoubleType()) for j in range(7)]
