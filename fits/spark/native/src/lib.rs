@@ -31,6 +31,22 @@ struct Column {
     offset: usize,
 }
 
+/// One column as Python hands it over: `(validity or None, offsets, data, offset)`.
+type ColumnArg<'py> = (
+    Option<Bound<'py, PyAny>>,
+    Bound<'py, PyAny>,
+    Bound<'py, PyAny>,
+    usize,
+);
+/// What `score` returns: z, disagree, and the rejects `(row, column or 0, reason)`.
+type Scores<'py> = (
+    Bound<'py, PyBytes>,
+    Bound<'py, PyBytes>,
+    Vec<(usize, usize, String)>,
+);
+/// A column's offsets, data and validity bytes.
+type View<'a> = (&'a [u8], &'a [u8], Option<&'a [u8]>);
+
 /// The bytes of a buffer.
 fn bytes(b: &PyBuffer<u8>) -> &[u8] {
     // SAFETY: `PyBuffer::get` checked that the buffer is C-contiguous bytes; it stays alive
@@ -112,18 +128,9 @@ impl Scorer {
     fn score<'py>(
         &mut self,
         py: Python<'py>,
-        columns: Vec<(
-            Option<Bound<'py, PyAny>>,
-            Bound<'py, PyAny>,
-            Bound<'py, PyAny>,
-            usize,
-        )>,
+        columns: Vec<ColumnArg<'py>>,
         rows: usize,
-    ) -> PyResult<(
-        Bound<'py, PyBytes>,
-        Bound<'py, PyBytes>,
-        Vec<(usize, usize, String)>,
-    )> {
+    ) -> PyResult<Scores<'py>> {
         // per batch, as `rehabplan fit` keeps one per piece: memory stays bounded
         self.cache.clear();
         if columns.len() != self.schema.fields {
@@ -162,7 +169,7 @@ impl Scorer {
             }
             cols.push(c);
         }
-        let views: Vec<(&[u8], &[u8], Option<&[u8]>)> = cols
+        let views: Vec<View<'_>> = cols
             .iter()
             .map(|c| {
                 (
