@@ -250,11 +250,41 @@ impl Ranges {
 
 /// The ranges as sampled at the N + 1 points (the article's reporting convention).
 pub fn sampled_ranges(samples: &[Sample]) -> Ranges {
-    let mut r = Ranges::empty();
+    sampled_extremes(samples).ranges
+}
+
+/// Joint ranges with the times at which each extreme is reached: what a derivative of a range
+/// in the setting needs (envelope theorem: an extreme moves with the setting as the angle does
+/// at that fixed time, to first order).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Extremes {
+    /// The ranges [rad].
+    pub ranges: Ranges,
+    /// Time of each joint's smallest angle [s].
+    pub t_min: [f64; 3],
+    /// Time of each joint's largest angle [s].
+    pub t_max: [f64; 3],
+}
+
+/// [`sampled_ranges`] with the sample time of each extreme (the first sample reaching it).
+pub fn sampled_extremes(samples: &[Sample]) -> Extremes {
+    let mut e = Extremes {
+        ranges: Ranges::empty(),
+        t_min: [0.0; 3],
+        t_max: [0.0; 3],
+    };
     for s in samples {
-        r.include(&s.joints);
+        for i in 0..3 {
+            let a = s.joints.angle[i];
+            if a < e.ranges.min[i] {
+                (e.ranges.min[i], e.t_min[i]) = (a, s.t_s);
+            }
+            if a > e.ranges.max[i] {
+                (e.ranges.max[i], e.t_max[i]) = (a, s.t_s);
+            }
+        }
     }
-    r
+    e
 }
 
 /// The continuous extremes from a cycle's samples: every local extreme of each joint angle
@@ -263,10 +293,15 @@ pub fn sampled_ranges(samples: &[Sample]) -> Ranges {
 /// derivative) within its two neighbouring intervals. Cheaper than [`continuous_ranges`]
 /// (no fine grid), and never narrower than [`sampled_ranges`].
 pub fn refined_ranges(link: &Linkage, cycle: &Cycle, samples: &[Sample]) -> Ranges {
-    let mut r = sampled_ranges(samples);
+    refined_extremes(link, cycle, samples).ranges
+}
+
+/// [`refined_ranges`] with the time of each extreme.
+pub fn refined_extremes(link: &Linkage, cycle: &Cycle, samples: &[Sample]) -> Extremes {
+    let mut e = sampled_extremes(samples);
     let n = samples.len();
     if n < 3 {
-        return r;
+        return e;
     }
     for j in 0..3 {
         for k in 0..n {
@@ -286,24 +321,29 @@ pub fn refined_ranges(link: &Linkage, cycle: &Cycle, samples: &[Sample]) -> Rang
                 here.t_s - cycle.period_s / (n - 1) as f64,
                 here.t_s + cycle.period_s / (n - 1) as f64,
             );
-            if let Some(angle) = extreme_near(link, cycle, j, here.t_s, (lo, hi)) {
-                r.min[j] = r.min[j].min(angle);
-                r.max[j] = r.max[j].max(angle);
+            if let Some((t, angle)) = extreme_near(link, cycle, j, here.t_s, (lo, hi)) {
+                if angle < e.ranges.min[j] {
+                    (e.ranges.min[j], e.t_min[j]) = (angle, t);
+                }
+                if angle > e.ranges.max[j] {
+                    (e.ranges.max[j], e.t_max[j]) = (angle, t);
+                }
             }
         }
     }
-    r
+    e
 }
 
-/// Joint `j`'s angle where its rate vanishes near `t0` within `(lo, hi)`, by Newton steps on
-/// the rate (bisection when a step leaves the bracket); `None` if the loop does not close.
+/// Joint `j`'s (time, angle) where its rate vanishes near `t0` within `(lo, hi)`, by Newton
+/// steps on the rate (bisection when a step leaves the bracket); `None` if the loop does not
+/// close.
 fn extreme_near(
     link: &Linkage,
     cycle: &Cycle,
     j: usize,
     t0: f64,
     (mut lo, mut hi): (f64, f64),
-) -> Option<f64> {
+) -> Option<(f64, f64)> {
     let at = |t: f64| sample_at(link, cycle, t).ok();
     let (slo, shi) = (at(lo)?, at(hi)?);
     if slo.joints.rate[j].signum() == shi.joints.rate[j].signum() {
@@ -331,7 +371,7 @@ fn extreme_near(
         };
         best = at(t)?;
     }
-    Some(best.joints.angle[j])
+    Some((t, best.joints.angle[j]))
 }
 
 /// Points of the grid that brackets the true extremes before they are refined.

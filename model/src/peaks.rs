@@ -11,8 +11,8 @@
 //!   maximiser is located only to about √ε·|t|, but the value there is within f″·δt²/2 of the
 //!   maximum: a relative error of order (ω δt)², ~1e-14 for δt ~ 1e-8·T.
 //!
-//! Both return the largest value they evaluated, never less than the seeds': a refined peak is
-//! never below the sampled one. Both are free of allocation.
+//! Both return the largest value they evaluated with its time, never less than the seeds': a
+//! refined peak is never below the sampled one. Both are free of allocation.
 
 /// A function value with its analytic time derivatives, where known.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -30,21 +30,23 @@ const MAX_EVALUATIONS: usize = 80;
 
 /// The largest value of f on [a, b], where f′(a) > 0 ≥ f′(b) (`fa`, `fb` the values at the
 /// ends): the root of f′ by safeguarded Newton/secant steps to `xtol` [s]. `at` evaluates f at
-/// a time; an error stops the search and is passed on.
+/// a time; an error stops the search and is passed on. Returns (time [s], value).
 pub fn maximise_by_slope<E>(
     mut at: impl FnMut(f64) -> Result<Slope, E>,
     (mut a, fa): (f64, Slope),
     (mut b, fb): (f64, Slope),
     xtol: f64,
-) -> Result<f64, E> {
+) -> Result<(f64, f64), E> {
     debug_assert!(a < b && fa.df > 0.0 && fb.df <= 0.0);
-    let mut best = fa.f.max(fb.f);
+    let mut best = if fb.f > fa.f { (b, fb.f) } else { (a, fa.f) };
     // start from the secant of f′ between the ends; keep the last point for secant steps
     let (mut prev_t, mut prev_df) = (a, fa.df);
     let mut t = a + (b - a) * fa.df / (fa.df - fb.df);
     for _ in 0..MAX_EVALUATIONS {
         let s = at(t)?;
-        best = best.max(s.f);
+        if s.f > best.1 {
+            best = (t, s.f);
+        }
         if s.df == 0.0 {
             break;
         }
@@ -73,7 +75,7 @@ pub fn maximise_by_slope<E>(
 
 /// The largest value of f on [a, b] by Brent's method, seeded with the best known point `x`
 /// and two others `w`, `v` in [a, b] (pairs of time [s] and value). Stops when the maximiser
-/// is bracketed to 2·(√ε·|x| + `xtol`).
+/// is bracketed to 2·(√ε·|x| + `xtol`). Returns (time [s], value) of the best point.
 // `w == x`, `v == w`: Brent's tests of whether two of the points are one and the same
 #[allow(clippy::float_cmp)]
 pub fn maximise_by_value<E>(
@@ -83,7 +85,7 @@ pub fn maximise_by_value<E>(
     (mut w, fw): (f64, f64),
     (mut v, fv): (f64, f64),
     xtol: f64,
-) -> Result<f64, E> {
+) -> Result<(f64, f64), E> {
     debug_assert!(a <= x && x <= b && fx >= fw && fx >= fv);
     // minimise g = −f, in Brent's notation
     let (mut gx, mut gw, mut gv) = (-fx, -fw, -fv);
@@ -149,7 +151,7 @@ pub fn maximise_by_value<E>(
             }
         }
     }
-    Ok(-gx)
+    Ok((x, -gx))
 }
 
 #[cfg(test)]
@@ -177,8 +179,9 @@ mod tests {
             df: -(t - 0.3).sin(),
             d2f: None,
         };
-        let best = maximise_by_slope(f, (0.0, s(0.0)), (1.0, s(1.0)), 1e-12).unwrap();
+        let (t, best) = maximise_by_slope(f, (0.0, s(0.0)), (1.0, s(1.0)), 1e-12).unwrap();
         assert!((best - 1.0).abs() < 1e-15, "{best}");
+        assert!((t - 0.3).abs() < 1e-9, "{t}");
         assert!(calls <= 6, "{calls} evaluations");
     }
 
@@ -190,11 +193,13 @@ mod tests {
             Ok::<_, ()>((t - 0.3).cos())
         };
         let c = |t: f64| (t, (t - 0.3).cos());
-        let best = maximise_by_value(f, (0.0, 0.5), c(0.25), c(0.5), c(0.0), 1e-9).unwrap();
+        let (t, best) = maximise_by_value(f, (0.0, 0.5), c(0.25), c(0.5), c(0.0), 1e-9).unwrap();
         assert!((best - 1.0).abs() < 1e-15, "{best}");
+        // from values alone the maximiser is found to about √ε
+        assert!((t - 0.3).abs() < 1e-6, "{t}");
         assert!(calls <= 12, "{calls} evaluations");
         // a seed already at the maximum of a tiny bracket needs nothing more
-        let best = maximise_by_value(never, (0.3, 0.3), c(0.3), c(0.3), c(0.3), 1e-9).unwrap();
-        assert!((best - 1.0).abs() < 1e-15);
+        let (t, best) = maximise_by_value(never, (0.3, 0.3), c(0.3), c(0.3), c(0.3), 1e-9).unwrap();
+        assert!((best - 1.0).abs() < 1e-15 && (t - 0.3).abs() < 1e-15);
     }
 }

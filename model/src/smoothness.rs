@@ -111,6 +111,9 @@ pub struct CycleAnalysis {
     /// The maxima over the N + 1 samples only (torque rates: central differences over the
     /// samples). At most [`CycleAnalysis::peaks`] (at least, for the singularity margin).
     pub sampled_peaks: Peaks,
+    /// The time [s] at which each quantity of [`CycleAnalysis::peaks`] is reached, by
+    /// [`PeakQuantity::index`]: where [`peaks_at_times`] differentiates a peak in the setting.
+    pub peak_times: [f64; PeakQuantity::COUNT],
     /// One quantity at the N distinct samples (scratch).
     values: Vec<Slope>,
 }
@@ -150,6 +153,7 @@ fn analyse_with(
         dynamics,
         peaks,
         sampled_peaks,
+        peak_times,
         values,
     } = out;
     let mut sampled = [0.0; PeakQuantity::COUNT];
@@ -162,16 +166,21 @@ fn analyse_with(
             PeakQuantity::JointJerk(Joint::Hip) => Some(PeakQuantity::SegmentJerk(Segment::Thigh)),
             _ => None,
         };
-        let (s, c) = match thigh {
-            Some(t) => (sampled[t.index()], continuous[t.index()]),
+        let (s, c, t) = match thigh {
+            Some(t) => (
+                sampled[t.index()],
+                continuous[t.index()],
+                peak_times[t.index()],
+            ),
             None if continuous_peaks => refine(model, cycle, samples, dynamics, q, values)?,
             None => {
-                let s = sample_values(model, cycle, samples, dynamics, q, values);
-                (s, s)
+                let (s, t) = sample_values(model, cycle, samples, dynamics, q, values);
+                (s, s, t)
             }
         };
         sampled[q.index()] = s;
         continuous[q.index()] = c;
+        peak_times[q.index()] = t;
     }
     *sampled_peaks = Peaks::from_si(&sampled);
     *peaks = Peaks::from_si(&continuous);
@@ -365,7 +374,8 @@ fn has_slope(q: PeakQuantity) -> bool {
     )
 }
 
-/// `q` at the N distinct samples into `values`; returns their maximum (the sampled peak).
+/// `q` at the N distinct samples into `values`; returns their maximum (the sampled peak) and
+/// the time [s] of the first sample that reaches it.
 fn sample_values(
     model: &DynamicModel,
     cycle: &Cycle,
@@ -373,7 +383,7 @@ fn sample_values(
     dynamics: &[DynamicsSample],
     q: PeakQuantity,
     values: &mut Vec<Slope>,
-) -> f64 {
+) -> (f64, f64) {
     // the cycle is periodic: point N is point 0, so the N distinct points wrap around
     let n = cycle.steps;
     let dt = cycle.period_s / n as f64;
@@ -397,10 +407,17 @@ fn sample_values(
         }
         _ => values.extend((0..n).map(|k| at_sample(model, q, &samples[k], &dynamics[k]))),
     }
-    values.iter().map(|v| v.f).fold(f64::NEG_INFINITY, f64::max)
+    let (mut best, mut at) = (f64::NEG_INFINITY, 0);
+    for (k, v) in values.iter().enumerate() {
+        if v.f > best {
+            (best, at) = (v.f, k);
+        }
+    }
+    (best, cycle.period_s * at as f64 / n as f64)
 }
 
-/// The sampled and the continuous peak of `q` (internal sense and units), `values` scratch.
+/// The sampled and the continuous peak of `q` (internal sense and units) and the time [s] of
+/// the continuous one, `values` scratch.
 fn refine(
     model: &DynamicModel,
     cycle: &Cycle,
@@ -408,12 +425,12 @@ fn refine(
     dynamics: &[DynamicsSample],
     q: PeakQuantity,
     values: &mut Vec<Slope>,
-) -> Result<(f64, f64)> {
+) -> Result<(f64, f64, f64)> {
     // the cycle is periodic: point N is point 0, so the N distinct points wrap around
     let n = cycle.steps;
     let dt = cycle.period_s / n as f64;
     let time = |k: isize| cycle.period_s * k as f64 / n as f64;
-    let sampled = sample_values(model, cycle, samples, dynamics, q, values);
+    let (sampled, t_sampled) = sample_values(model, cycle, samples, dynamics, q, values);
     let threshold = sampled - CANDIDATE_SLACK * sampled.abs();
     let at = |k: usize| &values[k % n];
 
@@ -458,6 +475,7 @@ fn refine(
     // (the coarse sampled torque rates are no value of the fine ones)
     cands.sort_unstable_by(|a, b| b.0.total_cmp(&a.0));
     let mut best = if rate { f64::NEG_INFINITY } else { sampled };
+    let mut t_best = t_sampled;
     let eval = |t: f64| at_time(model, cycle, q, t);
     for &(bound, k) in &cands {
         if bound == f64::NEG_INFINITY || bound < best {
@@ -490,9 +508,30 @@ fn refine(
                 VALUE_XTOL * cycle.period_s,
             )?
         };
-        best = best.max(found);
+        if found.1 > best {
+            (t_best, best) = found;
+        }
     }
-    Ok((sampled, best))
+    Ok((sampled, best, t_best))
+}
+
+/// The peaks of `cycle` on `model` evaluated at given times (one a quantity, by
+/// [`PeakQuantity::index`], as in [`CycleAnalysis::peak_times`]) for the quantities `wanted`
+/// (the others are 0). By the envelope theorem (Danskin), a peak max_t f(t, x) changes with a
+/// parameter x, away from ties, as f(t*, x) does at its fixed maximiser t*: so the peaks of a
+/// nearby setting at the times of this one's differentiate the peaks at the cost of one
+/// instant each, not of a cycle. Fails if the loop does not close at one of the times.
+pub fn peaks_at_times(
+    model: &DynamicModel,
+    cycle: &Cycle,
+    times: &[f64; PeakQuantity::COUNT],
+    wanted: impl Fn(PeakQuantity) -> bool,
+) -> Result<Peaks> {
+    let mut v = [0.0; PeakQuantity::COUNT];
+    for q in PeakQuantity::all().filter(|&q| wanted(q)) {
+        v[q.index()] = at_time(model, cycle, q, times[q.index()])?.f;
+    }
+    Ok(Peaks::from_si(&v))
 }
 
 /// Limits on the peaks of a cycle: at most one per [`PeakQuantity`]; a quantity without a

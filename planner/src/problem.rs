@@ -13,13 +13,22 @@
 //! ranges refined between the samples): the smoothness limits, the ankle's distance from its
 //! singular poses, the closure margin, the knee's and the ankle's ROM limits. Bounds
 //! n_min ≤ n ≤ n_max ≤ 7 and the seat travel are kept apart.
+//!
+//! Every constraint and every residual but the predicted errors and the pull is an extreme
+//! over the cycle, E(x) = max_t f(t, x) (a minimum: the margins, the ranges' low ends). Away
+//! from ties, ∂E/∂x = ∂f/∂x (t*, x) at the fixed extremiser t* (the envelope theorem, Danskin
+//! 1967): the time's own motion enters only at second order. So an evaluation keeps each
+//! extreme's time ([`ExtremeTimes`]) and [`Problem::evaluate_at_times`] gives every quantity
+//! of a nearby setting at those times, a handful of instants instead of a cycle: what the
+//! SQP's linearisation differences.
 
 use rehabplan_fits::{Feature, Joint, PatientFeatures, Prediction};
-use rehabplan_model::cycle::{refined_ranges, sampled_ranges, Ranges};
+use rehabplan_model::cycle::{refined_extremes, sample_at, sampled_extremes, Ranges};
 use rehabplan_model::dynamics::DynamicModel;
 use rehabplan_model::kinematics::{unit, Linkage, ANKLE, KNEE};
 use rehabplan_model::smoothness::{
-    analyse_into, analyse_sampled_into, CycleAnalysis, Peaks, CLINICAL_N_CAP_DEG,
+    analyse_into, analyse_sampled_into, peaks_at_times, CycleAnalysis, PeakQuantity, Peaks,
+    CLINICAL_N_CAP_DEG,
 };
 use rehabplan_model::{Cycle, CycleParams};
 
@@ -39,6 +48,8 @@ pub const ROM_WEIGHT: f64 = 0.25;
 pub const REGULARISER: f64 = 0.01;
 /// Scale of the pull in d [mm].
 pub const REGULARISER_D_MM: f64 = 50.0;
+/// Index of the knee ROM residual r₃ (0 without a knee target).
+pub const KNEE_ROM_RESIDUAL: usize = 3;
 /// Number of residuals of the objective.
 pub const RESIDUALS: usize = 7;
 /// The normal ankle arc (AAOS: dorsiflexion 20° + plantarflexion 50°) [deg]; beyond it costs.
@@ -85,6 +96,22 @@ pub struct Evaluation {
     pub ranges: Option<Ranges>,
     /// Peaks (None if the loop does not close).
     pub peaks: Option<Peaks>,
+    /// When each extreme is reached (None if the loop does not close, or for an evaluation at
+    /// given times).
+    pub times: Option<ExtremeTimes>,
+}
+
+/// The times [s] in the cycle at which an evaluation's extremes are reached.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ExtremeTimes {
+    /// Of each peak, by [`PeakQuantity::index`].
+    pub peaks: [f64; PeakQuantity::COUNT],
+    /// Of each joint's smallest angle (hip, knee, ankle).
+    pub range_min: [f64; 3],
+    /// Of each joint's largest angle (hip, knee, ankle).
+    pub range_max: [f64; 3],
+    /// Of the smallest closure margin (a sample's).
+    pub closure: f64,
 }
 
 impl Evaluation {
@@ -171,7 +198,6 @@ impl<'a> Problem<'a> {
     }
 
     fn evaluate_at(&self, x: [f64; 2], scratch: &mut CycleAnalysis, full: bool) -> Evaluation {
-        let p = &self.req.params;
         let device = self.req.device.at_distance(x[1] / 1000.0);
         let model = DynamicModel::new(&self.req.subject, &device);
         let cycle = self.cycle(x[0], if full { PLAN_SAMPLES } else { SCAN_SAMPLES });
@@ -182,13 +208,84 @@ impl<'a> Problem<'a> {
                 analyse_sampled_into(&model, c, scratch).is_ok()
             }
         });
-        let ranges = match (&cycle, analysed) {
-            (Some(c), true) if full => Some(refined_ranges(&model.link, c, &scratch.samples)),
-            (Some(_), true) => Some(sampled_ranges(&scratch.samples)),
+        let extremes = match (&cycle, analysed) {
+            (Some(c), true) if full => Some(refined_extremes(&model.link, c, &scratch.samples)),
+            (Some(_), true) => Some(sampled_extremes(&scratch.samples)),
             _ => None,
         };
         let peaks = analysed.then_some(scratch.peaks);
+        let margin = cycle.map(|c| closure_margin(&model.link, &c));
+        let times = match (extremes, margin) {
+            (Some(e), Some((_, t))) => Some(ExtremeTimes {
+                peaks: scratch.peak_times,
+                range_min: e.t_min,
+                range_max: e.t_max,
+                closure: t,
+            }),
+            _ => None,
+        };
+        let mut e = self.assemble(
+            x,
+            extremes.map(|e| e.ranges),
+            peaks,
+            margin.map_or(f64::NAN, |m| m.0),
+        );
+        e.times = times;
+        e
+    }
 
+    /// Every quantity of [`Problem::evaluate`] at x, each extreme taken at the time `times`
+    /// gives (another setting's extremes): at most the true extremes, and equal to them to
+    /// second order in the distance between the settings (see the module doc). For
+    /// differentiating, never for a result. Does not close where the loop fails to close at
+    /// one of the times; `times` is None in the result.
+    pub fn evaluate_at_times(&self, x: [f64; 2], times: &ExtremeTimes) -> Evaluation {
+        let device = self.req.device.at_distance(x[1] / 1000.0);
+        let model = DynamicModel::new(&self.req.subject, &device);
+        let cycle = self.cycle(x[0], PLAN_SAMPLES);
+        let limits = &self.req.smoothness;
+        let (ranges, peaks, margin) = match &cycle {
+            Some(c) => {
+                let peaks = peaks_at_times(&model, c, &times.peaks, |q| limits.get(q).is_some());
+                let angle =
+                    |t: f64, j: usize| sample_at(&model.link, c, t).map(|s| s.joints.angle[j]);
+                let mut ranges = Some(Ranges {
+                    min: [0.0; 3],
+                    max: [0.0; 3],
+                });
+                for j in 0..3 {
+                    match (angle(times.range_min[j], j), angle(times.range_max[j], j)) {
+                        (Ok(lo), Ok(hi)) => {
+                            if let Some(r) = ranges.as_mut() {
+                                (r.min[j], r.max[j]) = (lo, hi);
+                            }
+                        }
+                        _ => ranges = None,
+                    }
+                }
+                let peaks = peaks.ok();
+                let ranges = ranges.filter(|_| peaks.is_some());
+                (
+                    ranges,
+                    peaks.filter(|_| ranges.is_some()),
+                    closure_margin_at(&model.link, c, times.closure),
+                )
+            }
+            None => (None, None, f64::NAN),
+        };
+        self.assemble(x, ranges, peaks, margin)
+    }
+
+    /// The evaluation at x from the cycle's measures: its joint ranges and peaks (None where
+    /// the loop does not close) and its closure margin [mm].
+    fn assemble(
+        &self,
+        x: [f64; 2],
+        ranges: Option<Ranges>,
+        peaks: Option<Peaks>,
+        closure_margin_mm: f64,
+    ) -> Evaluation {
+        let p = &self.req.params;
         let predicted = self.predict(x);
         let (wh, wk) = self.weights;
         let knee_rom = ranges.map(|r| (r.max[KNEE] - r.min[KNEE]).to_degrees());
@@ -215,7 +312,7 @@ impl<'a> Problem<'a> {
             .into_iter()
             .map(|c| Constraint {
                 limit: Limit::Peak(c.quantity),
-                value: if analysed { c.value } else { nan },
+                value: if peaks.is_some() { c.value } else { nan },
                 bound: c.limit,
             })
             .collect();
@@ -228,11 +325,7 @@ impl<'a> Problem<'a> {
                 bound,
             })
         };
-        push(
-            Limit::ClosureMargin,
-            cycle.map_or(nan, |c| closure_margin_mm(&model.link, &c)),
-            p.closure_margin_mm,
-        );
+        push(Limit::ClosureMargin, closure_margin_mm, p.closure_margin_mm);
         push(
             Limit::KneeMin,
             deg(r.map(|r| r.min[KNEE])),
@@ -257,6 +350,7 @@ impl<'a> Problem<'a> {
             constraints,
             ranges,
             peaks,
+            times: None,
         }
     }
 }
@@ -264,17 +358,27 @@ impl<'a> Problem<'a> {
 /// How far the knee–pedal distance stays inside [|a₂ − a₃|, a₂ + a₃] over the cycle's points
 /// [mm]; negative where the loop cannot close. Needs no closure, so it is defined everywhere.
 pub fn closure_margin_mm(link: &Linkage, cycle: &Cycle) -> f64 {
+    closure_margin(link, cycle).0
+}
+
+/// [`closure_margin_mm`] and the time [s] of the (first) point where it is reached.
+fn closure_margin(link: &Linkage, cycle: &Cycle) -> (f64, f64) {
+    (0..=cycle.steps)
+        .map(|k| {
+            let t = cycle.time(k);
+            (closure_margin_at(link, cycle, t), t)
+        })
+        .fold((f64::INFINITY, 0.0), |a, b| if b.0 < a.0 { b } else { a })
+}
+
+/// The knee–pedal distance's margin inside its closable interval at time t [s], [mm].
+fn closure_margin_at(link: &Linkage, cycle: &Cycle, t: f64) -> f64 {
     let (lo, hi) = link.closable_interval();
     let a1 = link.lengths[0];
     let a4 = link.lengths[3];
-    (0..=cycle.steps)
-        .map(|k| {
-            let i = cycle.input(link, cycle.time(k));
-            let kp = (link.crank_axis + a4 * unit(i.crank[0]) - a1 * unit(i.thigh[0])).norm();
-            (kp - lo).min(hi - kp)
-        })
-        .fold(f64::INFINITY, f64::min)
-        * 1000.0
+    let i = cycle.input(link, t);
+    let kp = (link.crank_axis + a4 * unit(i.crank[0]) - a1 * unit(i.thigh[0])).norm();
+    (kp - lo).min(hi - kp) * 1000.0
 }
 
 #[cfg(test)]
@@ -282,8 +386,84 @@ mod tests {
     use super::*;
     use crate::request::PlanParams;
 
+    /// Each constraint and residual of `e` divided by its scale (residuals by 1).
+    fn scaled(e: &Evaluation) -> Vec<f64> {
+        let mut v: Vec<f64> = e.constraints.iter().map(|c| c.g() / c.scale()).collect();
+        v.extend(e.residuals);
+        v
+    }
+
+    /// d/dx_k of every scaled constraint and residual at x: by the extremes' times
+    /// (`danskin`, steps `h`) and by forward and backward differences of full evaluations.
+    fn derivatives(
+        problem: &Problem,
+        x: [f64; 2],
+        k: usize,
+        h: f64,
+        big: f64,
+    ) -> Option<(Vec<f64>, Vec<f64>, Vec<f64>)> {
+        let mut scratch = CycleAnalysis::default();
+        let e = problem.evaluate(x, &mut scratch);
+        let times = e.times?;
+        let at = |s: f64| {
+            let mut v = x;
+            v[k] += s;
+            v
+        };
+        let (p, m) = (
+            problem.evaluate_at_times(at(h), &times),
+            problem.evaluate_at_times(at(-h), &times),
+        );
+        let (fp, fm) = (
+            problem.evaluate(at(big), &mut scratch),
+            problem.evaluate(at(-big), &mut scratch),
+        );
+        if !(p.closes() && m.closes() && fp.closes() && fm.closes()) {
+            return None;
+        }
+        let (p, m, fp, fm, e) = (scaled(&p), scaled(&m), scaled(&fp), scaled(&fm), scaled(&e));
+        let danskin = (0..e.len()).map(|i| (p[i] - m[i]) / (2.0 * h)).collect();
+        let forward = (0..e.len()).map(|i| (fp[i] - e[i]) / big).collect();
+        let backward = (0..e.len()).map(|i| (e[i] - fm[i]) / big).collect();
+        Some((danskin, forward, backward))
+    }
+
     proptest::proptest! {
         #![proptest_config(proptest::prelude::ProptestConfig::with_cases(48))]
+
+        /// The linearisation's derivatives (each extreme at its fixed time) against central
+        /// differences of full evaluations, for every constraint and residual, in n and in d:
+        /// equal to 1e-6 relative, plus the full differences' own disagreement between forward
+        /// and backward (a tie of two extremes, where no derivative exists, or curvature).
+        #[test]
+        fn derivatives_at_the_extremes_times_equal_differences_of_full_evaluations(
+            height in 150.0f64..195.0,
+            n in 3.0f64..7.0,
+            d in 400.0f64..900.0,
+            k in 0usize..2,
+        ) {
+            let req = PlanParams {
+                subject: rehabplan_model::SubjectParams { height_cm: height, ..Default::default() },
+                ..PlanParams::default()
+            }
+            .build()
+            .unwrap();
+            let problem = Problem::new(&req);
+            let h = [1e-3, 0.1][k];
+            let found = derivatives(&problem, [n, d], k, h, h);
+            // settings where the loop does not close have no derivatives
+            proptest::prop_assume!(found.is_some());
+            let (danskin, forward, backward) = found.unwrap();
+            for i in 0..danskin.len() {
+                let central = 0.5 * (forward[i] + backward[i]);
+                let tol = 1e-6 * (1.0 + central.abs()) + (forward[i] - backward[i]).abs();
+                proptest::prop_assert!(
+                    (danskin[i] - central).abs() <= tol,
+                    "row {i}, d/dx{k}: at the times {} vs differences {} (fwd {}, bwd {})",
+                    danskin[i], central, forward[i], backward[i]
+                );
+            }
+        }
 
         /// Every constraint of the coarse evaluation is at most the full one's (g ≤ 0 holds):
         /// what the seeding scan and the dial's screen rely on.

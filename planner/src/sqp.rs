@@ -1,9 +1,10 @@
 //! Sequential quadratic programming over x = (n, d) with a trust region and an ℓ₁ merit.
 //!
 //! In scaled variables u = (n [deg], d [dm]), at the iterate uₖ the residuals r and the scaled
-//! constraints ĝ = g/scale are linearised by central differences (the peaks are maxima over the
-//! cycle's samples: piecewise smooth, so differences beat chasing analytic kinks). Each step p
-//! solves the convex QP (elastic in the constraints, so it is always feasible)
+//! constraints ĝ = g/scale are linearised by central differences at each extreme's fixed time
+//! (the envelope theorem: [`Problem::evaluate_at_times`]), so a derivative costs a few instants
+//! of the cycle, not a cycle; the continuous peaks are smooth in (n, d) away from ties. Each
+//! step p solves the convex QP (elastic in the constraints, so it is always feasible)
 //!
 //! min ‖r + Jp‖² + μ·Σsⱼ   s.t.  ĝ + Ĝp ≤ s,  s ≥ 0,  bounds on u + p,  |pᵢ| ≤ Δᵢ,
 //!
@@ -35,7 +36,8 @@ pub struct SqpSettings {
     /// Penalty μ on the scaled constraint violation, finite and > 0; it must exceed the largest
     /// multiplier for the ℓ₁ merit to be exact. Default 1e5.
     pub penalty: f64,
-    /// Central-difference steps in (deg, dm), each > 0. Default (0.005, 0.005).
+    /// Central-difference steps in (deg, dm), each > 0, of the linearisation at the extremes'
+    /// times. Default (0.005, 0.005).
     pub fd_step: [f64; 2],
 }
 
@@ -150,30 +152,49 @@ fn linearise(
         g: e.constraints.iter().map(|c| c.g() / c.scale()).collect(),
         gj: vec![[0.0; 2]; m],
     };
+    // at the extremes' times of e (envelope theorem); a full evaluation where e has none
+    let mut at = |x: [f64; 2]| match &e.times {
+        Some(t) => problem.evaluate_at_times(x, t),
+        None => problem.evaluate(x, scratch),
+    };
     for k in 0..2 {
         let step = |s: f64| {
             let mut v = u;
             v[k] += s;
             v
         };
-        // central differences, one-sided at a bound or where one side does not close
-        let plus =
-            (u[k] + h[k] <= hi[k] + 1e-12).then(|| problem.evaluate(to_x(step(h[k])), scratch));
-        let minus =
-            (u[k] - h[k] >= lo[k] - 1e-12).then(|| problem.evaluate(to_x(step(-h[k])), scratch));
-        let ok = |x: &Option<Evaluation>| x.as_ref().filter(|e| e.closes()).cloned();
-        let (p, mn) = (ok(&plus), ok(&minus));
-        let (a, b, span) = match (&p, &mn) {
-            (Some(p), Some(q)) => (p, q, 2.0 * h[k]),
-            (Some(p), None) => (p, e, h[k]),
-            (None, Some(q)) => (e, q, h[k]),
+        // central differences; at a bound or where one side does not close, the one-sided
+        // difference of second order too, (∓3f(x) ± 4f(x ± h) ∓ f(x ± 2h))/2h, where x ± 2h
+        // is in the box and closes, else of first order
+        let inside = |s: f64| u[k] + s <= hi[k] + 1e-12 && u[k] + s >= lo[k] - 1e-12;
+        let mut side = |s: f64| inside(s).then(|| at(to_x(step(s)))).filter(|e| e.closes());
+        let (plus, minus) = (side(h[k]), side(-h[k]));
+        let terms: Vec<(f64, &Evaluation)>;
+        let (far_plus, far_minus);
+        match (&plus, &minus) {
+            (Some(p), Some(q)) => terms = vec![(0.5, p), (-0.5, q)],
+            (Some(p), None) => {
+                far_plus = side(2.0 * h[k]);
+                terms = match &far_plus {
+                    Some(p2) => vec![(-1.5, e), (2.0, p), (-0.5, p2)],
+                    None => vec![(-1.0, e), (1.0, p)],
+                };
+            }
+            (None, Some(q)) => {
+                far_minus = side(-2.0 * h[k]);
+                terms = match &far_minus {
+                    Some(q2) => vec![(1.5, e), (-2.0, q), (0.5, q2)],
+                    None => vec![(1.0, e), (-1.0, q)],
+                };
+            }
             (None, None) => continue,
-        };
-        for i in 0..RESIDUALS {
-            lin.j[i][k] = (a.residuals[i] - b.residuals[i]) / span;
         }
-        for (j, (ca, cb)) in a.constraints.iter().zip(&b.constraints).enumerate() {
-            lin.gj[j][k] = (ca.g() - cb.g()) / (ca.scale() * span);
+        for i in 0..RESIDUALS {
+            lin.j[i][k] = terms.iter().map(|(w, t)| w * t.residuals[i]).sum::<f64>() / h[k];
+        }
+        for (j, c) in e.constraints.iter().enumerate() {
+            let g: f64 = terms.iter().map(|(w, t)| w * t.constraints[j].g()).sum();
+            lin.gj[j][k] = g / (c.scale() * h[k]);
         }
     }
     lin
