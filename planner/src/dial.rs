@@ -7,7 +7,7 @@ use rehabplan_model::smoothness::CycleAnalysis;
 
 use crate::bounds::{Bounds, Interval};
 use crate::check::is_feasible;
-use crate::problem::{Evaluation, Problem};
+use crate::problem::{Evaluation, Problem, KNEE_ROM_RESIDUAL};
 
 /// Points per side of the tolerance box checked (3: corners, edge midpoints and centre).
 const BOX_POINTS: usize = 3;
@@ -45,35 +45,70 @@ pub fn dial(
     let ranges = [index_range(0), index_range(1)];
     let mut seen = std::collections::HashSet::new();
     for ring in RINGS {
-        let mut candidates: Vec<Evaluation> = Vec::new();
+        // the ring's new points that the coarse screen passes, with a lower bound of F
+        let mut pending: Vec<(f64, [f64; 2])> = Vec::new();
         for i in (centre[0] - ring).max(ranges[0].0)..=(centre[0] + ring).min(ranges[0].1) {
             for j in (centre[1] - ring).max(ranges[1].0)..=(centre[1] + ring).min(ranges[1].1) {
                 if seen.insert((i, j)) {
                     let x = [on_scale(i, steps[0]), on_scale(j, steps[1])];
                     // the coarse evaluation errs only towards feasible (its samples are a
                     // subset of the full ones): a point it rejects is infeasible
-                    if !is_feasible(&problem.evaluate_coarse(x, scratch), bounds) {
-                        continue;
-                    }
-                    let e = problem.evaluate(x, scratch);
-                    if is_feasible(&e, bounds) {
-                        candidates.push(e);
+                    let coarse = problem.evaluate_coarse(x, scratch);
+                    if is_feasible(&coarse, bounds) {
+                        pending.push((objective_lower_bound(&coarse), x));
                     }
                 }
             }
         }
-        candidates.sort_by(|a, b| a.objective().total_cmp(&b.objective()));
-        for e in candidates {
-            let tolerance = tolerance_box(e.x, steps);
-            if box_holds(problem, &tolerance, scratch) {
-                return Some(Dialled {
-                    evaluation: e,
-                    tolerance,
-                });
+        // the ring's feasible points in order of F, as if all were evaluated in full and
+        // sorted: a point is evaluated only when its lower bound is below every F known, and
+        // the lowest F known is taken when no bound is below it
+        pending.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let mut known: Vec<Evaluation> = Vec::new();
+        loop {
+            let lowest = (0..known.len())
+                .min_by(|&a, &b| known[a].objective().total_cmp(&known[b].objective()));
+            let next_bound = pending.last().map_or(f64::INFINITY, |p| p.0);
+            match lowest {
+                Some(l) if known[l].objective() <= next_bound => {
+                    let e = known.swap_remove(l);
+                    let tolerance = tolerance_box(e.x, steps);
+                    if box_holds(problem, &tolerance, scratch) {
+                        return Some(Dialled {
+                            evaluation: e,
+                            tolerance,
+                        });
+                    }
+                }
+                _ => match pending.pop() {
+                    Some((_, x)) => {
+                        let e = problem.evaluate(x, scratch);
+                        if is_feasible(&e, bounds) {
+                            known.push(e);
+                        }
+                    }
+                    None => break,
+                },
             }
         }
     }
     None
+}
+
+/// A lower bound of the full objective F from a coarse evaluation: F without the knee ROM term
+/// (≥ 0, and the coarse knee range is no bound of the full one). Every other term is equal or,
+/// the ankle arc's cost, no larger coarse (the coarse arc is sampled on a subset of the full
+/// samples, so at most the refined one); 1e-9 relative below, for the rounding of the two
+/// simulations.
+fn objective_lower_bound(coarse: &Evaluation) -> f64 {
+    let f: f64 = coarse
+        .residuals
+        .iter()
+        .enumerate()
+        .filter(|&(i, _)| i != KNEE_ROM_RESIDUAL)
+        .map(|(_, r)| r * r)
+        .sum();
+    f - 1e-9 * (1.0 + f)
 }
 
 /// The `i`-th mark of a scale of resolution `step`, as the decimal a therapist reads (6.8,
