@@ -6,6 +6,8 @@
 //!
 //! `cargo run --release -p rehabplan-benches --bin cohort_plans -- [--n N] > plans.txt`
 //! `cargo run --release -p rehabplan-benches --bin cohort_plans -- --compare before.txt after.txt`
+//! `cargo run --release -p rehabplan-benches --bin cohort_plans -- --csv [--n N] > patients.csv`
+//! writes the cohort as a patients file for `rehabplan batch`.
 
 use rehabplan_benches::cohort::{cohort, COHORT_SIZE};
 use rehabplan_planner::{evaluate, plan, PlanStatus};
@@ -21,6 +23,20 @@ fn main() {
         .position(|a| a == "--n")
         .and_then(|i| args.get(i + 1))
         .map_or(COHORT_SIZE, |v| v.parse().expect("a whole number"));
+    if args.iter().any(|a| a == "--csv") {
+        println!("patient,height_cm,weight_kg,focus");
+        for p in cohort(n) {
+            // the shortest decimal that reads back as the same double: the very same patients
+            println!(
+                "{},{},{},{}",
+                p.id,
+                p.height_cm,
+                p.weight_kg,
+                p.focus.as_str()
+            );
+        }
+        return;
+    }
     println!(
         "# id status F_dialled n_dialled d_dialled F_continuous n_continuous d_continuous limit"
     );
