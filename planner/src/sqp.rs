@@ -200,7 +200,8 @@ fn linearise(
     lin
 }
 
-/// The elastic trust-region QP at a linearisation: returns (step, multipliers of all rows).
+/// The elastic trust-region QP at a linearisation: returns (step, multipliers of all rows:
+/// the limits', their slacks', the bounds', the trust region's).
 fn step_qp(
     lin: &Linearisation,
     u: [f64; 2],
@@ -209,7 +210,42 @@ fn step_qp(
     penalty: f64,
     qp: &mut QpSolver,
 ) -> Result<(Vec<f64>, Vec<f64>)> {
-    let m = lin.g.len();
+    let m_all = lin.g.len();
+    let all: Vec<usize> = (0..m_all).collect();
+    let kept = far_rows_left_out(lin, trust);
+    match step_qp_rows(lin, &kept, u, bounds, trust, penalty, qp) {
+        // the reduced QP is the same problem: if the solver fails on it, it gets the whole one
+        Err(_) if kept.len() < m_all => step_qp_rows(lin, &all, u, bounds, trust, penalty, qp),
+        out => out,
+    }
+}
+
+/// The limits the trust-region QP keeps.
+fn far_rows_left_out(lin: &Linearisation, trust: [f64; 2]) -> Vec<usize> {
+    // a limit no step in the trust region can bring within INSIDE of its bound is left out:
+    // its slack and multiplier are 0 at the optimum, which is the same without it (10 % and
+    // 1e-6 of room for the interior-point solver's tolerance on the trust region's rows)
+    (0..lin.g.len())
+        .filter(|&j| {
+            let reach = lin.gj[j][0].abs() * trust[0] + lin.gj[j][1].abs() * trust[1];
+            let highest = lin.g[j] + 1.1 * reach;
+            highest.is_nan() || highest > -INSIDE - 1e-6
+        })
+        .collect()
+}
+
+/// [`step_qp`] with the limits `kept` only (the others' multipliers are 0).
+fn step_qp_rows(
+    lin: &Linearisation,
+    kept: &[usize],
+    u: [f64; 2],
+    bounds: &Bounds,
+    trust: [f64; 2],
+    penalty: f64,
+    qp: &mut QpSolver,
+) -> Result<(Vec<f64>, Vec<f64>)> {
+    let m_all = lin.g.len();
+    let m = kept.len();
     let nv = 2 + m;
     // P: the Gauss–Newton Hessian on (u0, u1) only (its upper triangle); the slacks are linear
     let gn = |a: usize, b: usize| {
@@ -230,8 +266,8 @@ fn step_qp(
     let (lo, hi) = (to_u(bounds.lo()), to_u(bounds.hi()));
     let mut a_columns: Vec<Vec<(usize, f64)>> = vec![Vec::with_capacity(m + 4); nv];
     for k in 0..2 {
-        for j in 0..m {
-            a_columns[k].push((j, lin.gj[j][k]));
+        for (row, &j) in kept.iter().enumerate() {
+            a_columns[k].push((row, lin.gj[j][k]));
         }
         let (bound_row, trust_row) = (2 * m + 2 * k, 2 * m + 4 + 2 * k);
         a_columns[k].extend([
@@ -245,7 +281,7 @@ fn step_qp(
         a_columns[2 + j] = vec![(j, -1.0), (m + j, -1.0)];
     }
     // aim a hair inside each limit so that the iterates end feasible, not on the wrong side
-    let mut b: Vec<f64> = lin.g.iter().map(|g| -g - INSIDE).collect();
+    let mut b: Vec<f64> = kept.iter().map(|&j| -lin.g[j] - INSIDE).collect();
     b.extend(std::iter::repeat_n(0.0, m));
     for k in 0..2 {
         b.extend([(u[k] - lo[k]).max(0.0), (hi[k] - u[k]).max(0.0)]);
@@ -256,7 +292,14 @@ fn step_qp(
     let p = csc_from_columns(nv, &p_columns);
     let a = csc_from_columns(b.len(), &a_columns);
     let sol = qp.solve(&p, &q, &a, &b)?;
-    Ok((sol.x, sol.z))
+    // the multipliers in the layout of all the limits: 0 for those left out
+    let mut z = vec![0.0; 2 * m_all + 8];
+    for (row, &j) in kept.iter().enumerate() {
+        z[j] = sol.z[row];
+        z[m_all + j] = sol.z[m + row];
+    }
+    z[2 * m_all..].copy_from_slice(&sol.z[2 * m..]);
+    Ok((sol.x, z))
 }
 
 fn model_merit(lin: &Linearisation, p: &[f64], penalty: f64) -> f64 {
