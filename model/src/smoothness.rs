@@ -116,7 +116,12 @@ pub struct CycleAnalysis {
     pub peak_times: [f64; PeakQuantity::COUNT],
     /// One quantity at the N distinct samples (scratch).
     values: Vec<Slope>,
+    /// The COM velocities and accelerations at each sample (scratch: six quantities read them).
+    coms: Vec<ComMotion>,
 }
+
+/// COM velocities and accelerations of the four bodies [m/s, m/s²] ([`com_motion`]).
+type ComMotion = ([nalgebra::Vector2<f64>; 4], [nalgebra::Vector2<f64>; 4]);
 
 /// Simulates `cycle` on `model` into `out` (buffers reused) and computes its continuous and
 /// sampled peaks. Fails if the loop does not close at a sample, or at a time the refinement
@@ -155,7 +160,14 @@ fn analyse_with(
         sampled_peaks,
         peak_times,
         values,
+        coms,
     } = out;
+    coms.clear();
+    coms.extend(
+        samples
+            .iter()
+            .map(|s| com_motion(model, &s.pose, &s.segments)),
+    );
     let mut sampled = [0.0; PeakQuantity::COUNT];
     let mut continuous = [0.0; PeakQuantity::COUNT];
     for q in PeakQuantity::all() {
@@ -172,9 +184,9 @@ fn analyse_with(
                 continuous[t.index()],
                 peak_times[t.index()],
             ),
-            None if continuous_peaks => refine(model, cycle, samples, dynamics, q, values)?,
+            None if continuous_peaks => refine(model, cycle, samples, dynamics, coms, q, values)?,
             None => {
-                let (s, t) = sample_values(model, cycle, samples, dynamics, q, values);
+                let (s, t) = sample_values(model, cycle, samples, dynamics, coms, q, values);
                 (s, s, t)
             }
         };
@@ -255,8 +267,19 @@ fn abs_slope(x: f64, dx: f64, d2x: Option<f64>) -> Slope {
 
 /// A quantity at one instant, in the maximised sense (SI; the singularity margin negated),
 /// with its slope where analytic (`df` is NaN where it is not). Not for the torque rates.
+/// `com`: the COM motion at the instant if known (else computed where needed).
 #[inline]
-fn at_sample(model: &DynamicModel, q: PeakQuantity, s: &Sample, d: &DynamicsSample) -> Slope {
+fn at_sample(
+    model: &DynamicModel,
+    q: PeakQuantity,
+    s: &Sample,
+    d: &DynamicsSample,
+    com: Option<&ComMotion>,
+) -> Slope {
+    let com = || {
+        com.copied()
+            .unwrap_or_else(|| com_motion(model, &s.pose, &s.segments))
+    };
     let value = |f: f64| Slope {
         f,
         df: f64::NAN,
@@ -277,7 +300,7 @@ fn at_sample(model: &DynamicModel, q: PeakQuantity, s: &Sample, d: &DynamicsSamp
         PeakQuantity::JointAcc(j) => abs_slope(jm.acc[j.index()], jm.jerk[j.index()], None),
         PeakQuantity::JointJerk(j) => value(jm.jerk[j.index()].abs()),
         PeakQuantity::ComSpeed(g) => {
-            let (v, a) = com_motion(model, &s.pose, seg);
+            let (v, a) = com();
             let (v, a) = (v[g.segment()], a[g.segment()]);
             let speed = v.norm();
             Slope {
@@ -290,7 +313,7 @@ fn at_sample(model: &DynamicModel, q: PeakQuantity, s: &Sample, d: &DynamicsSamp
                 d2f: None,
             }
         }
-        PeakQuantity::ComAcc(g) => value(com_motion(model, &s.pose, seg).1[g.segment()].norm()),
+        PeakQuantity::ComAcc(g) => value(com().1[g.segment()].norm()),
         PeakQuantity::HipTorque => value(d.torque_nm[0].abs()),
         PeakQuantity::CrankTorque => value(d.torque_nm[1].abs()),
         PeakQuantity::SingularityMargin => {
@@ -355,9 +378,15 @@ fn at_time(model: &DynamicModel, cycle: &Cycle, q: PeakQuantity, t: f64) -> Resu
         PeakQuantity::HipTorque | PeakQuantity::CrankTorque => {
             let s = sample(t)?;
             let d = inverse_dynamics(model, &s.pose, &s.segments);
-            Ok(at_sample(model, q, &s, &d))
+            Ok(at_sample(model, q, &s, &d, None))
         }
-        _ => Ok(at_sample(model, q, &sample(t)?, &DynamicsSample::default())),
+        _ => Ok(at_sample(
+            model,
+            q,
+            &sample(t)?,
+            &DynamicsSample::default(),
+            None,
+        )),
     }
 }
 
@@ -381,6 +410,7 @@ fn sample_values(
     cycle: &Cycle,
     samples: &[Sample],
     dynamics: &[DynamicsSample],
+    coms: &[ComMotion],
     q: PeakQuantity,
     values: &mut Vec<Slope>,
 ) -> (f64, f64) {
@@ -405,7 +435,8 @@ fn sample_values(
                 }
             }));
         }
-        _ => values.extend((0..n).map(|k| at_sample(model, q, &samples[k], &dynamics[k]))),
+        _ => values
+            .extend((0..n).map(|k| at_sample(model, q, &samples[k], &dynamics[k], Some(&coms[k])))),
     }
     let (mut best, mut at) = (f64::NEG_INFINITY, 0);
     for (k, v) in values.iter().enumerate() {
@@ -423,6 +454,7 @@ fn refine(
     cycle: &Cycle,
     samples: &[Sample],
     dynamics: &[DynamicsSample],
+    coms: &[ComMotion],
     q: PeakQuantity,
     values: &mut Vec<Slope>,
 ) -> Result<(f64, f64, f64)> {
@@ -430,7 +462,7 @@ fn refine(
     let n = cycle.steps;
     let dt = cycle.period_s / n as f64;
     let time = |k: isize| cycle.period_s * k as f64 / n as f64;
-    let (sampled, t_sampled) = sample_values(model, cycle, samples, dynamics, q, values);
+    let (sampled, t_sampled) = sample_values(model, cycle, samples, dynamics, coms, q, values);
     let threshold = sampled - CANDIDATE_SLACK * sampled.abs();
     let at = |k: usize| &values[k % n];
 
@@ -1091,7 +1123,7 @@ mod tests {
                         let tau = |j: usize| a.dynamics[(k + n + j - 2) % n].torque_nm[i];
                         ((tau(0) - 8.0 * tau(1) + 8.0 * tau(3) - tau(4)) / (12.0 * dt)).abs()
                     }
-                    _ => at_sample(model, q, &a.samples[k], &a.dynamics[k]).f,
+                    _ => at_sample(model, q, &a.samples[k], &a.dynamics[k], None).f,
                 })
                 .collect();
             let k = (0..n).max_by(|&i, &j| f[i].total_cmp(&f[j])).unwrap();
