@@ -118,7 +118,9 @@ pub fn measurements_of(state: &AppState, fields: &Fields) -> Result<Measurements
     })
 }
 
-/// A pseudonymous id: 1 to 64 characters, no control characters, not only spaces.
+/// A pseudonymous id: 1 to 64 ASCII letters, digits, spaces and `- _ . : / #`. Plain ASCII
+/// so that two ids that look alike are alike (no invisible, look-alike or reordering
+/// characters); ids that differ only in case are one id (the records check).
 pub fn check_pseudonym(id: Option<&str>) -> Result<String, Failure> {
     let id = id.map(str::trim).unwrap_or("");
     if id.is_empty() {
@@ -126,9 +128,10 @@ pub fn check_pseudonym(id: Option<&str>) -> Result<String, Failure> {
             "patient: a pseudonymous id is required (no names: the clinic's own code for the patient)".to_string(),
         ));
     }
-    if id.chars().count() > 64 || id.chars().any(char::is_control) {
+    let allowed = |c: char| c.is_ascii_alphanumeric() || " -_.:/#".contains(c);
+    if id.len() > 64 || !id.chars().all(allowed) {
         return Err(Failure::BadInput(format!(
-            "patient = {:?} is not allowed: 1 to 64 characters, no control characters",
+            "patient = {:?} is not allowed: 1 to 64 letters A-Z, digits, spaces and - _ . : / #",
             short(id)
         )));
     }
@@ -175,14 +178,22 @@ pub async fn patient(
     ))
 }
 
-/// Plans a stored patient with the plan fields and stores the plan (blocking).
+/// Plans a stored patient with the plan fields and stores the plan (blocking). A form that
+/// showed the plan for other measurements than the record's latest is refused.
 pub fn plan_and_store(
     state: &AppState,
     patient_id: i64,
     mut fields: Fields,
+    shown_measurements: Option<i64>,
     who: &str,
 ) -> Result<records::StoredPlan, Failure> {
     let patient = state.db.with(|c| records::patient(c, patient_id))?;
+    if let Some(shown) = shown_measurements.filter(|m| *m != patient.measurement_id) {
+        return Err(Failure::Conflict(format!(
+            "the patient's measurements changed since this plan was shown (record {shown}, now {}): plan again before saving",
+            patient.measurement_id
+        )));
+    }
     fields.retain(|(k, _)| !MEASUREMENT_FIELDS.contains(&k.as_str()) && k != "patient");
     for (k, v) in patient.measurements.fields() {
         fields.push((k.to_string(), v));
@@ -231,7 +242,7 @@ pub async fn save_plan(
         .chain([("patient", "the patient is the one in the path")])
         .collect();
     let fields = fields_of_json(&object(body)?, &[], &refused)?;
-    let stored = blocking(move || plan_and_store(&state, id, fields, &who.user)).await?;
+    let stored = blocking(move || plan_and_store(&state, id, fields, None, &who.user)).await?;
     Ok((StatusCode::CREATED, Json(stored)))
 }
 

@@ -69,6 +69,11 @@ pub fn verify_password(password: &str, stored: &str) -> bool {
 /// A password an account may have: 12 to 256 characters.
 pub fn check_new_password(password: &str) -> Result<(), String> {
     let n = password.chars().count();
+    if password.trim().is_empty() && n > 0 {
+        return Err(
+            "the password is only spaces: allowed 12 to 256 characters, not all spaces".to_string(),
+        );
+    }
     if !(12..=256).contains(&n) {
         return Err(format!(
             "the password has {n} characters: allowed 12 to 256"

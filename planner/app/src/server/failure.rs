@@ -24,6 +24,8 @@ pub enum Failure {
     Conflict(String),
     /// The request body is over the limit (413).
     TooLarge(String),
+    /// Too many failed sign-ins (429).
+    TooMany(String),
     /// Our failure (500); the message goes to the log only.
     Internal(String),
 }
@@ -38,6 +40,7 @@ impl Failure {
             Failure::NotFound(_) => StatusCode::NOT_FOUND,
             Failure::Conflict(_) => StatusCode::CONFLICT,
             Failure::TooLarge(_) => StatusCode::PAYLOAD_TOO_LARGE,
+            Failure::TooMany(_) => StatusCode::TOO_MANY_REQUESTS,
             Failure::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
         }
     }
@@ -55,7 +58,8 @@ impl Failure {
             | Failure::Forbidden(m)
             | Failure::NotFound(m)
             | Failure::Conflict(m)
-            | Failure::TooLarge(m) => m.replace('\n', " "),
+            | Failure::TooLarge(m)
+            | Failure::TooMany(m) => m.replace('\n', " "),
         }
     }
 }

@@ -103,6 +103,8 @@ pub struct AppState {
     pub accounts: bool,
     /// Failed sign-ins.
     pub limiter: auth::LoginLimiter,
+    /// The address the server listens on (none in-process): requests must name it.
+    pub bound: Option<SocketAddr>,
 }
 
 /// The application: every route, the body limit and the session layer.
@@ -179,12 +181,6 @@ pub fn run(a: &ServeArgs) -> anyhow::Result<ExitCode> {
         ))
         .into());
     }
-    let state = Arc::new(AppState {
-        db,
-        model,
-        accounts,
-        limiter: auth::LoginLimiter::default(),
-    });
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()?;
@@ -193,6 +189,13 @@ pub fn run(a: &ServeArgs) -> anyhow::Result<ExitCode> {
             .await
             .map_err(|e| BadInput(format!("--addr {addr}: cannot listen: {e}")))?;
         let local = listener.local_addr()?;
+        let state = Arc::new(AppState {
+            db,
+            model,
+            accounts,
+            limiter: auth::LoginLimiter::default(),
+            bound: Some(local),
+        });
         tell!(
             "rehabplan {} serving http://{local}/ (records {}, {})",
             env!("CARGO_PKG_VERSION"),

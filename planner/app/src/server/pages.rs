@@ -131,7 +131,7 @@ async fn patient_page(
     id: i64,
     form: Fields,
     error: Option<(String, String)>,
-    measurement_error: Option<(String, String)>,
+    measurement_retry: Option<(Fields, (String, String))>,
 ) -> Result<Markup, PageError> {
     let (p, history) = blocking(move || {
         let p = state.db.with(|c| records::patient(c, id))?;
@@ -145,7 +145,9 @@ async fn patient_page(
         &history,
         &form,
         error.as_ref(),
-        measurement_error.as_ref(),
+        measurement_retry
+            .as_ref()
+            .map(|(typed, e)| (typed.as_slice(), e)),
     ))
 }
 
@@ -173,6 +175,7 @@ pub async fn record_measurements(
         .into_iter()
         .filter(|(k, _)| MEASUREMENT_FIELDS.contains(&k.as_str()))
         .collect();
+    let typed = measured.clone();
     let done = blocking(move || {
         let m = measurements_of(&st, &measured)?;
         Ok(st
@@ -184,7 +187,8 @@ pub async fn record_measurements(
         Ok(_) => Ok(Redirect::to(&format!("/patients/{id}")).into_response()),
         Err(f) => {
             let error = form_error(f)?;
-            let page = patient_page(state, &v, id, Fields::new(), None, Some(error)).await?;
+            let page =
+                patient_page(state, &v, id, Fields::new(), None, Some((typed, error))).await?;
             Ok((StatusCode::BAD_REQUEST, page).into_response())
         }
     }
@@ -289,6 +293,7 @@ fn plan_body(
             } @else {
                 form method="post" action={ "/patients/" (patient.id) "/plans" } {
                     (views::csrf_field(v))
+                    input type="hidden" name="measurement_id" value=(patient.measurement_id);
                     @for (k, val) in &own { input type="hidden" name=(k) value=(val); }
                     button type="submit" { @if solved { "Save this plan to the history" } @else { "Save to the history (no setting)" } }
                 }
@@ -367,9 +372,10 @@ pub async fn save_plan(
 ) -> Result<Response, PageError> {
     let id = record_id(&id, "patient")?;
     check_csrf(&v, &form)?;
+    let shown = field(&form, "measurement_id").and_then(|m| m.parse::<i64>().ok());
     let fields: Fields = form.into_iter().filter(|(k, _)| is_plan_field(k)).collect();
     let who = v.user.clone();
-    let stored = blocking(move || plan_and_store(&state, id, fields, &who)).await?;
+    let stored = blocking(move || plan_and_store(&state, id, fields, shown, &who)).await?;
     Ok(Redirect::to(&format!("/plans/{}", stored.plan_id)).into_response())
 }
 
@@ -513,8 +519,8 @@ pub async fn stored_plan(
         Some(&v),
         html! {
             h1 { "Plan #" (plan.plan_id) " for " (patient.pseudonym) }
-            p.muted { "Saved " (plan.created_at.replace('T', " ").trim_end_matches('Z')) " UTC by " (plan.created_by) " with rehabplan " (plan.binary_version) ", limit set " (plan.limit_set) ", error model " (plan.model_sha256.get(..12).unwrap_or("")) "." }
-            @if let Some(n) = newer { p.note { "Superseded by " a href={ "/plans/" (n) } { "plan #" (n) } ": the patient's current plan is the newer one." } }
+            p.muted { "Saved " (plan.created_at.replace('T', " ").trim_end_matches('Z')) " UTC by " (plan.created_by) " for " (measured_with(&plan)) ", with rehabplan " (plan.binary_version) ", limit set " (plan.limit_set) ", error model " (plan.model_sha256.get(..12).unwrap_or("")) "." }
+            @if let Some(n) = newer { p.note { "Superseded by " a href={ "/plans/" (n) } { "plan #" (n) } ": do not set up the machine from this one." } }
             @if differs { p.note { "This version of rehabplan plans these inputs differently now; the figures show today's plan, the numbers below are the stored ones." } }
             @if !same_model { p.note { "Planned with another error model than the server's: the figures are not drawn again." } }
             (plan_body(&v, &patient, &fields, &plan.plan, plan.period_s, figures, Some(&plan)))
@@ -536,7 +542,7 @@ pub async fn setup_sheet(
         html! {
             div.sheet {
                 h1 { "Pedal trainer setup — patient " (patient.pseudonym) }
-                p { "Plan #" (plan.plan_id) ", saved " (plan.created_at.get(..10).unwrap_or("")) " by " (plan.created_by) ". Measurements: " (dialled(patient.measurements.height_cm)) " cm, " (dialled(patient.measurements.weight_kg)) " kg." }
+                p { "Plan #" (plan.plan_id) ", saved " (plan.created_at.get(..10).unwrap_or("")) " by " (plan.created_by) ". Measurements this plan was made with: " (measured_with(&plan)) "." }
                 @if let Some(n) = newer { p.note { "Superseded by plan #" (n) ": do not use this sheet." } }
                 (views::setting_panel(doc, plan.period_s))
                 @if doc["status"] == "solved" {
@@ -555,7 +561,7 @@ pub async fn setup_sheet(
                     (format!("{:.1}", doc["prediction_interval_pct"][joint][1].as_f64().unwrap_or(f64::NAN))) " %)"
                 } "." }
             }
-            div.sign { div { "Set up by (name, date)" } div { "Checked by (name, date)" } }
+            @if doc["status"] == "solved" { div.sign { div { "Set up by (name, date)" } div { "Checked by (name, date)" } } }
                 p.noprint { a.button href={ "/plans/" (plan.plan_id) } { "Back to the plan" } " " span.muted { "Print with the browser's print command: the navigation is left out." } }
             }
         },
@@ -755,4 +761,24 @@ fn attachment(content_type: &'static str, file_name: &str, body: String) -> Resp
         body,
     )
         .into_response()
+}
+
+/// The measurements a stored plan was made with (its own inputs, not the patient's latest).
+fn measured_with(plan: &StoredPlan) -> String {
+    let get = |k: &str| plan.inputs.get(k).and_then(Value::as_str);
+    let mut words = format!(
+        "{} cm, {} kg",
+        get("height_cm").unwrap_or("?"),
+        get("weight_kg").unwrap_or("?")
+    );
+    for (k, name) in [
+        ("thigh_mm", "thigh"),
+        ("shank_mm", "shank"),
+        ("foot_mm", "foot"),
+    ] {
+        if let Some(v) = get(k) {
+            words.push_str(&format!(", {name} {v} mm"));
+        }
+    }
+    words
 }

@@ -389,7 +389,7 @@ pub fn create_patient(
     let tx = conn.transaction_with_behavior(TransactionBehavior::Immediate)?;
     let taken: Option<i64> = tx
         .query_row(
-            "SELECT id FROM patients WHERE pseudonym = ?1",
+            "SELECT id FROM patients WHERE lower(pseudonym) = lower(?1)",
             [pseudonym],
             |r| r.get(0),
         )
@@ -456,7 +456,7 @@ pub fn search_patients(conn: &mut Connection, query: &str, limit: usize) -> Resu
     Ok(rows.collect::<rusqlite::Result<_>>()?)
 }
 
-/// Stores a plan; it supersedes the patient's latest plan.
+/// Stores a plan; one with a setting supersedes the patient's latest plan with a setting.
 pub fn save_plan(conn: &mut Connection, p: &NewPlan<'_>) -> Result<StoredPlan> {
     let tx = conn.transaction_with_behavior(TransactionBehavior::Immediate)?;
     find_patient(&tx, p.patient_id)?;
@@ -466,11 +466,17 @@ pub fn save_plan(conn: &mut Connection, p: &NewPlan<'_>) -> Result<StoredPlan> {
         ),
         params![p.model.0, p.model.1],
     )?;
-    let latest: Option<i64> = tx.query_row(
-        "SELECT max(id) FROM plans WHERE patient_id = ?1",
-        [p.patient_id],
-        |r| r.get(0),
-    )?;
+    // a plan with no setting is kept for the record but supersedes nothing: the patient's
+    // current plan stays the latest one with a setting
+    let latest: Option<i64> = if p.setting.is_some() {
+        tx.query_row(
+            "SELECT max(id) FROM plans WHERE patient_id = ?1 AND n_deg IS NOT NULL",
+            [p.patient_id],
+            |r| r.get(0),
+        )?
+    } else {
+        None
+    };
     let inputs = serde_json::Value::Object(p.inputs.clone()).to_string();
     tx.execute(
         &format!(
@@ -720,6 +726,13 @@ mod tests {
             e.to_string(),
             "patient = \"P-1\" is taken (patient record 1): give another pseudonymous id"
         );
+        let e = db
+            .write(|c| create_patient(c, "p-1", &M, "local"))
+            .unwrap_err();
+        assert!(
+            e.to_string().contains("is taken"),
+            "ids differing in case are one id: {e}"
+        );
         let newer = Measurements {
             weight_kg: 72.5,
             ..M
@@ -764,6 +777,23 @@ mod tests {
             listed.iter().map(|p| p.plan_id).collect::<Vec<_>>(),
             [second.plan_id, first.plan_id]
         );
+        let none = db
+            .write(|c| {
+                save_plan(
+                    c,
+                    &NewPlan {
+                        setting: None,
+                        ..new("infeasible")
+                    },
+                )
+            })
+            .unwrap();
+        assert_eq!(
+            none.supersedes, None,
+            "a plan with no setting supersedes nothing"
+        );
+        let third = db.write(|c| save_plan(c, &new("solved"))).unwrap();
+        assert_eq!(third.supersedes, Some(second.plan_id));
         for sql in ["UPDATE plans SET n_deg = 7", "DELETE FROM plans"] {
             let e = db.with(|c| Ok(c.execute(sql, [])?)).unwrap_err();
             assert!(e.to_string().contains("plans are immutable"), "{e}");

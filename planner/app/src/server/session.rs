@@ -36,19 +36,71 @@ fn open_path(path: &str) -> bool {
     path == "/login" || path == "/healthz"
 }
 
-/// The account of HTTP Basic credentials, if they are right.
-fn basic_user(state: &AppState, headers: &HeaderMap) -> Option<String> {
+/// What HTTP Basic credentials say.
+enum Basic {
+    /// None were sent (or they cannot be read).
+    Absent,
+    /// The account they sign in.
+    User(String),
+    /// Wrong: counted against the sign-in limit.
+    Wrong,
+    /// Too many failures for the name or the address: wait this many seconds.
+    Limited(u64),
+}
+
+/// Checks HTTP Basic credentials under the same failure limit as the sign-in form.
+fn basic_user(state: &AppState, headers: &HeaderMap, client: &str) -> Basic {
     use std::io::Read;
-    let value = headers.get(header::AUTHORIZATION)?.to_str().ok()?;
-    let encoded = value.strip_prefix("Basic ")?;
+    let Some(encoded) = headers
+        .get(header::AUTHORIZATION)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.strip_prefix("Basic "))
+    else {
+        return Basic::Absent;
+    };
     let mut decoded = String::new();
-    base64_decode(encoded.trim())?
-        .as_slice()
-        .read_to_string(&mut decoded)
-        .ok()?;
-    let (name, password) = decoded.split_once(':')?;
-    let (_, hash) = state.db.with(|c| records::user(c, name)).ok()??;
-    auth::verify_password(password, &hash).then(|| name.to_string())
+    let readable = base64_decode(encoded.trim())
+        .is_some_and(|b| b.as_slice().read_to_string(&mut decoded).is_ok());
+    let Some((name, password)) = decoded.split_once(':').filter(|_| readable) else {
+        return Basic::Wrong;
+    };
+    let keys = [format!("user:{name}"), format!("addr:{client}")];
+    let keys = [keys[0].as_str(), keys[1].as_str()];
+    if let Some(wait) = state.limiter.wait_s(&keys) {
+        return Basic::Limited(wait);
+    }
+    let hash = state.db.with(|c| records::user(c, name)).ok().flatten();
+    match hash {
+        Some((_, h)) if auth::verify_password(password, &h) => Basic::User(name.to_string()),
+        _ => {
+            state.limiter.failed(&keys);
+            Basic::Wrong
+        }
+    }
+}
+
+/// Whether the `Host` a browser sent names this server: on a loopback address only a
+/// loopback name or `localhost` (a page elsewhere that rebinds its own name to 127.0.0.1
+/// would otherwise be same-origin with the records).
+fn host_allowed(state: &AppState, headers: &HeaderMap) -> bool {
+    let Some(bound) = state.bound else {
+        return true;
+    };
+    if !bound.ip().is_loopback() {
+        return true;
+    }
+    let Some(host) = headers.get(header::HOST).and_then(|h| h.to_str().ok()) else {
+        return false;
+    };
+    let name = host
+        .rsplit_once(':')
+        .filter(|(_, port)| port.bytes().all(|b| b.is_ascii_digit()))
+        .map_or(host, |(name, _)| name);
+    let name = name.trim_start_matches('[').trim_end_matches(']');
+    name.eq_ignore_ascii_case("localhost")
+        || name
+            .parse::<std::net::IpAddr>()
+            .is_ok_and(|ip| ip.is_loopback())
 }
 
 /// Standard base64 (RFC 4648), padding optional; `None` on any other character.
@@ -92,8 +144,14 @@ pub async fn layer(State(state): State<Arc<AppState>>, mut req: Request, next: N
         .map(str::to_string);
     let api = path.starts_with("/api/");
     let headers = req.headers().clone();
+    if !host_allowed(&state, req.headers()) {
+        return ApiError(Failure::Forbidden(
+            "the Host header names no address of this server".to_string(),
+        ))
+        .into_response();
+    }
     let found = {
-        let (state, token) = (state.clone(), token.clone());
+        let (state, token, client_ip) = (state.clone(), token.clone(), client.clone());
         blocking(move || {
             let session = match &token {
                 Some(t) => state
@@ -102,9 +160,9 @@ pub async fn layer(State(state): State<Arc<AppState>>, mut req: Request, next: N
                 None => None,
             };
             let basic = if api && session.is_none() && state.accounts {
-                basic_user(&state, &headers)
+                basic_user(&state, &headers, &client_ip)
             } else {
-                None
+                Basic::Absent
             };
             Ok((session, basic))
         })
@@ -114,23 +172,29 @@ pub async fn layer(State(state): State<Arc<AppState>>, mut req: Request, next: N
         Ok(f) => f,
         Err(e) => return ApiError(e).into_response(),
     };
+    if let Basic::Limited(wait) = basic {
+        return ApiError(Failure::TooMany(format!(
+            "too many failed sign-ins: wait {wait} s and try again"
+        )))
+        .into_response();
+    }
     let mut new_cookie = None;
     let visitor = match (session, basic) {
-        (_, Some(user)) => Visitor {
+        (_, Basic::User(user)) => Visitor {
             user,
             signed_in: true,
             csrf: String::new(),
             session: None,
             client: client.clone(),
         },
-        (Some(s), None) => Visitor {
+        (Some(s), _) => Visitor {
             signed_in: s.user.is_some(),
             user: s.user.unwrap_or_else(|| LOCAL_USER.to_string()),
             csrf: s.csrf,
             session: token.as_deref().map(auth::token_hash),
             client: client.clone(),
         },
-        (None, None) => {
+        (None, _) => {
             // pages get a session (for their forms' CSRF token); API calls need none
             let mut v = Visitor {
                 user: LOCAL_USER.to_string(),

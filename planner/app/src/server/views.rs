@@ -307,10 +307,18 @@ pub fn patient(
     history: &[StoredPlan],
     form: &[(String, String)],
     error: Option<&(String, String)>,
-    measurement_error: Option<&(String, String)>,
+    measurement_retry: Option<(&[(String, String)], &(String, String))>,
 ) -> Markup {
     let m = &p.measurements;
+    let measurement_error = measurement_retry.map(|(_, e)| e);
+    // after a bad value the form shows what was typed, never the stored values
     let current = |k: &str| -> String {
+        if let Some((typed, _)) = measurement_retry {
+            return typed
+                .iter()
+                .find(|(n, _)| n == k)
+                .map_or(String::new(), |(_, v)| v.clone());
+        }
         match k {
             "height_cm" => dialled(m.height_cm),
             "weight_kg" => dialled(m.weight_kg),
@@ -413,11 +421,12 @@ fn history_table(history: &[StoredPlan]) -> Markup {
             table.history {
                 thead { tr { th { "Plan" } th { "Saved" } th { "Setting" } th { "What changed" } } }
                 tbody {
+                    @let current = history.iter().find(|p| p.n_deg.is_some()).map(|p| p.plan_id);
                     @for (i, p) in history.iter().enumerate() {
                         tr {
                             td { a href={ "/plans/" (p.plan_id) } { "#" (p.plan_id) } " "
-                                @if p.status != "solved" { span.tag.none { (p.status) } }
-                                @else if i == 0 { span.tag.current { "current" } } @else { span.tag.old { "superseded" } } }
+                                @if p.n_deg.is_none() { span.tag.none { (p.status) ": no setting" } }
+                                @else if Some(p.plan_id) == current { span.tag.current { "current" } } @else { span.tag.old { "superseded" } } }
                             td.muted { (day(&p.created_at)) br; "by " (p.created_by) }
                             td { (setting_words(p)) }
                             td { @for c in changes(p, history.get(i + 1)) { span.changed { (c) } br; } }
@@ -549,8 +558,19 @@ pub fn setting_details(doc: &Value) -> Markup {
         @if has_setting {
             @let constraints = doc["constraints"].as_array().cloned().unwrap_or_default();
             @let broken = constraints.iter().filter(|c| !holds(c)).count();
+            @let outside = doc["violations"].as_array().cloned().unwrap_or_default();
+            @if !outside.is_empty() {
+                h2 { "What this setting breaks" }
+                ul { @for v in &outside {
+                    @let name = v["constraint"].as_str().unwrap_or("");
+                    li.broken { (limit_words(name)) ": "
+                        @match v["amount"].as_f64() { Some(a) => { "by " (format!("{a:.2}")) " " (limit_unit(name)) }, None => { "the loop does not close" } } }
+                } }
+            }
             h2 { "Every limit at this setting" }
-            p { @if broken == 0 { span.ok { "All " (constraints.len()) " limits hold." } } @else { span.broken { (broken) " of " (constraints.len()) " limits are broken." } } }
+            p { @if broken == 0 && outside.is_empty() { span.ok { "All " (constraints.len()) " limits hold." } }
+                @else if broken == 0 { "The " (constraints.len()) " limits below hold; the setting breaks what is listed above." }
+                @else { span.broken { (broken) " of " (constraints.len()) " limits are broken." } } }
             details open[broken > 0] {
                 summary { "Show every limit" }
             table {
@@ -572,9 +592,6 @@ pub fn setting_details(doc: &Value) -> Markup {
             }
         }
         @for w in doc["warnings"].as_array().into_iter().flatten() { p.note { "Note: " (w.as_str().unwrap_or("")) } }
-        @for v in doc["violations"].as_array().into_iter().flatten() {
-            p.note { "Breaks " (limit_words(v["constraint"].as_str().unwrap_or(""))) }
-        }
     }
 }
 

@@ -21,6 +21,10 @@ struct App {
 }
 
 fn app(accounts: bool) -> App {
+    app_on(accounts, None)
+}
+
+fn app_on(accounts: bool, bound: Option<std::net::SocketAddr>) -> App {
     let dir = tempfile::tempdir().unwrap();
     let db = records::Db::open(&dir.path().join("records.sqlite")).unwrap();
     if accounts {
@@ -32,6 +36,7 @@ fn app(accounts: bool) -> App {
         model: model_in_use(None).unwrap(),
         accounts,
         limiter: auth::LoginLimiter::default(),
+        bound,
     });
     App {
         _dir: dir,
@@ -458,7 +463,8 @@ async fn accounts_make_everyone_sign_in() {
     );
 
     let (cookie, csrf) = session_of(&app, "/login").await;
-    for _ in 1..auth::LOGIN_ATTEMPTS {
+    // one wrong Basic password and one wrong form count already: the limit is per name
+    for _ in 2..auth::LOGIN_ATTEMPTS {
         let r = post_form(
             &app,
             "/login",
@@ -481,4 +487,163 @@ async fn accounts_make_everyone_sign_in() {
         "even the right password waits"
     );
     assert!(r.text.contains("Too many failed sign-ins: wait"));
+}
+
+#[tokio::test]
+async fn a_loopback_server_answers_only_its_own_names() {
+    let app = app_on(false, Some("127.0.0.1:8080".parse().unwrap()));
+    let with_host = |host: &str| {
+        Request::get("/healthz")
+            .header(header::HOST, host)
+            .body(Body::empty())
+            .unwrap()
+    };
+    for host in [
+        "127.0.0.1:8080",
+        "localhost:8080",
+        "[::1]:8080",
+        "LOCALHOST",
+    ] {
+        assert_eq!(
+            send(&app, with_host(host)).await.status,
+            StatusCode::OK,
+            "{host}"
+        );
+    }
+    for host in ["attacker.example", "attacker.example:8080", "10.0.0.7:8080"] {
+        let r = send(&app, with_host(host)).await;
+        assert_eq!(
+            r.status,
+            StatusCode::FORBIDDEN,
+            "{host}: a rebound name is refused"
+        );
+    }
+}
+
+#[tokio::test]
+async fn wrong_basic_credentials_are_limited_like_the_form() {
+    let app = app(true);
+    let with = |pw: &str| {
+        let raw = format!("anna:{pw}");
+        Request::get("/api/patients/1")
+            .header(
+                header::AUTHORIZATION,
+                format!("Basic {}", base64(raw.as_bytes())),
+            )
+            .body(Body::empty())
+            .unwrap()
+    };
+    for i in 0..auth::LOGIN_ATTEMPTS {
+        let r = send(&app, with(&format!("guess {i}"))).await;
+        assert_eq!(r.status, StatusCode::UNAUTHORIZED);
+    }
+    let r = send(&app, with("a long enough password")).await;
+    assert_eq!(
+        r.status,
+        StatusCode::TOO_MANY_REQUESTS,
+        "even the right password waits"
+    );
+    assert!(
+        r.error().starts_with("too many failed sign-ins: wait"),
+        "{}",
+        r.error()
+    );
+}
+
+fn base64(bytes: &[u8]) -> String {
+    const TABLE: &[u8] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let mut out = String::new();
+    for chunk in bytes.chunks(3) {
+        let b = [
+            chunk[0],
+            *chunk.get(1).unwrap_or(&0),
+            *chunk.get(2).unwrap_or(&0),
+        ];
+        let n = (b[0] as u32) << 16 | (b[1] as u32) << 8 | b[2] as u32;
+        for i in 0..4 {
+            out.push(if i <= chunk.len() {
+                TABLE[(n >> (18 - 6 * i) & 63) as usize] as char
+            } else {
+                '='
+            });
+        }
+    }
+    out
+}
+
+#[tokio::test]
+async fn records_keep_what_was_typed_and_what_was_shown() {
+    let app = app(false);
+    let r = post_json(
+        &app,
+        "/api/patients",
+        "{\"patient\": \"P-0042\\u200b\", \"height_cm\": 170, \"weight_kg\": 70}",
+    )
+    .await;
+    assert_eq!(
+        r.status,
+        StatusCode::BAD_REQUEST,
+        "an invisible character is refused"
+    );
+    assert!(r.error().contains("letters A-Z, digits"), "{}", r.error());
+    post_json(
+        &app,
+        "/api/patients",
+        r#"{"patient": "P-0042", "height_cm": 170, "weight_kg": 70}"#,
+    )
+    .await;
+    let r = post_json(
+        &app,
+        "/api/patients",
+        r#"{"patient": "p-0042", "height_cm": 170, "weight_kg": 70}"#,
+    )
+    .await;
+    assert_eq!(
+        r.status,
+        StatusCode::CONFLICT,
+        "ids that differ in case are one id"
+    );
+
+    let (cookie, csrf) = session_of(&app, "/patients/1").await;
+    let r = post_form(
+        &app,
+        "/patients/1/measurements",
+        &cookie,
+        &format!("csrf={csrf}&height_cm=180&weight_kg=82&thigh_mm=9999"),
+    )
+    .await;
+    assert_eq!(r.status, StatusCode::BAD_REQUEST);
+    for typed in [
+        r#"name="height_cm" value="180""#,
+        r#"name="weight_kg" value="82""#,
+        r#"name="thigh_mm" value="9999""#,
+    ] {
+        assert!(
+            r.text.contains(typed),
+            "the form keeps {typed}, not the stored values"
+        );
+    }
+    let r = post_form(
+        &app,
+        "/patients/1/plans",
+        &cookie,
+        &format!("csrf={csrf}&measurement_id=7&focus=hip"),
+    )
+    .await;
+    assert_eq!(
+        r.status,
+        StatusCode::CONFLICT,
+        "a plan shown for other measurements is not saved"
+    );
+    assert!(r
+        .text
+        .contains("measurements changed since this plan was shown"));
+    let r = post_form(
+        &app,
+        "/patients/1/plans",
+        &cookie,
+        &format!("csrf={csrf}&measurement_id=1&focus=hip"),
+    )
+    .await;
+    assert_eq!(r.status, StatusCode::SEE_OTHER, "{}", r.text);
 }
