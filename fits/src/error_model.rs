@@ -69,31 +69,21 @@ impl ErrorModel {
 
     /// Reads a model file written by `rehabplan fit --out`.
     pub fn load(path: &Path) -> Result<ErrorModel> {
-        use std::io::Read;
+        use crate::text_file::{read_text_file, TextFileError};
         let name = path.display().to_string();
-        let io = |e| FitsError::Io {
+        let bad = |reason: String| FitsError::ModelFile {
             path: name.clone(),
-            source: e,
+            reason,
         };
-        // read at most one byte past the limit: a device or a huge file is refused, not read
-        let mut bytes = Vec::new();
-        std::fs::File::open(path)
-            .map_err(io)?
-            .take(MAX_MODEL_FILE_BYTES + 1)
-            .read_to_end(&mut bytes)
-            .map_err(io)?;
-        if bytes.len() as u64 > MAX_MODEL_FILE_BYTES {
-            return Err(FitsError::ModelFile {
-                path: name,
-                reason: format!(
-                    "larger than {} MiB: not a model file written by rehabplan fit (those are a few kB)",
-                    MAX_MODEL_FILE_BYTES >> 20
-                ),
-            });
-        }
-        let text = String::from_utf8(bytes).map_err(|_| FitsError::ModelFile {
-            path: name.clone(),
-            reason: "not UTF-8 text: not a model file written by rehabplan fit".to_string(),
+        let text = read_text_file(path, MAX_MODEL_FILE_BYTES).map_err(|e| match e {
+            TextFileError::Io(e) => e,
+            TextFileError::TooLarge => bad(format!(
+                "larger than {} MiB: not a model file written by rehabplan fit (those are a few kB)",
+                MAX_MODEL_FILE_BYTES >> 20
+            )),
+            TextFileError::NotText => {
+                bad("not UTF-8 text: not a model file written by rehabplan fit".to_string())
+            }
         })?;
         ErrorModel::from_json(&text, &name)
     }

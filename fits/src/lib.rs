@@ -17,6 +17,7 @@ pub mod stats;
 pub mod stats_file;
 pub mod stream;
 pub mod student_t;
+pub mod text_file;
 
 pub use error::{FitsError, Result};
 pub use error_model::{ErrorModel, Prediction};

@@ -156,29 +156,18 @@ impl StatsFile {
 
     /// Reads and checks the fit-statistics file at `path`.
     pub fn load(path: &std::path::Path) -> Result<StatsFile> {
-        use std::io::Read;
+        use crate::text_file::{read_text_file, TextFileError};
         let name = path.display().to_string();
-        let io = |e| FitsError::Io {
+        let bad = |reason: String| FitsError::StatsFile {
             path: name.clone(),
-            source: e,
+            reason,
         };
-        let mut bytes = Vec::new();
-        std::fs::File::open(path)
-            .map_err(io)?
-            .take(MAX_STATS_FILE_BYTES + 1)
-            .read_to_end(&mut bytes)
-            .map_err(io)?;
-        if bytes.len() as u64 > MAX_STATS_FILE_BYTES {
-            return Err(FitsError::StatsFile {
-                path: name,
-                reason: format!(
-                    "larger than {MAX_STATS_FILE_BYTES} bytes: not a fit-statistics file"
-                ),
-            });
-        }
-        let text = String::from_utf8(bytes).map_err(|_| FitsError::StatsFile {
-            path: name.clone(),
-            reason: "not UTF-8 text: not a fit-statistics file".to_string(),
+        let text = read_text_file(path, MAX_STATS_FILE_BYTES).map_err(|e| match e {
+            TextFileError::Io(e) => e,
+            TextFileError::TooLarge => bad(format!(
+                "larger than {MAX_STATS_FILE_BYTES} bytes: not a fit-statistics file"
+            )),
+            TextFileError::NotText => bad("not UTF-8 text: not a fit-statistics file".to_string()),
         })?;
         StatsFile::parse(&text, &name)
     }
