@@ -50,6 +50,9 @@ details summary { cursor: pointer; color: var(--accent); margin: .4rem 0; }
 .sheet .sign { margin-top: 2.5rem; display: grid; grid-template-columns: 1fr 1fr; gap: 2rem; } .sheet .sign div { border-top: 1px solid #000; padding-top: .2rem; }
 "#;
 
+/// A bad value's field and its message.
+pub type FieldMessage = (String, String);
+
 /// The page around `body`, with the navigation and who is signed in.
 pub fn layout(title: &str, visitor: Option<&Visitor>, body: Markup) -> Markup {
     html! {
@@ -307,7 +310,7 @@ pub fn patient(
     history: &[StoredPlan],
     form: &[(String, String)],
     error: Option<&(String, String)>,
-    measurement_retry: Option<(&[(String, String)], &(String, String))>,
+    measurement_retry: Option<(&[(String, String)], &FieldMessage)>,
 ) -> Markup {
     let m = &p.measurements;
     let measurement_error = measurement_retry.map(|(_, e)| e);
