@@ -41,9 +41,19 @@ fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
+/// SHA-256 of a text, hex.
+pub fn sha256_hex(text: &str) -> String {
+    hex(&Sha256::digest(text.as_bytes()))
+}
+
+/// The sign-in limit's keys of a try: the account name and the client's address.
+pub fn sign_in_keys(name: &str, client: &str) -> [String; 2] {
+    [format!("user:{name}"), format!("addr:{client}")]
+}
+
 /// SHA-256 of a token, hex: what the records keep instead of the token.
 pub fn token_hash(token: &str) -> String {
-    hex(&Sha256::digest(token.as_bytes()))
+    sha256_hex(token)
 }
 
 /// The argon2id hash (PHC string) of a password, with a fresh salt.

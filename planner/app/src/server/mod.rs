@@ -146,17 +146,13 @@ pub fn router(state: Arc<AppState>) -> Router {
 
 /// The error model of `--model` (or the embedded one) with its hash.
 pub fn model_in_use(path: Option<&Path>) -> anyhow::Result<ModelInUse> {
-    use sha2::{Digest, Sha256};
     let model = match path {
         Some(p) => ErrorModel::load(p)
             .map_err(|e| anyhow::Error::from(BadInput(format!("--model {e}"))))?,
         None => ErrorModel::embedded(),
     };
     let json = model.to_json();
-    let sha256 = Sha256::digest(json.as_bytes())
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect();
+    let sha256 = auth::sha256_hex(&json);
     Ok(ModelInUse {
         model,
         json,

@@ -39,10 +39,7 @@ pub struct Search {
 
 /// A form's CSRF token must be the session's (a form posted from another site has none).
 fn check_csrf(v: &Visitor, form: &Fields) -> Result<(), Failure> {
-    let sent = form
-        .iter()
-        .find(|(k, _)| k == "csrf")
-        .map_or("", |(_, v)| v.as_str());
+    let sent = field(form, "csrf").unwrap_or("");
     if v.csrf.is_empty() || !auth::same_token(sent, &v.csrf) {
         return Err(Failure::Forbidden(
             "the form has expired or did not come from this server: reload the page and send it again".to_string(),
@@ -98,11 +95,7 @@ pub async fn create_patient(
     let (st, who, fields) = (state.clone(), v.user.clone(), form.clone());
     let made = blocking(move || {
         let pseudonym = check_pseudonym(field(&fields, "patient"))?;
-        let measured: Fields = fields
-            .into_iter()
-            .filter(|(k, _)| MEASUREMENT_FIELDS.contains(&k.as_str()))
-            .collect();
-        let m = measurements_of(&st, &measured)?;
+        let m = measurements_of(&st, &fields)?;
         Ok(st
             .db
             .write(|c| records::create_patient(c, &pseudonym, &m, &who))?)
@@ -171,13 +164,10 @@ pub async fn record_measurements(
     let id = record_id(&id, "patient")?;
     check_csrf(&v, &form)?;
     let (st, who) = (state.clone(), v.user.clone());
-    let measured: Fields = form
-        .into_iter()
-        .filter(|(k, _)| MEASUREMENT_FIELDS.contains(&k.as_str()))
-        .collect();
-    let typed = measured.clone();
+    // measurements_of reads only the measurement fields; the form comes back as typed
+    let typed = form.clone();
     let done = blocking(move || {
-        let m = measurements_of(&st, &measured)?;
+        let m = measurements_of(&st, &form)?;
         Ok(st
             .db
             .write(|c| records::record_measurements(c, id, &m, &who))?)
@@ -408,11 +398,7 @@ pub async fn what_if(
         .into_iter()
         .filter(|(k, _)| !SETTING_FIELDS.contains(&k.as_str()))
         .collect();
-    let value = |k: &str| {
-        form.iter()
-            .find(|(n, _)| n == k)
-            .map_or(String::new(), |(_, v)| v.clone())
-    };
+    let value = |k: &str| field(&form, k).unwrap_or("").to_string();
     let (status, body) = match result {
         Ok((_, doc)) => {
             let feasible = doc["feasible"].as_bool().unwrap_or(false);
@@ -592,7 +578,7 @@ pub async fn login(
     check_csrf(&v, &form)?;
     let get = |k: &str| field(&form, k).unwrap_or("").to_string();
     let (name, password) = (get("name"), get("password"));
-    let keys = [format!("user:{name}"), format!("addr:{}", v.client)];
+    let keys = auth::sign_in_keys(&name, &v.client);
     let key_refs = [keys[0].as_str(), keys[1].as_str()];
     if let Some(wait) = state.limiter.wait_s(&key_refs) {
         let page = views::login(

@@ -49,13 +49,9 @@ enum Basic {
 }
 
 /// Checks HTTP Basic credentials under the same failure limit as the sign-in form.
-fn basic_user(state: &AppState, headers: &HeaderMap, client: &str) -> Basic {
+fn basic_user(state: &AppState, authorization: Option<&str>, client: &str) -> Basic {
     use std::io::Read;
-    let Some(encoded) = headers
-        .get(header::AUTHORIZATION)
-        .and_then(|v| v.to_str().ok())
-        .and_then(|v| v.strip_prefix("Basic "))
-    else {
+    let Some(encoded) = authorization.and_then(|v| v.strip_prefix("Basic ")) else {
         return Basic::Absent;
     };
     let mut decoded = String::new();
@@ -64,7 +60,7 @@ fn basic_user(state: &AppState, headers: &HeaderMap, client: &str) -> Basic {
     let Some((name, password)) = decoded.split_once(':').filter(|_| readable) else {
         return Basic::Wrong;
     };
-    let keys = [format!("user:{name}"), format!("addr:{client}")];
+    let keys = auth::sign_in_keys(name, client);
     let keys = [keys[0].as_str(), keys[1].as_str()];
     if let Some(wait) = state.limiter.wait_s(&keys) {
         return Basic::Limited(wait);
@@ -143,7 +139,11 @@ pub async fn layer(State(state): State<Arc<AppState>>, mut req: Request, next: N
         .and_then(auth::cookie_token)
         .map(str::to_string);
     let api = path.starts_with("/api/");
-    let headers = req.headers().clone();
+    let authorization = (api && state.accounts)
+        .then(|| req.headers().get(header::AUTHORIZATION))
+        .flatten()
+        .and_then(|v| v.to_str().ok())
+        .map(str::to_string);
     if !host_allowed(&state, req.headers()) {
         return ApiError(Failure::Forbidden(
             "the Host header names no address of this server".to_string(),
@@ -160,7 +160,7 @@ pub async fn layer(State(state): State<Arc<AppState>>, mut req: Request, next: N
                 None => None,
             };
             let basic = if api && session.is_none() && state.accounts {
-                basic_user(&state, &headers, &client_ip)
+                basic_user(&state, authorization.as_deref(), &client_ip)
             } else {
                 Basic::Absent
             };

@@ -28,7 +28,7 @@ th { font-weight: 600; color: var(--muted); font-size: .9rem; } td.num { font-va
 .nothing { border-left: 6px solid var(--bad); } .nothing .big { font-size: 1.3rem; font-weight: 700; color: var(--bad); }
 .ok { color: var(--ok); font-weight: 600; } .broken { color: var(--bad); font-weight: 700; }
 .muted { color: var(--muted); font-size: .92rem; } .note { background: #fff8e1; border: 1px solid #f0d98a; padding: .4rem .7rem; border-radius: 4px; margin: .3rem 0; }
-form.grid { display: grid; grid-template-columns: repeat(auto-fill, minmax(220px, 1fr)); gap: .6rem 1rem; align-items: start; }
+form.grid, .fields { display: grid; grid-template-columns: repeat(auto-fill, minmax(220px, 1fr)); gap: .6rem 1rem; align-items: start; }
 form.grid > div:last-child { align-self: end; }
 label { display: flex; flex-direction: column; font-size: .9rem; color: var(--muted); gap: .15rem; }
 input, select { font: inherit; padding: .35rem .45rem; border: 1px solid #aab4bf; border-radius: 4px; color: var(--ink); }
@@ -286,7 +286,7 @@ pub fn plan_form(
             p.error role="alert" { @if !f.is_empty() { (f) ": " } (msg) }
         }
         form method="get" action={ "/patients/" (patient_id) "/plan" } {
-            div.grid style="display:grid;grid-template-columns:repeat(auto-fill,minmax(220px,1fr));gap:.6rem 1rem;align-items:start" {
+            div.fields {
                 (select("focus", "Training focus", &[("balanced", "balanced: hip and knee"), ("hip", "hip: lowest hip error"), ("knee", "knee: lowest knee error")], &value("focus")))
                 (select("limits", "Smoothness limits", &[("reference", "reference: the model at the article's motion (default)"), ("article", "article: Fig. 9 peaks as segment rates"), ("article-linear", "article-linear: Fig. 9 as centre-of-mass motion")], &value("limits")))
                 (select("crank_direction", "Crank turns", &[("ccw", "counter-clockwise (default)"), ("cw", "clockwise")], &value("crank_direction")))
@@ -294,7 +294,7 @@ pub fn plan_form(
             }
             details open[advanced_error] {
                 summary { "More limits and device settings" }
-                div style="display:grid;grid-template-columns:repeat(auto-fill,minmax(220px,1fr));gap:.6rem 1rem;align-items:start" {
+                div.fields {
                     @for (name, label) in PLAN_FORM_MORE { (number_input(name, label, &value(name), error)) }
                 }
             }

@@ -384,27 +384,7 @@ async fn accounts_make_everyone_sign_in() {
     let r = post_json(&app, "/api/plan", r#"{"height_cm": 180, "weight_kg": 78}"#).await;
     assert_eq!(r.status, StatusCode::UNAUTHORIZED);
     assert!(r.headers.contains_key(header::WWW_AUTHENTICATE));
-    let basic = |pw: &str| {
-        let raw = format!("anna:{pw}");
-        let table = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-        let mut out = String::new();
-        for chunk in raw.as_bytes().chunks(3) {
-            let b = [
-                chunk[0],
-                *chunk.get(1).unwrap_or(&0),
-                *chunk.get(2).unwrap_or(&0),
-            ];
-            let n = (b[0] as u32) << 16 | (b[1] as u32) << 8 | b[2] as u32;
-            for i in 0..4 {
-                out.push(if i <= chunk.len() {
-                    table[(n >> (18 - 6 * i) & 63) as usize] as char
-                } else {
-                    '='
-                });
-            }
-        }
-        format!("Basic {out}")
-    };
+    let basic = |pw: &str| format!("Basic {}", base64(format!("anna:{pw}").as_bytes()));
     let req = |auth: String| {
         Request::post("/api/plan")
             .header(header::CONTENT_TYPE, "application/json")
