@@ -12,9 +12,9 @@ use crate::limit::{Limit, Sense};
 use crate::outcome::{Binding, Plan, PlanStatus, Setting};
 use crate::problem::{Evaluation, Problem};
 use crate::qp::QpSolver;
-use crate::request::PlanRequest;
+use crate::request::{Explain, PlanRequest};
 use crate::solve::solve;
-use crate::sqp::{multipliers_at, SqpSettings};
+use crate::sqp::{LocalModel, SqpSettings};
 
 /// Cautions about a setting's numbers that a therapist should read with them: a patient
 /// outside the cohort the error model learnt from, a predicted error below 0.
@@ -86,7 +86,8 @@ fn change_words(dh: f64, dk: f64) -> String {
 }
 
 /// The binding limits at a feasible plan: active limits with a positive multiplier (from the
-/// QP at the plan, through `qp`), each explained by re-solving with it relaxed by one unit.
+/// QP at the plan, through `qp`), each explained by what relaxing it by one unit would do: a
+/// step of the QP there ([`Explain::Estimate`]) or a new plan ([`Explain::Exact`]).
 pub fn binding_constraints(
     req: &PlanRequest,
     eval: &Evaluation,
@@ -95,17 +96,22 @@ pub fn binding_constraints(
     qp: &mut QpSolver,
 ) -> Result<Vec<Binding>> {
     let problem = Problem::new(req);
-    let multipliers = multipliers_at(
+    let local = LocalModel::at(
         &problem,
         eval,
         bounds,
         settings,
         &mut CycleAnalysis::default(),
-        qp,
     );
+    let multipliers = local.multipliers(bounds, settings, qp);
     let mut out = Vec::new();
     for (limit, multiplier, bound) in active_limits(eval, bounds, &multipliers) {
-        let explanation = explain_binding(req, eval, settings, limit, multiplier, bound)?;
+        let relaxing = Relaxing {
+            limit,
+            multiplier,
+            bound,
+        };
+        let explanation = explain_binding(req, eval, &local, settings, qp, &relaxing)?;
         out.push(Binding {
             limit,
             multiplier,
@@ -113,6 +119,13 @@ pub fn binding_constraints(
         });
     }
     Ok(out)
+}
+
+/// A binding limit: which, its multiplier and its value.
+struct Relaxing {
+    limit: Limit,
+    multiplier: f64,
+    bound: f64,
 }
 
 /// The limits active at `eval` with a positive multiplier: (limit, multiplier, its value).
@@ -151,15 +164,21 @@ fn active_limits(
     active
 }
 
-/// One binding limit in words: what relaxing it by one unit would do, found by re-solving.
+/// One binding limit in words: what relaxing it by one unit would do to the predicted errors
+/// and the objective, estimated by `local`'s QP or found by planning again (`req.params.explain`).
 fn explain_binding(
     req: &PlanRequest,
     eval: &Evaluation,
+    local: &LocalModel,
     settings: &SqpSettings,
-    limit: Limit,
-    multiplier: f64,
-    bound: f64,
+    qp: &mut QpSolver,
+    binding: &Relaxing,
 ) -> Result<String> {
+    let Relaxing {
+        limit,
+        multiplier,
+        bound,
+    } = *binding;
     let (what, unit) = (limit.words(), limit.unit());
     if limit == Limit::NMax && bound >= CLINICAL_N_CAP_DEG {
         return Ok(format!(
@@ -170,23 +189,37 @@ fn explain_binding(
     let Some(relaxed) = limit.relaxed(req).and_then(|p| p.build().ok()) else {
         return Ok(binds);
     };
-    let again = solve(
-        &Problem::new(&relaxed),
-        &Bounds::of(&relaxed),
-        settings,
-        Some(eval.x),
-        &mut QpSolver::default(),
-    )?;
-    if !again.feasible {
-        return Ok(binds);
-    }
-    let after = &again.evaluation;
-    let dh = after.predicted[0].mean_pct - eval.predicted[0].mean_pct;
-    let dk = after.predicted[1].mean_pct - eval.predicted[1].mean_pct;
+    let problem = Problem::new(&relaxed);
+    let bounds = Bounds::of(&relaxed);
+    let (after, objective, estimate) = match req.params.explain {
+        Explain::Estimate => {
+            let moved = problem.remeasured(eval);
+            match local.step_with(&moved, &bounds, settings, qp) {
+                Some((x, f)) => (x, f, "; a linear estimate"),
+                None => return Ok(binds),
+            }
+        }
+        Explain::Exact => {
+            let again = solve(
+                &problem,
+                &bounds,
+                settings,
+                Some(eval.x),
+                &mut QpSolver::default(),
+            )?;
+            if !again.feasible {
+                return Ok(binds);
+            }
+            (again.evaluation.x, again.evaluation.objective(), "")
+        }
+    };
+    let predicted = problem.predict(after);
+    let dh = predicted[0].mean_pct - eval.predicted[0].mean_pct;
+    let dk = predicted[1].mean_pct - eval.predicted[1].mean_pct;
     Ok(format!(
-        "{binds}; relaxing it by 1 {unit} would {} (objective {:.3} lower)",
+        "{binds}; relaxing it by 1 {unit} would {} (objective {:.3} lower{estimate})",
         change_words(dh, dk),
-        eval.objective() - after.objective()
+        eval.objective() - objective
     ))
 }
 

@@ -30,4 +30,4 @@ pub use limit::{Limit, LimitOverride, Sense};
 pub use limit_set::LimitSetName;
 pub use outcome::{Binding, Plan, PlanStatus, Setting};
 pub use plan::{evaluate, plan};
-pub use request::{Focus, PlanParams, PlanRequest, RomLimits};
+pub use request::{Explain, Focus, PlanParams, PlanRequest, RomLimits};

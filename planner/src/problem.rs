@@ -276,6 +276,18 @@ impl<'a> Problem<'a> {
         self.assemble(x, ranges, peaks, margin)
     }
 
+    /// The constraints of `e`, another request's evaluation at the same setting of the same
+    /// patient, device and cycle, against this request's limits: the same measures, other
+    /// bounds, no new simulation (what relaxing a limit changes at a plan).
+    pub fn remeasured(&self, e: &Evaluation) -> Vec<Constraint> {
+        let margin = e
+            .constraints
+            .iter()
+            .find(|c| c.limit == Limit::ClosureMargin)
+            .map_or(f64::NAN, |c| c.value);
+        self.assemble(e.x, e.ranges, e.peaks, margin).constraints
+    }
+
     /// The evaluation at x from the cycle's measures: its joint ranges and peaks (None where
     /// the loop does not close) and its closure margin [mm].
     fn assemble(

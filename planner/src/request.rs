@@ -63,6 +63,43 @@ impl std::str::FromStr for Focus {
     }
 }
 
+/// How a plan tells what relaxing each binding limit by one unit would do.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Explain {
+    /// A linear estimate from the QP at the plan: a step of its model, no new plan (the
+    /// default).
+    #[default]
+    Estimate,
+    /// Planned again with the limit relaxed: one more plan for each binding limit.
+    Exact,
+}
+
+impl Explain {
+    /// Stable word (`estimate`, `exact`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Explain::Estimate => "estimate",
+            Explain::Exact => "exact",
+        }
+    }
+}
+
+impl std::str::FromStr for Explain {
+    type Err = PlanError;
+    fn from_str(s: &str) -> Result<Explain> {
+        match s {
+            "estimate" => Ok(Explain::Estimate),
+            "exact" => Ok(Explain::Exact),
+            _ => Err(ModelError::Invalid {
+                field: "explain",
+                value: s.to_string(),
+                allowed: "must be estimate or exact".to_string(),
+            }
+            .into()),
+        }
+    }
+}
+
 /// Patient range-of-motion limits. The knee defaults are the normal range of motion of the
 /// American Academy of Orthopaedic Surgeons (Joint Motion: Method of Measuring and Recording,
 /// 1965): knee flexion 0–135°. The ankle's normal arc there is dorsiflexion 20° + plantarflexion
@@ -144,6 +181,8 @@ pub struct PlanParams {
     pub n_step_deg: f64,
     /// The error model (default: the fit of the article's cohort).
     pub model: ErrorModel,
+    /// How the binding limits are explained (default a linear estimate).
+    pub explain: Explain,
 }
 
 impl PlanParams {
@@ -177,6 +216,7 @@ impl Default for PlanParams {
             distance_step_mm: DEFAULT_DISTANCE_STEP_MM,
             n_step_deg: DEFAULT_N_STEP_DEG,
             model: ErrorModel::embedded(),
+            explain: Explain::Estimate,
         }
     }
 }

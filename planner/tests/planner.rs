@@ -243,3 +243,81 @@ proptest! {
         }
     }
 }
+
+/// The "objective X lower" number of an explanation.
+fn objective_lower(explanation: &str) -> Option<f64> {
+    let after = explanation.split("(objective ").nth(1)?;
+    after.split(' ').next()?.parse().ok()
+}
+
+#[test]
+fn the_linear_estimate_of_relaxing_a_limit_agrees_with_planning_again() {
+    // patients whose plans bind smoothness limits (the reference set and the article's):
+    // each binding limit's estimated objective decrease against the exact re-plan's
+    let mut checked = 0;
+    use rehabplan_planner::LimitSetName::{Article, Reference};
+    // the article's subject 6 (thigh 550, shank 480 mm) under both sets, and two cohort
+    // patients whose ankle arc binds
+    for (height, weight, legs, set, focus) in [
+        (190.0, 77.0, Some((550.0, 480.0)), Article, Focus::Balanced),
+        (
+            190.0,
+            77.0,
+            Some((550.0, 480.0)),
+            Reference,
+            Focus::Balanced,
+        ),
+        (170.94, 83.04, None, Reference, Focus::Knee),
+        (165.18, 82.68, None, Reference, Focus::Balanced),
+    ] {
+        let mut p = PlanParams {
+            limit_set: Some(set),
+            focus,
+            ..PlanParams::default()
+        };
+        p.subject.height_cm = height;
+        p.subject.weight_kg = weight;
+        p.subject.thigh_mm = legs.map(|l| l.0);
+        p.subject.shank_mm = legs.map(|l| l.1);
+        let estimate = plan(&p.clone().build().unwrap()).unwrap();
+        p.explain = rehabplan_planner::Explain::Exact;
+        let exact = plan(&p.build().unwrap()).unwrap();
+        assert_eq!(estimate.evaluation.x, exact.evaluation.x);
+        for (e, x) in estimate.binding.iter().zip(&exact.binding) {
+            assert_eq!(e.limit, x.limit);
+            let (Some(fe), Some(fx)) = (
+                objective_lower(&e.explanation),
+                objective_lower(&x.explanation),
+            ) else {
+                continue;
+            };
+            eprintln!(
+                "{height} {weight} {}: estimate {fe} exact {fx}",
+                e.limit.name()
+            );
+            assert!(
+                e.explanation.ends_with("; a linear estimate)"),
+                "{}",
+                e.explanation
+            );
+            // a first-order estimate: its error grows with how far the optimum moves (the
+            // Gauss–Newton model leaves out the residuals' curvature), so only the direction
+            // of each change and the objective's order of magnitude are held to
+            let direction = |s: &str| {
+                ["knee", "hip"].map(|j| {
+                    ["lower", "raise", "leave"]
+                        .into_iter()
+                        .find(|w| s.contains(&format!("{w} the predicted {j} error")))
+                })
+            };
+            assert_eq!(direction(&e.explanation), direction(&x.explanation));
+            assert!(
+                fx > 0.0 && fe > 0.5 * fx && fe < 2.0 * fx,
+                "{}: estimate {fe}, exact {fx}",
+                e.limit.name()
+            );
+            checked += 1;
+        }
+    }
+    assert!(checked >= 3, "only {checked} binding limits were compared");
+}

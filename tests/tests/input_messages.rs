@@ -54,6 +54,10 @@ fn messages_name_the_flag_and_the_value_as_typed() {
         plan_error(&["--distance-min-mm", "800", "--distance-max-mm", "700"]),
         "error: --distance-max-mm 700 is not allowed: must be greater than --distance-min-mm 800"
     );
+    assert_eq!(
+        plan_error(&["--explain", "exactly"]),
+        "error: --explain \"exactly\" is not allowed: must be estimate or exact"
+    );
     // a negative number is a value wherever a number is expected
     let o = run(&["simulate", "--crank-height-mm", "-300", "--json"]);
     assert_eq!(o.status.code(), Some(0));

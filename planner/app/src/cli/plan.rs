@@ -9,7 +9,9 @@ use rehabplan_planner::explain::warnings;
 use rehabplan_planner::plane::PlaneGrid;
 use rehabplan_planner::problem::{Evaluation, Problem};
 use rehabplan_planner::report::{peak_entries, shown_prediction, EvaluateReport, PlanReport};
-use rehabplan_planner::{advice_for, evaluate, plan, Advice, Plan, PlanRequest, PlanStatus, Sense};
+use rehabplan_planner::{
+    advice_for, evaluate, plan, Advice, Explain, Plan, PlanRequest, PlanStatus, Sense,
+};
 
 use rehabplan_model::input_range::{check_distance_mm, AMPLITUDE_DEG};
 
@@ -33,6 +35,11 @@ pub struct PlanCmdArgs {
     /// Replace the --svg file if it exists.
     #[arg(long)]
     force: bool,
+    /// How each binding limit's "relaxing it by 1 unit would ..." is found: estimate (the
+    /// default: a linear estimate from the plan's own QP) or exact (one more plan per
+    /// binding limit).
+    #[arg(long, value_name = "estimate|exact")]
+    explain: Option<String>,
 }
 
 /// Grid of the --svg figure (n values × distances).
@@ -61,7 +68,16 @@ pub fn run_plan(a: &PlanCmdArgs, out: &mut String) -> anyhow::Result<ExitCode> {
         files.output("--svg", path)?;
     }
     a.plan.require_patient()?;
-    let req = a.plan.fields()?.request(a.plan.error_model()?)?;
+    let explain: Explain = match a.explain.as_deref() {
+        None => Explain::default(),
+        Some(s) => s.parse().map_err(|_| {
+            super::BadInput(format!(
+                "--explain \"{s}\" is not allowed: must be estimate or exact"
+            ))
+        })?,
+    };
+    let mut req = a.plan.fields()?.request(a.plan.error_model()?)?;
+    req.params.explain = explain;
     let p = plan(&req)?;
     let advice = advice_for(&req, &p)?;
     if let Some(path) = &a.svg {
