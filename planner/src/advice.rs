@@ -148,10 +148,11 @@ fn try_change(req: &PlanRequest, change: &Change) -> Result<Option<Advice>> {
     let problem = Problem::new(&changed);
     let bounds = Bounds::of(&changed);
     let mut scratch = rehabplan_model::smoothness::CycleAnalysis::default();
-    // (stopping at the first point it judges feasible)
-    if !scan_points(&bounds)
-        .any(|x| is_feasible(&problem.evaluate_coarse(x, &mut scratch), &bounds))
-    {
+    // (stopping at the first point it judges feasible; the screen rejects most points first)
+    if !scan_points(&bounds).any(|x| {
+        problem.may_be_feasible(x, &bounds, &mut scratch)
+            && is_feasible(&problem.evaluate_coarse(x, &mut scratch), &bounds)
+    }) {
         return Ok(None);
     }
     let p = plan(&changed)?;

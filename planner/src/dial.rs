@@ -52,10 +52,13 @@ pub fn dial(
                 if seen.insert((i, j)) {
                     let x = [on_scale(i, steps[0]), on_scale(j, steps[1])];
                     // the coarse evaluation errs only towards feasible (its samples are a
-                    // subset of the full ones): a point it rejects is infeasible
-                    let coarse = problem.evaluate_coarse(x, scratch);
-                    if is_feasible(&coarse, bounds) {
-                        pending.push((objective_lower_bound(&coarse), x));
+                    // subset of the full ones): a point it rejects is infeasible (and one the
+                    // screen rejects, the coarse evaluation would)
+                    if problem.may_be_feasible(x, bounds, scratch) {
+                        let coarse = problem.evaluate_coarse(x, scratch);
+                        if is_feasible(&coarse, bounds) {
+                            pending.push((objective_lower_bound(&coarse), x));
+                        }
                     }
                 }
             }

@@ -6,7 +6,7 @@ use rehabplan_model::smoothness::{CycleAnalysis, CLINICAL_N_CAP_DEG};
 use rehabplan_fits::{Feature, PatientFeatures};
 
 use crate::bounds::{Bounds, Interval};
-use crate::check::violations;
+use crate::check::{is_feasible, violations};
 use crate::error::Result;
 use crate::limit::{Limit, Sense};
 use crate::outcome::{Binding, Plan, PlanStatus, Setting};
@@ -14,7 +14,7 @@ use crate::problem::{Evaluation, Problem};
 use crate::qp::QpSolver;
 use crate::request::{Explain, PlanRequest};
 use crate::solve::solve;
-use crate::sqp::{LocalModel, SqpSettings};
+use crate::sqp::{multipliers_at, run_sqp, SqpSettings};
 
 /// Cautions about a setting's numbers that a therapist should read with them: a patient
 /// outside the cohort the error model learnt from, a predicted error below 0.
@@ -86,8 +86,8 @@ fn change_words(dh: f64, dk: f64) -> String {
 }
 
 /// The binding limits at a feasible plan: active limits with a positive multiplier (from the
-/// QP at the plan, through `qp`), each explained by what relaxing it by one unit would do: a
-/// step of the QP there ([`Explain::Estimate`]) or a new plan ([`Explain::Exact`]).
+/// QP at the plan, through `qp`), each explained by what relaxing it by one unit would do
+/// (see [`Explain`]).
 pub fn binding_constraints(
     req: &PlanRequest,
     eval: &Evaluation,
@@ -96,22 +96,17 @@ pub fn binding_constraints(
     qp: &mut QpSolver,
 ) -> Result<Vec<Binding>> {
     let problem = Problem::new(req);
-    let local = LocalModel::at(
+    let multipliers = multipliers_at(
         &problem,
         eval,
         bounds,
         settings,
         &mut CycleAnalysis::default(),
+        qp,
     );
-    let multipliers = local.multipliers(bounds, settings, qp);
     let mut out = Vec::new();
     for (limit, multiplier, bound) in active_limits(eval, bounds, &multipliers) {
-        let relaxing = Relaxing {
-            limit,
-            multiplier,
-            bound,
-        };
-        let explanation = explain_binding(req, eval, &local, settings, qp, &relaxing)?;
+        let explanation = explain_binding(req, eval, settings, limit, multiplier, bound)?;
         out.push(Binding {
             limit,
             multiplier,
@@ -119,13 +114,6 @@ pub fn binding_constraints(
         });
     }
     Ok(out)
-}
-
-/// A binding limit: which, its multiplier and its value.
-struct Relaxing {
-    limit: Limit,
-    multiplier: f64,
-    bound: f64,
 }
 
 /// The limits active at `eval` with a positive multiplier: (limit, multiplier, its value).
@@ -164,21 +152,20 @@ fn active_limits(
     active
 }
 
+/// SQP iterations from the plan that find where relaxing a limit moves it ([`Explain::Nearby`]).
+const NEARBY_ITERATIONS: usize = 4;
+
 /// One binding limit in words: what relaxing it by one unit would do to the predicted errors
-/// and the objective, estimated by `local`'s QP or found by planning again (`req.params.explain`).
+/// and the objective, found by planning again, from the plan ([`Explain::Nearby`]) or from
+/// scratch ([`Explain::Exact`]).
 fn explain_binding(
     req: &PlanRequest,
     eval: &Evaluation,
-    local: &LocalModel,
     settings: &SqpSettings,
-    qp: &mut QpSolver,
-    binding: &Relaxing,
+    limit: Limit,
+    multiplier: f64,
+    bound: f64,
 ) -> Result<String> {
-    let Relaxing {
-        limit,
-        multiplier,
-        bound,
-    } = *binding;
     let (what, unit) = (limit.words(), limit.unit());
     if limit == Limit::NMax && bound >= CLINICAL_N_CAP_DEG {
         return Ok(format!(
@@ -189,37 +176,29 @@ fn explain_binding(
     let Some(relaxed) = limit.relaxed(req).and_then(|p| p.build().ok()) else {
         return Ok(binds);
     };
-    let problem = Problem::new(&relaxed);
-    let bounds = Bounds::of(&relaxed);
-    let (after, objective, estimate) = match req.params.explain {
-        Explain::Estimate => {
-            let moved = problem.remeasured(eval);
-            match local.step_with(&moved, &bounds, settings, qp) {
-                Some((x, f)) => (x, f, "; a linear estimate"),
-                None => return Ok(binds),
-            }
+    let (problem, bounds) = (Problem::new(&relaxed), Bounds::of(&relaxed));
+    // a solver of its own: the plan's warnings count the plan's QPs
+    let qp = &mut QpSolver::default();
+    let after = match req.params.explain {
+        Explain::Nearby => {
+            let nearby = SqpSettings {
+                max_iterations: NEARBY_ITERATIONS,
+                ..*settings
+            };
+            let mut scratch = CycleAnalysis::default();
+            run_sqp(&problem, eval.x, &bounds, &nearby, &[], &mut scratch, qp)?.eval
         }
-        Explain::Exact => {
-            let again = solve(
-                &problem,
-                &bounds,
-                settings,
-                Some(eval.x),
-                &mut QpSolver::default(),
-            )?;
-            if !again.feasible {
-                return Ok(binds);
-            }
-            (again.evaluation.x, again.evaluation.objective(), "")
-        }
+        Explain::Exact => solve(&problem, &bounds, settings, Some(eval.x), qp)?.evaluation,
     };
-    let predicted = problem.predict(after);
-    let dh = predicted[0].mean_pct - eval.predicted[0].mean_pct;
-    let dk = predicted[1].mean_pct - eval.predicted[1].mean_pct;
+    if !is_feasible(&after, &bounds) {
+        return Ok(binds);
+    }
+    let dh = after.predicted[0].mean_pct - eval.predicted[0].mean_pct;
+    let dk = after.predicted[1].mean_pct - eval.predicted[1].mean_pct;
     Ok(format!(
-        "{binds}; relaxing it by 1 {unit} would {} (objective {:.3} lower{estimate})",
+        "{binds}; relaxing it by 1 {unit} would {} (objective {:.3} lower)",
         change_words(dh, dk),
-        eval.objective() - objective
+        eval.objective() - after.objective()
     ))
 }
 
@@ -379,7 +358,8 @@ fn nearest_feasible(problem: &Problem, bounds: &Bounds) -> Option<Setting> {
         .into_iter()
         // the coarse evaluation errs only towards feasible: what it rejects needs no full one
         .find(|&(_, x)| {
-            works(&problem.evaluate_coarse(x, &mut scratch))
+            problem.may_be_feasible(x, &wide, &mut scratch)
+                && works(&problem.evaluate_coarse(x, &mut scratch))
                 && works(&problem.evaluate(x, &mut scratch))
         })
         .map(|(_, [n, d])| Setting { n, distance_mm: d })

@@ -32,6 +32,8 @@ use rehabplan_model::smoothness::{
 };
 use rehabplan_model::{Cycle, CycleParams};
 
+use crate::bounds::Bounds;
+use crate::check::is_feasible;
 use crate::limit::{Limit, Sense};
 use crate::request::PlanRequest;
 
@@ -39,9 +41,11 @@ use crate::request::PlanRequest;
 pub const PLAN_SAMPLES: usize = 200;
 /// Steps of the cycle a seeding scan ranks settings by (sampled peaks and ranges only).
 pub const SCAN_SAMPLES: usize = 50;
-// the coarse samples are a subset of the full ones, so a coarse check errs only towards
-// feasible (tested below)
-const _: () = assert!(PLAN_SAMPLES % SCAN_SAMPLES == 0);
+/// Steps of the cycle a screen rejects settings by before a coarse evaluation does.
+pub const SCREEN_SAMPLES: usize = 10;
+// the coarse samples are a subset of the full ones, and the screen's of the coarse ones, so
+// a coarse check errs only towards feasible, and a screen's more so (tested below)
+const _: () = assert!(PLAN_SAMPLES % SCAN_SAMPLES == 0 && SCAN_SAMPLES % SCREEN_SAMPLES == 0);
 /// Weight of the squared ROM shortfalls [1/deg²].
 pub const ROM_WEIGHT: f64 = 0.25;
 /// Weight of the pull towards the reference setting.
@@ -187,20 +191,35 @@ impl<'a> Problem<'a> {
     /// Evaluates the objective and every constraint at x, reusing `scratch`: the cycle at
     /// [`PLAN_SAMPLES`] steps, peaks and ranges refined between the samples.
     pub fn evaluate(&self, x: [f64; 2], scratch: &mut CycleAnalysis) -> Evaluation {
-        self.evaluate_at(x, scratch, true)
+        self.evaluate_at(x, scratch, PLAN_SAMPLES)
     }
 
     /// A cheap approximation of [`Problem::evaluate`] for ranking the starts of a search: the
     /// cycle at [`SCAN_SAMPLES`] steps, sampled peaks and ranges (never above the refined
     /// ones). A setting it ranks is evaluated in full before anything is concluded.
     pub fn evaluate_coarse(&self, x: [f64; 2], scratch: &mut CycleAnalysis) -> Evaluation {
-        self.evaluate_at(x, scratch, false)
+        self.evaluate_at(x, scratch, SCAN_SAMPLES)
     }
 
-    fn evaluate_at(&self, x: [f64; 2], scratch: &mut CycleAnalysis, full: bool) -> Evaluation {
+    /// Whether a setting may be feasible, at a fraction of a coarse evaluation's cost: `false`
+    /// only where the coarse evaluation is infeasible too (the screen's [`SCREEN_SAMPLES`] are
+    /// a subset of its samples), so a screen in front of a coarse check changes no answer.
+    pub fn may_be_feasible(
+        &self,
+        x: [f64; 2],
+        bounds: &Bounds,
+        scratch: &mut CycleAnalysis,
+    ) -> bool {
+        is_feasible(&self.evaluate_at(x, scratch, SCREEN_SAMPLES), bounds)
+    }
+
+    /// The evaluation on a cycle of `samples` steps: refined between them at
+    /// [`PLAN_SAMPLES`], sampled otherwise.
+    fn evaluate_at(&self, x: [f64; 2], scratch: &mut CycleAnalysis, samples: usize) -> Evaluation {
+        let full = samples == PLAN_SAMPLES;
         let device = self.req.device.at_distance(x[1] / 1000.0);
         let model = DynamicModel::new(&self.req.subject, &device);
-        let cycle = self.cycle(x[0], if full { PLAN_SAMPLES } else { SCAN_SAMPLES });
+        let cycle = self.cycle(x[0], samples);
         let analysed = cycle.as_ref().is_some_and(|c| {
             if full {
                 analyse_into(&model, c, scratch).is_ok()
@@ -274,18 +293,6 @@ impl<'a> Problem<'a> {
             None => (None, None, f64::NAN),
         };
         self.assemble(x, ranges, peaks, margin)
-    }
-
-    /// The constraints of `e`, another request's evaluation at the same setting of the same
-    /// patient, device and cycle, against this request's limits: the same measures, other
-    /// bounds, no new simulation (what relaxing a limit changes at a plan).
-    pub fn remeasured(&self, e: &Evaluation) -> Vec<Constraint> {
-        let margin = e
-            .constraints
-            .iter()
-            .find(|c| c.limit == Limit::ClosureMargin)
-            .map_or(f64::NAN, |c| c.value);
-        self.assemble(e.x, e.ranges, e.peaks, margin).constraints
     }
 
     /// The evaluation at x from the cycle's measures: its joint ranges and peaks (None where
@@ -477,8 +484,9 @@ mod tests {
             }
         }
 
-        /// Every constraint of the coarse evaluation is at most the full one's (g ≤ 0 holds):
-        /// what the seeding scan and the dial's screen rely on.
+        /// Every constraint of the coarse evaluation is at most the full one's (g ≤ 0 holds),
+        /// and the screen's at most the coarse one's: what the seeding scan, the dial's and
+        /// the advice's screens rely on.
         #[test]
         fn a_coarse_evaluation_errs_only_towards_feasible(
             height in 150.0f64..195.0,
@@ -495,14 +503,18 @@ mod tests {
             let mut scratch = CycleAnalysis::default();
             let full = problem.evaluate([n, d], &mut scratch);
             let coarse = problem.evaluate_coarse([n, d], &mut scratch);
-            if full.closes() {
-                proptest::prop_assert!(coarse.closes());
-                for (c, f) in coarse.constraints.iter().zip(&full.constraints) {
-                    proptest::prop_assert_eq!(c.limit, f.limit);
-                    proptest::prop_assert!(
-                        c.g() <= f.g() + 1e-9 * f.bound.abs().max(1.0),
-                        "{}: coarse {} vs full {}", c.limit.name(), c.value, f.value
-                    );
+            let screen = problem.evaluate_at([n, d], &mut scratch, SCREEN_SAMPLES);
+            // the screen against the coarse evaluation, the coarse one against the full one
+            for (lower, upper, names) in [(&coarse, &full, "coarse/full"), (&screen, &coarse, "screen/coarse")] {
+                if upper.closes() {
+                    proptest::prop_assert!(lower.closes());
+                    for (c, f) in lower.constraints.iter().zip(&upper.constraints) {
+                        proptest::prop_assert_eq!(c.limit, f.limit);
+                        proptest::prop_assert!(
+                            c.g() <= f.g() + 1e-9 * f.bound.abs().max(1.0),
+                            "{} {names}: {} vs {}", c.limit.name(), c.value, f.value
+                        );
+                    }
                 }
             }
         }

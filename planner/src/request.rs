@@ -63,22 +63,23 @@ impl std::str::FromStr for Focus {
     }
 }
 
-/// How a plan tells what relaxing each binding limit by one unit would do.
+/// How a plan finds what relaxing each binding limit by one unit would do.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Explain {
-    /// A linear estimate from the QP at the plan: a step of its model, no new plan (the
-    /// default).
+    /// A few SQP steps from the plan with the limit relaxed: the optimum nearby, where a
+    /// relaxation of one unit moves it (the default).
     #[default]
-    Estimate,
-    /// Planned again with the limit relaxed: one more plan for each binding limit.
+    Nearby,
+    /// A whole new plan with the limit relaxed (scan, SQP from several starts, polish), seeded
+    /// with the plan: one more plan for each binding limit.
     Exact,
 }
 
 impl Explain {
-    /// Stable word (`estimate`, `exact`).
+    /// Stable word (`nearby`, `exact`).
     pub fn as_str(self) -> &'static str {
         match self {
-            Explain::Estimate => "estimate",
+            Explain::Nearby => "nearby",
             Explain::Exact => "exact",
         }
     }
@@ -88,12 +89,12 @@ impl std::str::FromStr for Explain {
     type Err = PlanError;
     fn from_str(s: &str) -> Result<Explain> {
         match s {
-            "estimate" => Ok(Explain::Estimate),
+            "nearby" => Ok(Explain::Nearby),
             "exact" => Ok(Explain::Exact),
             _ => Err(ModelError::Invalid {
                 field: "explain",
                 value: s.to_string(),
-                allowed: "must be estimate or exact".to_string(),
+                allowed: "must be nearby or exact".to_string(),
             }
             .into()),
         }
@@ -181,7 +182,7 @@ pub struct PlanParams {
     pub n_step_deg: f64,
     /// The error model (default: the fit of the article's cohort).
     pub model: ErrorModel,
-    /// How the binding limits are explained (default a linear estimate).
+    /// How the binding limits are explained (default from the plan: [`Explain::Nearby`]).
     pub explain: Explain,
 }
 
@@ -216,7 +217,7 @@ impl Default for PlanParams {
             distance_step_mm: DEFAULT_DISTANCE_STEP_MM,
             n_step_deg: DEFAULT_N_STEP_DEG,
             model: ErrorModel::embedded(),
-            explain: Explain::Estimate,
+            explain: Explain::Nearby,
         }
     }
 }

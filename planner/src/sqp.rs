@@ -21,7 +21,7 @@ use rehabplan_model::smoothness::CycleAnalysis;
 
 use crate::bounds::Bounds;
 use crate::error::{PlanError, Result};
-use crate::problem::{Constraint, Evaluation, Problem, RESIDUALS};
+use crate::problem::{Evaluation, Problem, RESIDUALS};
 use crate::qp::{csc_from_columns, QpSolver};
 
 /// Settings of the SQP.
@@ -411,96 +411,40 @@ pub fn run_sqp(
     })
 }
 
-/// The problem linearised at a point, as the SQP's QP models it there: the multipliers of its
-/// limits, and where the QP steps when the limits are moved (what relaxing one would do, to
-/// first order in the limits and to the Gauss–Newton model's order in the objective).
-pub struct LocalModel {
-    lin: Linearisation,
-    /// Each constraint's scale at the point (the rows of `lin` are g / scale).
-    scales: Vec<f64>,
-    x: [f64; 2],
-}
-
-impl LocalModel {
-    /// The linearisation at `e` (the SQP's, at the extremes' times).
-    pub fn at(
-        problem: &Problem,
-        e: &Evaluation,
-        bounds: &Bounds,
-        settings: &SqpSettings,
-        scratch: &mut CycleAnalysis,
-    ) -> LocalModel {
-        LocalModel {
-            lin: linearise(problem, e, bounds, settings.fd_step, scratch),
-            scales: e.constraints.iter().map(Constraint::scale).collect(),
-            x: e.x,
+/// Multipliers at a point, per natural unit of each constraint (in order), then of the bounds
+/// n_lo, n_hi (per deg), d_lo, d_hi (per mm): from the QP there with a wide trust region.
+/// Where a bound's two ends coincide only the net multiplier is kept, on its side.
+pub fn multipliers_at(
+    problem: &Problem,
+    e: &Evaluation,
+    bounds: &Bounds,
+    settings: &SqpSettings,
+    scratch: &mut CycleAnalysis,
+    qp: &mut QpSolver,
+) -> Vec<f64> {
+    let m = e.constraints.len();
+    let lin = linearise(problem, e, bounds, settings.fd_step, scratch);
+    let Ok((_, z)) = step_qp(
+        &lin,
+        to_u(e.x),
+        bounds,
+        settings.trust_max,
+        settings.penalty,
+        qp,
+    ) else {
+        return vec![0.0; m + 4];
+    };
+    let mut out: Vec<f64> = (0..m).map(|j| z[j] / e.constraints[j].scale()).collect();
+    for (k, unit) in [(0, 1.0), (1, D_SCALE_MM)] {
+        let (mut lo, mut hi) = (z[2 * m + 2 * k] / unit, z[2 * m + 2 * k + 1] / unit);
+        if (bounds.hi()[k] - bounds.lo()[k]).abs() <= 1e-12 {
+            let net = hi - lo;
+            (lo, hi) = (net.min(0.0).abs(), net.max(0.0));
         }
+        out.push(lo);
+        out.push(hi);
     }
-
-    /// Multipliers per natural unit of each constraint (in order), then of the bounds n_lo,
-    /// n_hi (per deg), d_lo, d_hi (per mm): from the QP with a wide trust region. Where a
-    /// bound's two ends coincide only the net multiplier is kept, on its side.
-    pub fn multipliers(
-        &self,
-        bounds: &Bounds,
-        settings: &SqpSettings,
-        qp: &mut QpSolver,
-    ) -> Vec<f64> {
-        let m = self.scales.len();
-        let Ok((_, z)) = step_qp(
-            &self.lin,
-            to_u(self.x),
-            bounds,
-            settings.trust_max,
-            settings.penalty,
-            qp,
-        ) else {
-            return vec![0.0; m + 4];
-        };
-        let mut out: Vec<f64> = (0..m).map(|j| z[j] / self.scales[j]).collect();
-        for (k, unit) in [(0, 1.0), (1, D_SCALE_MM)] {
-            let (mut lo, mut hi) = (z[2 * m + 2 * k] / unit, z[2 * m + 2 * k + 1] / unit);
-            if (bounds.hi()[k] - bounds.lo()[k]).abs() <= 1e-12 {
-                let net = hi - lo;
-                (lo, hi) = (net.min(0.0).abs(), net.max(0.0));
-            }
-            out.push(lo);
-            out.push(hi);
-        }
-        out
-    }
-
-    /// Where the QP steps (within the largest trust region) when the limits are those of
-    /// `moved`, the same setting's constraints under other bounds ([`Problem::remeasured`]),
-    /// and the box is `bounds`: the setting and the objective the model predicts there.
-    /// `None` if the constraints do not match row for row, or the QP fails.
-    pub fn step_with(
-        &self,
-        moved: &[Constraint],
-        bounds: &Bounds,
-        settings: &SqpSettings,
-        qp: &mut QpSolver,
-    ) -> Option<([f64; 2], f64)> {
-        if moved.len() != self.scales.len() {
-            return None;
-        }
-        let lin = Linearisation {
-            r: self.lin.r,
-            j: self.lin.j,
-            g: moved.iter().map(|c| c.g() / c.scale()).collect(),
-            gj: (0..moved.len())
-                .map(|j| self.lin.gj[j].map(|v| v * self.scales[j] / moved[j].scale()))
-                .collect(),
-        };
-        let u = to_u(self.x);
-        let (lo, hi) = (to_u(bounds.lo()), to_u(bounds.hi()));
-        let (p, _) = step_qp(&lin, u, bounds, settings.trust_max, settings.penalty, qp).ok()?;
-        let x = to_x([0, 1].map(|k| (u[k] + p[k]).clamp(lo[k], hi[k])));
-        let objective = (0..RESIDUALS)
-            .map(|i| (lin.r[i] + lin.j[i][0] * p[0] + lin.j[i][1] * p[1]).powi(2))
-            .sum();
-        Some((x, objective))
-    }
+    out
 }
 
 #[cfg(test)]

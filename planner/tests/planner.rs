@@ -251,22 +251,17 @@ fn objective_lower(explanation: &str) -> Option<f64> {
 }
 
 #[test]
-fn the_linear_estimate_of_relaxing_a_limit_agrees_with_planning_again() {
-    // patients whose plans bind smoothness limits (the reference set and the article's):
-    // each binding limit's estimated objective decrease against the exact re-plan's
-    let mut checked = 0;
+fn relaxing_a_limit_from_the_plan_finds_what_a_whole_new_plan_finds() {
     use rehabplan_planner::LimitSetName::{Article, Reference};
     // the article's subject 6 (thigh 550, shank 480 mm) under both sets, and two cohort
-    // patients whose ankle arc binds
+    // patients whose ankle arc binds: each binding limit's objective decrease and the
+    // direction of each predicted error's change, from the plan (the default) and from a
+    // whole new plan
+    let subject6 = Some((550.0, 480.0));
+    let mut checked = 0;
     for (height, weight, legs, set, focus) in [
-        (190.0, 77.0, Some((550.0, 480.0)), Article, Focus::Balanced),
-        (
-            190.0,
-            77.0,
-            Some((550.0, 480.0)),
-            Reference,
-            Focus::Balanced,
-        ),
+        (190.0, 77.0, subject6, Article, Focus::Balanced),
+        (190.0, 77.0, subject6, Reference, Focus::Balanced),
         (170.94, 83.04, None, Reference, Focus::Knee),
         (165.18, 82.68, None, Reference, Focus::Balanced),
     ] {
@@ -279,30 +274,19 @@ fn the_linear_estimate_of_relaxing_a_limit_agrees_with_planning_again() {
         p.subject.weight_kg = weight;
         p.subject.thigh_mm = legs.map(|l| l.0);
         p.subject.shank_mm = legs.map(|l| l.1);
-        let estimate = plan(&p.clone().build().unwrap()).unwrap();
+        let nearby = plan(&p.clone().build().unwrap()).unwrap();
         p.explain = rehabplan_planner::Explain::Exact;
         let exact = plan(&p.build().unwrap()).unwrap();
-        assert_eq!(estimate.evaluation.x, exact.evaluation.x);
-        for (e, x) in estimate.binding.iter().zip(&exact.binding) {
-            assert_eq!(e.limit, x.limit);
-            let (Some(fe), Some(fx)) = (
-                objective_lower(&e.explanation),
+        assert_eq!(nearby.evaluation.x, exact.evaluation.x);
+        assert_eq!(nearby.binding.len(), exact.binding.len());
+        for (b, x) in nearby.binding.iter().zip(&exact.binding) {
+            assert_eq!(b.limit, x.limit);
+            let (Some(fb), Some(fx)) = (
+                objective_lower(&b.explanation),
                 objective_lower(&x.explanation),
             ) else {
                 continue;
             };
-            eprintln!(
-                "{height} {weight} {}: estimate {fe} exact {fx}",
-                e.limit.name()
-            );
-            assert!(
-                e.explanation.ends_with("; a linear estimate)"),
-                "{}",
-                e.explanation
-            );
-            // a first-order estimate: its error grows with how far the optimum moves (the
-            // Gauss–Newton model leaves out the residuals' curvature), so only the direction
-            // of each change and the objective's order of magnitude are held to
             let direction = |s: &str| {
                 ["knee", "hip"].map(|j| {
                     ["lower", "raise", "leave"]
@@ -310,11 +294,12 @@ fn the_linear_estimate_of_relaxing_a_limit_agrees_with_planning_again() {
                         .find(|w| s.contains(&format!("{w} the predicted {j} error")))
                 })
             };
-            assert_eq!(direction(&e.explanation), direction(&x.explanation));
+            assert_eq!(direction(&b.explanation), direction(&x.explanation));
+            // both are SQP ends from the plan (the new plan's polished too): within 1 %
             assert!(
-                fx > 0.0 && fe > 0.5 * fx && fe < 2.0 * fx,
-                "{}: estimate {fe}, exact {fx}",
-                e.limit.name()
+                fx > 0.0 && (fb - fx).abs() <= 0.01 * fx,
+                "{}: from the plan {fb}, a new plan {fx}",
+                b.limit.name()
             );
             checked += 1;
         }

@@ -56,7 +56,7 @@ fn messages_name_the_flag_and_the_value_as_typed() {
     );
     assert_eq!(
         plan_error(&["--explain", "exactly"]),
-        "error: --explain \"exactly\" is not allowed: must be estimate or exact"
+        "error: --explain \"exactly\" is not allowed: must be nearby or exact"
     );
     // a negative number is a value wherever a number is expected
     let o = run(&["simulate", "--crank-height-mm", "-300", "--json"]);

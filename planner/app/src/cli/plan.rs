@@ -35,10 +35,10 @@ pub struct PlanCmdArgs {
     /// Replace the --svg file if it exists.
     #[arg(long)]
     force: bool,
-    /// How each binding limit's "relaxing it by 1 unit would ..." is found: estimate (the
-    /// default: a linear estimate from the plan's own QP) or exact (one more plan per
-    /// binding limit).
-    #[arg(long, value_name = "estimate|exact")]
+    /// How each binding limit's "relaxing it by 1 unit would ..." is found: nearby (the
+    /// default: a few SQP steps from the plan with the limit relaxed) or exact (a whole new
+    /// plan per binding limit).
+    #[arg(long, value_name = "nearby|exact")]
     explain: Option<String>,
 }
 
@@ -72,7 +72,7 @@ pub fn run_plan(a: &PlanCmdArgs, out: &mut String) -> anyhow::Result<ExitCode> {
         None => Explain::default(),
         Some(s) => s.parse().map_err(|_| {
             super::BadInput(format!(
-                "--explain \"{s}\" is not allowed: must be estimate or exact"
+                "--explain \"{s}\" is not allowed: must be nearby or exact"
             ))
         })?,
     };
