@@ -268,7 +268,7 @@ fn abs_slope(x: f64, dx: f64, d2x: Option<f64>) -> Slope {
 /// A quantity at one instant, in the maximised sense (SI; the singularity margin negated),
 /// with its slope where analytic (`df` is NaN where it is not). Not for the torque rates.
 /// `com`: the COM motion at the instant if known (else computed where needed).
-#[inline]
+#[inline(always)]
 fn at_sample(
     model: &DynamicModel,
     q: PeakQuantity,
