@@ -138,9 +138,10 @@ fn apply(params: &PlanParams, change: &Change) -> PlanParams {
     p
 }
 
-/// The advice of one change if the changed request plans `solved`. A cheap screen first: the
-/// coarse scan must find a point it judges feasible (it is optimistic: sampled peaks are at
-/// most the continuous ones); only then is the request planned.
+/// The advice of one change if the changed request plans `solved`. A cheap screen first: a
+/// point of the scan's grid must be judged feasible by the screen and then by a coarse
+/// evaluation (both optimistic: sampled peaks are at most the continuous ones); only then is
+/// the request planned.
 fn try_change(req: &PlanRequest, change: &Change) -> Result<Option<Advice>> {
     let Ok(changed) = apply(&req.params, change).build() else {
         return Ok(None);

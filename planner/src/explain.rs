@@ -203,14 +203,14 @@ fn explain_binding(
 }
 
 /// Why no setting in the box works, and the nearest one that would, in words. `coarse` is
-/// the seeding scan (coarse evaluations) and `best` the solver's least-violating end.
+/// the seeding scan (screen evaluations) and `best` the solver's least-violating end.
 pub fn infeasibility(
     problem: &Problem,
-    coarse: &[Evaluation],
+    grid: &[Evaluation],
     best: &Evaluation,
     bounds: &Bounds,
 ) -> PlanStatus {
-    let grid = needed_in_full(problem, coarse);
+    let grid = needed_in_full(problem, grid);
     let (n, d) = (bounds.n, bounds.distance_mm);
     let setting = format!(
         "n in [{:.1}, {:.1}] deg and distance in [{:.0}, {:.0}] mm",
@@ -277,29 +277,37 @@ pub fn infeasibility(
     }
 }
 
-/// The points of the scan's `coarse` grid that [`infeasibility`] reads, evaluated in full:
-/// for each limit, and for the total violation, the grid point of least value in full. A
-/// coarse value is a lower bound of the full one (its samples are a subset of the full
-/// ones), so each least point is found by evaluating in the coarse order until no bound can
-/// beat the best found: a few full evaluations instead of the whole grid, the same answer.
-fn needed_in_full(problem: &Problem, coarse: &[Evaluation]) -> Vec<Evaluation> {
-    let mut full: Vec<Option<Evaluation>> = vec![None; coarse.len()];
+/// The points of the scan's `grid` that [`infeasibility`] reads, evaluated in full: for each
+/// limit, and for the total violation, the grid point of least value in full. The scan's
+/// value is a lower bound of the coarse one, and that of the full one (their samples are
+/// subsets of the full ones), so each least point is found by evaluating in the scan's order
+/// until no bound can beat the best found, coarsely first: a few full evaluations instead of
+/// the whole grid, the same answer.
+fn needed_in_full(problem: &Problem, grid: &[Evaluation]) -> Vec<Evaluation> {
+    let mut coarse: Vec<Option<Evaluation>> = vec![None; grid.len()];
+    let mut full: Vec<Option<Evaluation>> = vec![None; grid.len()];
     let mut scratch = CycleAnalysis::default();
-    let limits = coarse.first().map_or(0, |e| e.constraints.len());
+    let limits = grid.first().map_or(0, |e| e.constraints.len());
     let keys = (0..limits).map(Some).chain(std::iter::once(None));
     for key in keys {
         let value = |e: &Evaluation| match key {
             Some(j) => e.constraints[j].g(),
             None => e.violation(),
         };
-        let mut order: Vec<usize> = (0..coarse.len()).filter(|&i| coarse[i].closes()).collect();
-        order.sort_by(|&a, &b| value(&coarse[a]).total_cmp(&value(&coarse[b])));
+        let mut order: Vec<usize> = (0..grid.len()).filter(|&i| grid[i].closes()).collect();
+        order.sort_by(|&a, &b| value(&grid[a]).total_cmp(&value(&grid[b])));
         let mut least = f64::INFINITY;
         for i in order {
-            if value(&coarse[i]) > least {
+            if value(&grid[i]) > least {
                 break;
             }
-            let e = full[i].get_or_insert_with(|| problem.evaluate(coarse[i].x, &mut scratch));
+            let c =
+                coarse[i].get_or_insert_with(|| problem.evaluate_coarse(grid[i].x, &mut scratch));
+            // where the coarse cycle does not close, the full one does not either
+            if !c.closes() || value(c) > least {
+                continue;
+            }
+            let e = full[i].get_or_insert_with(|| problem.evaluate(grid[i].x, &mut scratch));
             if e.closes() {
                 least = least.min(value(e));
             }

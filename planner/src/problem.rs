@@ -39,13 +39,14 @@ use crate::request::PlanRequest;
 
 /// Steps of the simulated cycle the planner checks (0.025 s at T = 5 s).
 pub const PLAN_SAMPLES: usize = 200;
-/// Steps of the cycle a seeding scan ranks settings by (sampled peaks and ranges only).
-pub const SCAN_SAMPLES: usize = 50;
-/// Steps of the cycle a screen rejects settings by before a coarse evaluation does.
+/// Steps of the cycle a coarse evaluation samples (sampled peaks and ranges only).
+pub const COARSE_SAMPLES: usize = 50;
+/// Steps of the cycle the seeding scan ranks settings by, and a screen rejects them by before
+/// a coarse evaluation does.
 pub const SCREEN_SAMPLES: usize = 10;
 // the coarse samples are a subset of the full ones, and the screen's of the coarse ones, so
 // a coarse check errs only towards feasible, and a screen's more so (tested below)
-const _: () = assert!(PLAN_SAMPLES % SCAN_SAMPLES == 0 && SCAN_SAMPLES % SCREEN_SAMPLES == 0);
+const _: () = assert!(PLAN_SAMPLES % COARSE_SAMPLES == 0 && COARSE_SAMPLES % SCREEN_SAMPLES == 0);
 /// Weight of the squared ROM shortfalls [1/deg²].
 pub const ROM_WEIGHT: f64 = 0.25;
 /// Weight of the pull towards the reference setting.
@@ -195,10 +196,17 @@ impl<'a> Problem<'a> {
     }
 
     /// A cheap approximation of [`Problem::evaluate`] for ranking the starts of a search: the
-    /// cycle at [`SCAN_SAMPLES`] steps, sampled peaks and ranges (never above the refined
+    /// cycle at [`COARSE_SAMPLES`] steps, sampled peaks and ranges (never above the refined
     /// ones). A setting it ranks is evaluated in full before anything is concluded.
     pub fn evaluate_coarse(&self, x: [f64; 2], scratch: &mut CycleAnalysis) -> Evaluation {
-        self.evaluate_at(x, scratch, SCAN_SAMPLES)
+        self.evaluate_at(x, scratch, COARSE_SAMPLES)
+    }
+
+    /// The cheapest approximation, of the same kind as [`Problem::evaluate_coarse`] at
+    /// [`SCREEN_SAMPLES`] steps: what the seeding scan ranks its starts by and the screens
+    /// reject settings by. Never above the coarse evaluation's constraints.
+    pub fn evaluate_screen(&self, x: [f64; 2], scratch: &mut CycleAnalysis) -> Evaluation {
+        self.evaluate_at(x, scratch, SCREEN_SAMPLES)
     }
 
     /// Whether a setting may be feasible, at a fraction of a coarse evaluation's cost: `false`
@@ -210,7 +218,7 @@ impl<'a> Problem<'a> {
         bounds: &Bounds,
         scratch: &mut CycleAnalysis,
     ) -> bool {
-        is_feasible(&self.evaluate_at(x, scratch, SCREEN_SAMPLES), bounds)
+        is_feasible(&self.evaluate_screen(x, scratch), bounds)
     }
 
     /// The evaluation on a cycle of `samples` steps: refined between them at

@@ -1,4 +1,4 @@
-//! Finding the best setting in a box: a coarse scan (a cheap evaluation on a grid) seeds SQP
+//! Finding the best setting in a box: a scan (the cheapest evaluation on a grid) seeds SQP
 //! runs from the best distinct starts (a run that reaches an earlier end stops there); the
 //! winner, a full evaluation as every candidate is, is checked and, if its SQP did not
 //! converge, polished on the feasible set. Solving knows nothing of explanations; `explain`
@@ -26,7 +26,7 @@ const APART: [f64; 2] = [1.0, 50.0];
 pub struct Solution {
     /// The setting's evaluation, a full one at the setting itself.
     pub evaluation: Evaluation,
-    /// The seeding scan's grid, evaluated coarsely (what `explain` bounds the full values by
+    /// The seeding scan's grid, screened (what `explain` bounds the full values by
     /// when nothing is feasible).
     pub grid: Vec<Evaluation>,
     /// SQP iterations of the winning start.
@@ -37,15 +37,15 @@ pub struct Solution {
     pub converged: bool,
 }
 
-/// The scan's grid over a box, evaluated coarsely ([`Problem::evaluate_coarse`]): a ranking
-/// of starts, or a screen, never a result.
-pub fn scan_coarse(
+/// The scan's grid over a box, screened ([`Problem::evaluate_screen`]): a ranking of starts,
+/// never a result.
+pub fn scan_grid(
     problem: &Problem,
     bounds: &Bounds,
     scratch: &mut CycleAnalysis,
 ) -> Vec<Evaluation> {
     scan_points(bounds)
-        .map(|x| problem.evaluate_coarse(x, scratch))
+        .map(|x| problem.evaluate_screen(x, scratch))
         .collect()
 }
 
@@ -70,7 +70,7 @@ pub fn solve(
 ) -> Result<Solution> {
     settings.validate()?;
     let mut scratch = CycleAnalysis::default();
-    let grid = scan_coarse(problem, bounds, &mut scratch);
+    let grid = scan_grid(problem, bounds, &mut scratch);
     let mu = settings.penalty;
 
     // starts: the seed, then the best feasible points, else the least violating ones that close
