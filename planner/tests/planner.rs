@@ -277,7 +277,11 @@ fn relaxing_a_limit_from_the_plan_finds_what_a_whole_new_plan_finds() {
         let nearby = plan(&p.clone().build().unwrap()).unwrap();
         p.explain = rehabplan_planner::Explain::Exact;
         let exact = plan(&p.build().unwrap()).unwrap();
-        assert_eq!(nearby.evaluation.x, exact.evaluation.x);
+        // the same plan: only its explanations are found otherwise
+        assert_eq!(
+            nearby.evaluation.x.map(f64::to_bits),
+            exact.evaluation.x.map(f64::to_bits)
+        );
         assert_eq!(nearby.binding.len(), exact.binding.len());
         for (b, x) in nearby.binding.iter().zip(&exact.binding) {
             assert_eq!(b.limit, x.limit);
