@@ -1,12 +1,15 @@
-//! Planning one patient: scan, SQP from three starts, re-check and explanations; and 20
-//! patients of the fixed cohort in a row. Criterion gives means; the cohort's per-plan median
-//! and tail come from `cargo run --release -p rehabplan-benches --bin plan_cohort`.
+//! Planning one patient: scan, SQP from three starts, re-check and explanations; 20 patients
+//! of the fixed cohort in a row; and every patient of the fixed 1,000-patient cohort in turn,
+//! with the cohort's median and p99 per plan (`plan_cohort1000`; also, with a shuffled
+//! order and a slowest-patients list, `cargo run --release -p rehabplan-benches --bin
+//! plan_cohort`).
 #![allow(missing_docs)] // criterion_group! generates undocumented public items
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion, SamplingMode, Throughput};
 use rehabplan_benches::cohort::{cohort, COHORT_SIZE};
+use rehabplan_benches::distribution::{patient_medians, percentile};
 use rehabplan_planner::{plan, PlanParams};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 fn plan_one(c: &mut Criterion) {
     let mut group = c.benchmark_group("plan");
@@ -61,5 +64,46 @@ fn plan_cohort20(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, plan_one, plan_cohort20);
+/// Every patient of the cohort in turn, one plan an iteration: criterion's time is a plan's,
+/// averaged over the cohort. Each plan's own time is kept too, and after the group the
+/// cohort's median and p99 of the patients' medians are printed (criterion itself reports
+/// means and the spread of its samples, not the spread over patients).
+fn plan_cohort1000(c: &mut Criterion) {
+    let requests: Vec<_> = cohort(COHORT_SIZE).iter().map(|p| p.request()).collect();
+    let mut times = vec![Vec::new(); requests.len()];
+    let mut next = 0;
+    let mut group = c.benchmark_group("plan_cohort1000");
+    group.sample_size(10);
+    group.sampling_mode(SamplingMode::Flat);
+    // about 4 plans per patient at 6 ms a plan
+    group.measurement_time(Duration::from_secs(25));
+    group.bench_function("each_patient_in_turn", |b| {
+        b.iter_custom(|iterations| {
+            let mut total = Duration::ZERO;
+            for _ in 0..iterations {
+                let k = next % requests.len();
+                next += 1;
+                let t0 = Instant::now();
+                black_box(plan(black_box(&requests[k])).expect("plans"));
+                let took = t0.elapsed();
+                total += took;
+                times[k].push(took.as_secs_f64() * 1e3);
+            }
+            total
+        })
+    });
+    group.finish();
+    let plans: usize = times.iter().map(Vec::len).sum();
+    let medians = patient_medians(&mut times);
+    println!(
+        "plan_cohort1000: {plans} plans, {} patients; per plan (each patient's median) median {:.2} ms, p90 {:.2} ms, p99 {:.2} ms, max {:.2} ms",
+        medians.len(),
+        percentile(&medians, 0.5),
+        percentile(&medians, 0.9),
+        percentile(&medians, 0.99),
+        medians[medians.len() - 1],
+    );
+}
+
+criterion_group!(benches, plan_one, plan_cohort20, plan_cohort1000);
 criterion_main!(benches);

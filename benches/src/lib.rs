@@ -2,3 +2,4 @@
 //! (`src/bin/plan_cohort.rs`) share.
 
 pub mod cohort;
+pub mod distribution;

@@ -6,6 +6,7 @@
 //! `cargo run --release -p rehabplan-benches --bin plan_cohort -- [--reps R] [--n N]`
 
 use rehabplan_benches::cohort::{cohort, Patient, COHORT_SIZE};
+use rehabplan_benches::distribution::{median, percentile};
 use rehabplan_planner::{plan, PlanStatus};
 use std::time::Instant;
 
@@ -18,21 +19,6 @@ fn arg(name: &str, default: usize) -> usize {
         .position(|a| a == name)
         .and_then(|i| args.get(i + 1))
         .map_or(default, |v| v.parse().expect("a whole number"))
-}
-
-/// Nearest-rank percentile `p` ∈ (0, 1] of sorted `xs`.
-fn percentile(xs: &[f64], p: f64) -> f64 {
-    xs[((p * xs.len() as f64).ceil() as usize).clamp(1, xs.len()) - 1]
-}
-
-fn median(xs: &mut [f64]) -> f64 {
-    xs.sort_by(f64::total_cmp);
-    let n = xs.len();
-    if n % 2 == 1 {
-        xs[n / 2]
-    } else {
-        0.5 * (xs[n / 2 - 1] + xs[n / 2])
-    }
 }
 
 fn main() {
