@@ -23,7 +23,7 @@
 //! SQP's linearisation differences.
 
 use rehabplan_fits::{Feature, Joint, PatientFeatures, Prediction};
-use rehabplan_model::cycle::{refined_extremes, sample_at, sampled_extremes, Ranges};
+use rehabplan_model::cycle::{refined_extremes, sample_at, sampled_extremes, Ranges, Sample};
 use rehabplan_model::dynamics::DynamicModel;
 use rehabplan_model::kinematics::{unit, Linkage, ANKLE, KNEE};
 use rehabplan_model::smoothness::{
@@ -241,7 +241,11 @@ impl<'a> Problem<'a> {
             _ => None,
         };
         let peaks = analysed.then_some(scratch.peaks);
-        let margin = cycle.map(|c| closure_margin(&model.link, &c));
+        let margin = if analysed {
+            Some(simulated_closure_margin(&model.link, &scratch.samples))
+        } else {
+            cycle.map(|c| closure_margin(&model.link, &c))
+        };
         let times = match (extremes, margin) {
             (Some(e), Some((_, t))) => Some(ExtremeTimes {
                 peaks: scratch.peak_times,
@@ -394,6 +398,19 @@ fn closure_margin(link: &Linkage, cycle: &Cycle) -> (f64, f64) {
         .map(|k| {
             let t = cycle.time(k);
             (closure_margin_at(link, cycle, t), t)
+        })
+        .fold((f64::INFINITY, 0.0), |a, b| if b.0 < a.0 { b } else { a })
+}
+
+/// [`closure_margin`] over a simulated cycle's samples, from their poses' knee and pedal (the
+/// same points, no trigonometry).
+fn simulated_closure_margin(link: &Linkage, samples: &[Sample]) -> (f64, f64) {
+    let (lo, hi) = link.closable_interval();
+    samples
+        .iter()
+        .map(|s| {
+            let kp = (s.pose.pedal - s.pose.knee).norm();
+            ((kp - lo).min(hi - kp) * 1000.0, s.t_s)
         })
         .fold((f64::INFINITY, 0.0), |a, b| if b.0 < a.0 { b } else { a })
 }
