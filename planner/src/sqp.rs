@@ -337,6 +337,8 @@ pub fn run_sqp(
     let (lo, hi) = (to_u(bounds.lo()), to_u(bounds.hi()));
     // merit after each accepted step, for the no-progress rule
     let mut accepted = vec![phi];
+    // the linearisation at e: a rejected step leaves e, and so it, as they are
+    let mut linearised: Option<Linearisation> = None;
     while iterations < settings.max_iterations && phi.is_finite() {
         iterations += 1;
         let n = accepted.len();
@@ -344,10 +346,11 @@ pub fn run_sqp(
             converged = true;
             break;
         }
-        let lin = linearise(problem, &e, bounds, settings.fd_step, scratch);
+        let lin = linearised
+            .get_or_insert_with(|| linearise(problem, &e, bounds, settings.fd_step, scratch));
         let u = to_u(e.x);
-        let (z, _) = step_qp(&lin, u, bounds, trust, mu, qp)?;
-        let pred = phi - model_merit(&lin, &z, mu);
+        let (z, _) = step_qp(lin, u, bounds, trust, mu, qp)?;
+        let pred = phi - model_merit(lin, &z, mu);
         let step = z[0].abs().max(z[1].abs());
         if pred <= 1e-10 * (1.0 + phi.abs()) || step < 1e-7 {
             converged = true;
@@ -382,6 +385,7 @@ pub fn run_sqp(
         let ratio = (phi - phi_trial) / pred;
         if ratio > 0.1 {
             e = trial;
+            linearised = None;
             phi = phi_trial;
             accepted.push(phi);
             let near = |k: &[f64; 2]| (0..2).all(|i| (e.x[i] - k[i]).abs() <= JOIN[i]);
