@@ -438,14 +438,18 @@ mod tests {
     }
 
     /// d/dx_k of every scaled constraint and residual at x: by the extremes' times
-    /// (`danskin`, steps `h`) and by forward and backward differences of full evaluations.
+    /// (`danskin`, steps `h`) and by forward and backward differences of full evaluations;
+    /// and the row of the closure margin if its minimising sample differs between x and a
+    /// full evaluation's (the margin is a minimum over samples: a tie of two samples crossed
+    /// within the step, where it has no derivative).
+    #[allow(clippy::type_complexity)]
     fn derivatives(
         problem: &Problem,
         x: [f64; 2],
         k: usize,
         h: f64,
         big: f64,
-    ) -> Option<(Vec<f64>, Vec<f64>, Vec<f64>)> {
+    ) -> Option<(Vec<f64>, Vec<f64>, Vec<f64>, Option<usize>)> {
         let mut scratch = CycleAnalysis::default();
         let e = problem.evaluate(x, &mut scratch);
         let times = e.times?;
@@ -465,11 +469,19 @@ mod tests {
         if !(p.closes() && m.closes() && fp.closes() && fm.closes()) {
             return None;
         }
+        let sample = |f: &Evaluation| f.times.map(|t| t.closure.to_bits());
+        let crossed = (sample(&fp) != sample(&e) || sample(&fm) != sample(&e))
+            .then(|| {
+                e.constraints
+                    .iter()
+                    .position(|c| c.limit == Limit::ClosureMargin)
+            })
+            .flatten();
         let (p, m, fp, fm, e) = (scaled(&p), scaled(&m), scaled(&fp), scaled(&fm), scaled(&e));
         let danskin = (0..e.len()).map(|i| (p[i] - m[i]) / (2.0 * h)).collect();
         let forward = (0..e.len()).map(|i| (fp[i] - e[i]) / big).collect();
         let backward = (0..e.len()).map(|i| (e[i] - fm[i]) / big).collect();
-        Some((danskin, forward, backward))
+        Some((danskin, forward, backward, crossed))
     }
 
     proptest::proptest! {
@@ -497,8 +509,8 @@ mod tests {
             let found = derivatives(&problem, [n, d], k, h, h);
             // settings where the loop does not close have no derivatives
             proptest::prop_assume!(found.is_some());
-            let (danskin, forward, backward) = found.unwrap();
-            for i in 0..danskin.len() {
+            let (danskin, forward, backward, crossed) = found.unwrap();
+            for i in (0..danskin.len()).filter(|&i| Some(i) != crossed) {
                 let central = 0.5 * (forward[i] + backward[i]);
                 let tol = 1e-6 * (1.0 + central.abs()) + (forward[i] - backward[i]).abs();
                 proptest::prop_assert!(
