@@ -132,11 +132,19 @@ fn to_x(u: [f64; 2]) -> [f64; 2] {
     [u[0], u[1] * D_SCALE_MM]
 }
 
+/// A difference formula: weights of evaluations.
+type Stencil<'a> = Vec<(f64, &'a Evaluation)>;
+
 struct Linearisation {
     r: [f64; RESIDUALS],
     j: [[f64; 2]; RESIDUALS],
     g: Vec<f64>,
     gj: Vec<[f64; 2]>,
+    /// Each scaled constraint's second derivative along u₀ and along u₁ (0 where not known).
+    gh: Vec<[f64; 2]>,
+    /// What the QP adds to the Gauss–Newton Hessian (c₀₀, c₀₁, c₁₁): the limits' curvature
+    /// weighted by their multipliers (0 unless set).
+    curvature: [f64; 3],
 }
 
 fn linearise(
@@ -154,6 +162,8 @@ fn linearise(
         j: [[0.0; 2]; RESIDUALS],
         g: e.constraints.iter().map(|c| c.g() / c.scale()).collect(),
         gj: vec![[0.0; 2]; m],
+        gh: vec![[0.0; 2]; m],
+        curvature: [0.0; 3],
     };
     // at the extremes' times of e (envelope theorem); a full evaluation where e has none
     let mut at = |x: [f64; 2]| match &e.times {
@@ -172,22 +182,32 @@ fn linearise(
         let inside = |s: f64| u[k] + s <= hi[k] + 1e-12 && u[k] + s >= lo[k] - 1e-12;
         let mut side = |s: f64| inside(s).then(|| at(to_x(step(s)))).filter(|e| e.closes());
         let (plus, minus) = (side(h[k]), side(-h[k]));
-        let terms: Vec<(f64, &Evaluation)>;
+        // (the second differences: of the three points, where there are three)
+        let (terms, second): (Stencil, Stencil);
         let (far_plus, far_minus);
         match (&plus, &minus) {
-            (Some(p), Some(q)) => terms = vec![(0.5, p), (-0.5, q)],
+            (Some(p), Some(q)) => {
+                terms = vec![(0.5, p), (-0.5, q)];
+                second = vec![(1.0, p), (-2.0, e), (1.0, q)];
+            }
             (Some(p), None) => {
                 far_plus = side(2.0 * h[k]);
-                terms = match &far_plus {
-                    Some(p2) => vec![(-1.5, e), (2.0, p), (-0.5, p2)],
-                    None => vec![(-1.0, e), (1.0, p)],
+                (terms, second) = match &far_plus {
+                    Some(p2) => (
+                        vec![(-1.5, e), (2.0, p), (-0.5, p2)],
+                        vec![(1.0, e), (-2.0, p), (1.0, p2)],
+                    ),
+                    None => (vec![(-1.0, e), (1.0, p)], Vec::new()),
                 };
             }
             (None, Some(q)) => {
                 far_minus = side(-2.0 * h[k]);
-                terms = match &far_minus {
-                    Some(q2) => vec![(1.5, e), (-2.0, q), (0.5, q2)],
-                    None => vec![(1.0, e), (-1.0, q)],
+                (terms, second) = match &far_minus {
+                    Some(q2) => (
+                        vec![(1.5, e), (-2.0, q), (0.5, q2)],
+                        vec![(1.0, e), (-2.0, q), (1.0, q2)],
+                    ),
+                    None => (vec![(1.0, e), (-1.0, q)], Vec::new()),
                 };
             }
             (None, None) => continue,
@@ -198,9 +218,56 @@ fn linearise(
         for (j, c) in e.constraints.iter().enumerate() {
             let g: f64 = terms.iter().map(|(w, t)| w * t.constraints[j].g()).sum();
             lin.gj[j][k] = g / (c.scale() * h[k]);
+            let g2: f64 = second.iter().map(|(w, t)| w * t.constraints[j].g()).sum();
+            lin.gh[j][k] = g2 / (c.scale() * h[k] * h[k]);
         }
     }
     lin
+}
+
+/// The merit's curvature that the Gauss–Newton model leaves out where a limit is broken beyond
+/// what any step in the trust region can mend: there the merit rises as μ·ĝ does, a smooth
+/// function, and without its curvature the model of a point that minimises the violation is
+/// linear along the limit, so that every step runs to the trust region's edge and fails (the
+/// SQP crept along for 20 iterations on an infeasible patient). Along the last accepted step
+/// `secant` = (s, the change of every limit's gradient over it) gives the curvature, the
+/// extremes' own motion included; across it, the second differences at the extremes' times.
+/// Only what is positive, so that the QP stays convex. A limit that a step can bring back
+/// keeps its kink, which the elastic QP models as it is. Returns (c₀₀, c₀₁, c₁₁).
+fn limit_curvature(
+    lin: &Linearisation,
+    trust: [f64; 2],
+    penalty: f64,
+    secant: Option<&([f64; 2], Vec<[f64; 2]>)>,
+) -> [f64; 3] {
+    // a limit no step in the trust region can bring back: the merit is μ·ĝ there, smooth
+    let weight = |j: usize| {
+        let reach = lin.gj[j][0].abs() * trust[0] + lin.gj[j][1].abs() * trust[1];
+        if lin.g[j] - reach > 0.0 {
+            penalty
+        } else {
+            0.0
+        }
+    };
+    let weighted = |f: &dyn Fn(usize) -> f64| -> f64 {
+        (0..lin.g.len())
+            .map(|j| weight(j) * f(j))
+            .filter(|v| v.is_finite())
+            .sum::<f64>()
+    };
+    let diagonal = [0, 1].map(|k| weighted(&|j| lin.gh[j][k]).max(0.0));
+    let Some((step, change)) = secant.filter(|(s, _)| s[0].hypot(s[1]) > 1e-12) else {
+        return [diagonal[0], 0.0, diagonal[1]];
+    };
+    // along the unit step ŝ: c = ŝᵀΔ∇g / |s|, as c·ŝŝᵀ
+    let norm = step[0].hypot(step[1]);
+    let dir = [step[0] / norm, step[1] / norm];
+    let along = weighted(&|j| (change[j][0] * dir[0] + change[j][1] * dir[1]) / norm).max(0.0);
+    // across it, the second differences' diagonal projected on the normal
+    let normal = [-dir[1], dir[0]];
+    let across = diagonal[0] * normal[0] * normal[0] + diagonal[1] * normal[1] * normal[1];
+    let c = |a: usize, b: usize| along * dir[a] * dir[b] + across * normal[a] * normal[b];
+    [c(0, 0), c(0, 1), c(1, 1)]
 }
 
 /// The elastic trust-region QP at a linearisation: returns (step, multipliers of all rows:
@@ -257,8 +324,9 @@ fn step_qp_rows(
             .sum::<f64>()
     };
     let mut p_columns = vec![Vec::new(); nv];
-    p_columns[0].push((0, gn(0, 0) + 1e-9));
-    p_columns[1] = vec![(0, gn(0, 1)), (1, gn(1, 1) + 1e-9)];
+    let c = lin.curvature;
+    p_columns[0].push((0, gn(0, 0) + c[0] + 1e-9));
+    p_columns[1] = vec![(0, gn(0, 1) + c[1]), (1, gn(1, 1) + c[2] + 1e-9)];
     let mut q = vec![penalty; nv];
     for (a, v) in q.iter_mut().take(2).enumerate() {
         *v = 2.0 * (0..RESIDUALS).map(|i| lin.j[i][a] * lin.r[i]).sum::<f64>();
@@ -311,7 +379,11 @@ fn model_merit(lin: &Linearisation, p: &[f64], penalty: f64) -> f64 {
             let v = lin.r[i] + lin.j[i][0] * p[0] + lin.j[i][1] * p[1];
             v * v
         })
-        .sum();
+        .sum::<f64>()
+        + 0.5
+            * (lin.curvature[0] * p[0] * p[0]
+                + 2.0 * lin.curvature[1] * p[0] * p[1]
+                + lin.curvature[2] * p[1] * p[1]);
     let viol: f64 = (0..lin.g.len())
         .map(|j| (lin.g[j] + lin.gj[j][0] * p[0] + lin.gj[j][1] * p[1]).max(0.0))
         .sum();
@@ -339,6 +411,9 @@ pub fn run_sqp(
     let mut accepted = vec![phi];
     // the linearisation at e: a rejected step leaves e, and so it, as they are
     let mut linearised: Option<Linearisation> = None;
+    // the last accepted step in u and each limit's gradient where it began
+    let mut secant: Option<([f64; 2], Vec<[f64; 2]>)> = None;
+    let mut left: Option<([f64; 2], Vec<[f64; 2]>)> = None;
     while iterations < settings.max_iterations && phi.is_finite() {
         iterations += 1;
         let n = accepted.len();
@@ -346,8 +421,19 @@ pub fn run_sqp(
             converged = true;
             break;
         }
+        let fresh = linearised.is_none();
         let lin = linearised
             .get_or_insert_with(|| linearise(problem, &e, bounds, settings.fd_step, scratch));
+        if fresh {
+            if let Some((u0, gj0)) = left.take() {
+                let u1 = to_u(e.x);
+                let change = (lin.gj.iter().zip(&gj0))
+                    .map(|(a, b)| [a[0] - b[0], a[1] - b[1]])
+                    .collect();
+                secant = Some(([u1[0] - u0[0], u1[1] - u0[1]], change));
+            }
+        }
+        lin.curvature = limit_curvature(lin, trust, mu, secant.as_ref());
         let u = to_u(e.x);
         let (z, _) = step_qp(lin, u, bounds, trust, mu, qp)?;
         let pred = phi - model_merit(lin, &z, mu);
@@ -368,6 +454,8 @@ pub fn run_sqp(
                 j: lin.j,
                 g: lin.g.clone(),
                 gj: lin.gj.clone(),
+                gh: Vec::new(),
+                curvature: lin.curvature,
             };
             for (j, c) in trial.constraints.iter().enumerate() {
                 if c.value.is_finite() {
@@ -384,8 +472,8 @@ pub fn run_sqp(
         }
         let ratio = (phi - phi_trial) / pred;
         if ratio > 0.1 {
+            left = linearised.take().map(|l| (to_u(e.x), l.gj));
             e = trial;
-            linearised = None;
             phi = phi_trial;
             accepted.push(phi);
             let near = |k: &[f64; 2]| (0..2).all(|i| (e.x[i] - k[i]).abs() <= JOIN[i]);
