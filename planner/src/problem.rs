@@ -23,7 +23,9 @@
 //! SQP's linearisation differences.
 
 use rehabplan_fits::{Feature, Joint, PatientFeatures, Prediction};
-use rehabplan_model::cycle::{refined_extremes, sample_at, sampled_extremes, Ranges, Sample};
+use rehabplan_model::cycle::{
+    refined_extremes, sample_at, sampled_extremes, simulate_into, Ranges, Sample,
+};
 use rehabplan_model::dynamics::DynamicModel;
 use rehabplan_model::kinematics::{unit, Linkage, ANKLE, KNEE};
 use rehabplan_model::smoothness::{
@@ -33,7 +35,7 @@ use rehabplan_model::smoothness::{
 use rehabplan_model::{Cycle, CycleParams};
 
 use crate::bounds::Bounds;
-use crate::check::is_feasible;
+use crate::check::{is_feasible, FEASIBILITY_TOL};
 use crate::limit::{Limit, Sense};
 use crate::request::PlanRequest;
 
@@ -218,7 +220,45 @@ impl<'a> Problem<'a> {
         bounds: &Bounds,
         scratch: &mut CycleAnalysis,
     ) -> bool {
-        is_feasible(&self.evaluate_screen(x, scratch), bounds)
+        self.kinematic_limits_may_hold(x, scratch)
+            && is_feasible(&self.evaluate_screen(x, scratch), bounds)
+    }
+
+    /// Whether the loop closes at the screen's samples and the limits that need only the
+    /// kinematics — the closure margin and the knee's and the ankle's ranges — hold there, as
+    /// [`Problem::evaluate_screen`] would find them (the same simulation): most settings a
+    /// screen refuses are refused before their dynamics and peaks.
+    fn kinematic_limits_may_hold(&self, x: [f64; 2], scratch: &mut CycleAnalysis) -> bool {
+        let device = self.req.device.at_distance(x[1] / 1000.0);
+        let link = Linkage::new(&self.req.subject, &device);
+        let Some(cycle) = self.cycle(x[0], SCREEN_SAMPLES) else {
+            return false;
+        };
+        if simulate_into(&link, &cycle, &mut scratch.samples).is_err() {
+            return false;
+        }
+        let r = sampled_extremes(&scratch.samples).ranges;
+        let p = &self.req.params;
+        let margin = simulated_closure_margin(&link, &scratch.samples).0;
+        let ankle = self.req.ankle_rom_deg.map(|limit| {
+            let arc = (r.max[ANKLE] - r.min[ANKLE]).to_degrees();
+            (Limit::AnkleRom, arc, limit)
+        });
+        [
+            (Limit::ClosureMargin, margin, p.closure_margin_mm),
+            (Limit::KneeMin, r.min[KNEE].to_degrees(), p.rom.knee_min_deg),
+            (Limit::KneeMax, r.max[KNEE].to_degrees(), p.rom.knee_max_deg),
+        ]
+        .into_iter()
+        .chain(ankle)
+        .all(|(limit, value, bound)| {
+            let c = Constraint {
+                limit,
+                value,
+                bound,
+            };
+            value.is_finite() && c.g() <= FEASIBILITY_TOL * c.scale()
+        })
     }
 
     /// The evaluation on a cycle of `samples` steps: refined between them at
