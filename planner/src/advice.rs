@@ -15,7 +15,7 @@ use crate::outcome::{Plan, PlanStatus};
 use crate::plan::plan;
 use crate::problem::Problem;
 use crate::request::{PlanParams, PlanRequest};
-use crate::solve::scan_points;
+use crate::solve::{grid_points, SEARCH_GRID};
 
 /// Crank-height changes tried [mm], smallest first, each way.
 const HEIGHT_STEPS_MM: [f64; 10] = [10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0, 90.0, 100.0];
@@ -139,7 +139,7 @@ fn apply(params: &PlanParams, change: &Change) -> PlanParams {
 }
 
 /// The advice of one change if the changed request plans `solved`. A cheap screen first: a
-/// point of the scan's grid must be judged feasible by the screen and then by a coarse
+/// point of the search grid must be judged feasible by the screen and then by a coarse
 /// evaluation (both optimistic: sampled peaks are at most the continuous ones); only then is
 /// the request planned.
 fn try_change(req: &PlanRequest, change: &Change) -> Result<Option<Advice>> {
@@ -150,7 +150,7 @@ fn try_change(req: &PlanRequest, change: &Change) -> Result<Option<Advice>> {
     let bounds = Bounds::of(&changed);
     let mut scratch = rehabplan_model::smoothness::CycleAnalysis::default();
     // (stopping at the first point it judges feasible; the screen rejects most points first)
-    if !scan_points(&bounds).any(|x| {
+    if !grid_points(&bounds, SEARCH_GRID).any(|x| {
         problem.may_be_feasible(x, &bounds, &mut scratch)
             && is_feasible(&problem.evaluate_coarse(x, &mut scratch), &bounds)
     }) {

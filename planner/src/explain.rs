@@ -13,7 +13,7 @@ use crate::outcome::{Binding, Plan, PlanStatus, Setting};
 use crate::problem::{Evaluation, Problem};
 use crate::qp::QpSolver;
 use crate::request::{Explain, PlanRequest};
-use crate::solve::solve;
+use crate::solve::{screened, solve, SEARCH_GRID};
 use crate::sqp::{multipliers_at, run_sqp, SqpSettings};
 
 /// Cautions about a setting's numbers that a therapist should read with them: a patient
@@ -202,15 +202,11 @@ fn explain_binding(
     ))
 }
 
-/// Why no setting in the box works, and the nearest one that would, in words. `coarse` is
-/// the seeding scan (screen evaluations) and `best` the solver's least-violating end.
-pub fn infeasibility(
-    problem: &Problem,
-    grid: &[Evaluation],
-    best: &Evaluation,
-    bounds: &Bounds,
-) -> PlanStatus {
-    let grid = needed_in_full(problem, grid);
+/// Why no setting in the box works, and the nearest one that would, in words, from the search
+/// grid over the box and `best`, the solver's least-violating end.
+pub fn infeasibility(problem: &Problem, best: &Evaluation, bounds: &Bounds) -> PlanStatus {
+    let screened = screened(problem, bounds, SEARCH_GRID, &mut CycleAnalysis::default());
+    let grid = needed_in_full(problem, &screened);
     let (n, d) = (bounds.n, bounds.distance_mm);
     let setting = format!(
         "n in [{:.1}, {:.1}] deg and distance in [{:.0}, {:.0}] mm",
@@ -277,10 +273,10 @@ pub fn infeasibility(
     }
 }
 
-/// The points of the scan's `grid` that [`infeasibility`] reads, evaluated in full: for each
-/// limit, and for the total violation, the grid point of least value in full. The scan's
+/// The points of the screened `grid` that [`infeasibility`] reads, evaluated in full: for each
+/// limit, and for the total violation, the grid point of least value in full. The screen's
 /// value is a lower bound of the coarse one, and that of the full one (their samples are
-/// subsets of the full ones), so each least point is found by evaluating in the scan's order
+/// subsets of the full ones), so each least point is found by evaluating in the screen's order
 /// until no bound can beat the best found, coarsely first: a few full evaluations instead of
 /// the whole grid, the same answer.
 fn needed_in_full(problem: &Problem, grid: &[Evaluation]) -> Vec<Evaluation> {

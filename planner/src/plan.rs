@@ -56,7 +56,7 @@ pub fn plan_with(req: &PlanRequest, settings: &SqpSettings) -> Result<Plan> {
             (status, Vec::new(), optimum, None)
         }
         None => {
-            let status = infeasibility(&problem, &solution.grid, &optimum, &bounds);
+            let status = infeasibility(&problem, &optimum, &bounds);
             (status, Vec::new(), optimum, None)
         }
     };

@@ -13,9 +13,19 @@ use crate::problem::{Evaluation, Problem};
 use crate::qp::QpSolver;
 use crate::sqp::{merit, run_sqp, SqpSettings};
 
-/// Grid of the seeding scan: points in n and largest spacing in d [mm].
-const SCAN_N: usize = 9;
-const SCAN_D_MM: f64 = 25.0;
+/// A grid over a box: `n` values of n (its ends included) by distances at most `d_mm` apart.
+#[derive(Debug, Clone, Copy)]
+pub struct Grid {
+    /// Values of n.
+    pub n: usize,
+    /// Largest spacing in d [mm].
+    pub d_mm: f64,
+}
+
+/// The seeding scan's grid: a ranking of SQP starts.
+pub const SEED_GRID: Grid = Grid { n: 5, d_mm: 50.0 };
+/// The grid that the advice's screens and an infeasible plan's reasons search, finer.
+pub const SEARCH_GRID: Grid = Grid { n: 9, d_mm: 25.0 };
 /// SQP runs from this many distinct starts.
 const STARTS: usize = 3;
 /// Starts closer than this in n [deg] and in d [mm] are one start.
@@ -26,9 +36,6 @@ const APART: [f64; 2] = [1.0, 50.0];
 pub struct Solution {
     /// The setting's evaluation, a full one at the setting itself.
     pub evaluation: Evaluation,
-    /// The seeding scan's grid, screened (what `explain` bounds the full values by
-    /// when nothing is feasible).
-    pub grid: Vec<Evaluation>,
     /// SQP iterations of the winning start.
     pub iterations: usize,
     /// Whether every limit and bound holds at the setting.
@@ -37,24 +44,25 @@ pub struct Solution {
     pub converged: bool,
 }
 
-/// The scan's grid over a box, screened ([`Problem::evaluate_screen`]): a ranking of starts,
-/// never a result.
-pub fn scan_grid(
+/// `grid` over a box, screened ([`Problem::evaluate_screen`]): a ranking or a bound, never a
+/// result.
+pub fn screened(
     problem: &Problem,
     bounds: &Bounds,
+    grid: Grid,
     scratch: &mut CycleAnalysis,
 ) -> Vec<Evaluation> {
-    scan_points(bounds)
+    grid_points(bounds, grid)
         .map(|x| problem.evaluate_screen(x, scratch))
         .collect()
 }
 
-/// The scan's grid: [`SCAN_N`] values of n by distances at most [`SCAN_D_MM`] apart.
-pub fn scan_points(bounds: &Bounds) -> impl Iterator<Item = [f64; 2]> {
+/// The points of `grid` over a box.
+pub fn grid_points(bounds: &Bounds, grid: Grid) -> impl Iterator<Item = [f64; 2]> {
     let (lo, hi) = (bounds.lo(), bounds.hi());
-    let nd = (((hi[1] - lo[1]) / SCAN_D_MM).ceil() as usize).max(1);
-    (0..SCAN_N).flat_map(move |i| {
-        let n = lo[0] + (hi[0] - lo[0]) * i as f64 / (SCAN_N - 1) as f64;
+    let nd = (((hi[1] - lo[1]) / grid.d_mm).ceil() as usize).max(1);
+    (0..grid.n).flat_map(move |i| {
+        let n = lo[0] + (hi[0] - lo[0]) * i as f64 / (grid.n - 1) as f64;
         (0..=nd).map(move |k| [n, lo[1] + (hi[1] - lo[1]) * k as f64 / nd as f64])
     })
 }
@@ -70,7 +78,7 @@ pub fn solve(
 ) -> Result<Solution> {
     settings.validate()?;
     let mut scratch = CycleAnalysis::default();
-    let grid = scan_grid(problem, bounds, &mut scratch);
+    let grid = screened(problem, bounds, SEED_GRID, &mut scratch);
     let mu = settings.penalty;
 
     // starts: the seed, then the best feasible points, else the least violating ones that close
@@ -115,7 +123,6 @@ pub fn solve(
     }
     Ok(Solution {
         evaluation,
-        grid,
         iterations,
         feasible,
         converged: stationary || sqp_converged,
