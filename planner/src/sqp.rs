@@ -6,9 +6,10 @@
 //! of the cycle, not a cycle; the continuous peaks are smooth in (n, d) away from ties. Each
 //! step p solves the convex QP (elastic in the constraints, so it is always feasible)
 //!
-//! min ‖r + Jp‖² + μ·Σsⱼ   s.t.  ĝ + Ĝp ≤ s,  s ≥ 0,  bounds on u + p,  |pᵢ| ≤ Δᵢ,
+//! min ‖r + Jp‖² + ½pᵀCp + μ·Σsⱼ   s.t.  ĝ + Ĝp ≤ s,  s ≥ 0,  bounds on u + p,  |pᵢ| ≤ Δᵢ,
 //!
-//! with clarabel. A step is taken when the merit φ = F + μ·Σmax(0, ĝ) falls by at least a
+//! with clarabel, where C is the curvature μ·∇²ĝ of the limits that no step in the trust
+//! region can mend ([`limit_curvature`]; 0 while every limit can be met). A step is taken when the merit φ = F + μ·Σmax(0, ĝ) falls by at least a
 //! tenth of what the QP predicted, after a second-order correction when the step was spoiled
 //! by a limit's curvature; the trust region halves on a poor step and doubles on a good one
 //! that reached its edge. Stopping rules (converged): the predicted merit decrease falls below
