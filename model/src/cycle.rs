@@ -117,9 +117,20 @@ pub struct Sample {
 /// Evaluates the cycle at time `t` [s]; the error is the knee–pedal distance |K − P| [m] where
 /// the loop failed to close.
 pub fn sample_at(link: &Linkage, cycle: &Cycle, t: f64) -> std::result::Result<Sample, f64> {
+    sample_at_phase(link, cycle, t, unit(link.crank_phase))
+}
+
+/// [`sample_at`] given e(φ₀), the crank's direction at t = 0, for callers that evaluate many
+/// instants of one linkage (the same sample, one sin/cos fewer).
+pub(crate) fn sample_at_phase(
+    link: &Linkage,
+    cycle: &Cycle,
+    t: f64,
+    e_phase: Vector2<f64>,
+) -> std::result::Result<Sample, f64> {
     let mut out = Sample::default();
     let (s, c) = (TAU / cycle.period_s * t).sin_cos();
-    fill_sample(link, cycle, t, (s, c), unit(link.crank_phase), &mut out)?;
+    fill_sample(link, cycle, t, (s, c), e_phase, &mut out)?;
     Ok(out)
 }
 

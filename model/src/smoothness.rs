@@ -42,11 +42,12 @@
 //! at least 10° from its singular poses. The clinical cap n ≤ 7 is [`CLINICAL_N_CAP_DEG`];
 //! nothing may raise it.
 
-use crate::cycle::{sample_at, simulate_into, Cycle, Sample};
+use crate::cycle::{sample_at_phase, simulate_into, Cycle, Sample};
 use crate::dynamics::{com_motion, inverse_dynamics, DynamicModel, DynamicsSample};
 use crate::error::{ClosureFailure, ModelError, Result};
-use crate::kinematics::{wrap, ANKLE, FOOT, HIP, KNEE, SHANK, THIGH};
+use crate::kinematics::{unit, wrap, ANKLE, FOOT, HIP, KNEE, SHANK, THIGH};
 use crate::peaks::{maximise_by_slope, maximise_by_value, Slope};
+use nalgebra::Vector2;
 
 /// The article's clinical cap on the hip swing amplitude n [deg] (§4.3: smooth motion for
 /// n ≤ 7). A hard limit: no plan may exceed it, whatever the model allows.
@@ -353,10 +354,19 @@ fn closure_failure(model: &DynamicModel, cycle: &Cycle, t: f64, knee_pedal_m: f6
     })
 }
 
-/// `q` at any time t [s] through the model (the torque rates by central differences).
-fn at_time(model: &DynamicModel, cycle: &Cycle, q: PeakQuantity, t: f64) -> Result<Slope> {
-    let sample =
-        |t: f64| sample_at(&model.link, cycle, t).map_err(|l| closure_failure(model, cycle, t, l));
+/// `q` at any time t [s] through the model (the torque rates by central differences), given
+/// e(φ₀), the crank's direction at t = 0 (computed once for the many instants of a search).
+fn at_time(
+    model: &DynamicModel,
+    cycle: &Cycle,
+    e_phase: Vector2<f64>,
+    q: PeakQuantity,
+    t: f64,
+) -> Result<Slope> {
+    let sample = |t: f64| {
+        sample_at_phase(&model.link, cycle, t, e_phase)
+            .map_err(|l| closure_failure(model, cycle, t, l))
+    };
     let torque = |t: f64| -> Result<[f64; 2]> {
         let s = sample(t)?;
         Ok(inverse_dynamics(model, &s.pose, &s.segments).torque_nm)
@@ -508,7 +518,8 @@ fn refine(
     cands.sort_unstable_by(|a, b| b.0.total_cmp(&a.0));
     let mut best = if rate { f64::NEG_INFINITY } else { sampled };
     let mut t_best = t_sampled;
-    let eval = |t: f64| at_time(model, cycle, q, t);
+    let e_phase = unit(model.link.crank_phase);
+    let eval = |t: f64| at_time(model, cycle, e_phase, q, t);
     for &(bound, k) in &cands {
         if bound == f64::NEG_INFINITY || bound < best {
             break;
@@ -560,8 +571,9 @@ pub fn peaks_at_times(
     wanted: impl Fn(PeakQuantity) -> bool,
 ) -> Result<Peaks> {
     let mut v = [0.0; PeakQuantity::COUNT];
+    let e_phase = unit(model.link.crank_phase);
     for q in PeakQuantity::all().filter(|&q| wanted(q)) {
-        v[q.index()] = at_time(model, cycle, q, times[q.index()])?.f;
+        v[q.index()] = at_time(model, cycle, e_phase, q, times[q.index()])?.f;
     }
     Ok(Peaks::from_si(&v))
 }
@@ -980,7 +992,7 @@ impl SmoothnessLimits {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::cycle::CycleParams;
+    use crate::cycle::{sample_at, CycleParams};
     use crate::{Device, Subject};
     use proptest::prelude::*;
 
@@ -1039,7 +1051,8 @@ mod tests {
     #[test]
     fn new_quantities_match_finite_differences_of_the_pose() {
         let (model, cycle) = reference(7.0, 5.0, 50);
-        let at = |q: PeakQuantity, t: f64| at_time(&model, &cycle, q, t).unwrap().f;
+        let e_phase = unit(model.link.crank_phase);
+        let at = |q: PeakQuantity, t: f64| at_time(&model, &cycle, e_phase, q, t).unwrap().f;
         let h = 1e-4;
         for t in [0.3, 1.7, 2.9, 4.4] {
             let pos = |t: f64| com_positions(&model, t, &cycle);
