@@ -190,7 +190,8 @@ fn explain_binding(
         }
         Explain::Exact => solve(&problem, &bounds, settings, Some(eval.x), qp)?.evaluation,
     };
-    if !is_feasible(&after, &bounds) {
+    // (a relaxed plan no better than this one says nothing about the limit)
+    if !is_feasible(&after, &bounds) || after.objective() >= eval.objective() {
         return Ok(binds);
     }
     let dh = after.predicted[0].mean_pct - eval.predicted[0].mean_pct;

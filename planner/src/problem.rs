@@ -35,7 +35,7 @@ use rehabplan_model::smoothness::{
 use rehabplan_model::{Cycle, CycleParams};
 
 use crate::bounds::Bounds;
-use crate::check::{is_feasible, FEASIBILITY_TOL};
+use crate::check::FEASIBILITY_TOL;
 use crate::limit::{Limit, Sense};
 use crate::request::PlanRequest;
 
@@ -213,15 +213,21 @@ impl<'a> Problem<'a> {
 
     /// Whether a setting may be feasible, at a fraction of a coarse evaluation's cost: `false`
     /// only where the coarse evaluation is infeasible too (the screen's [`SCREEN_SAMPLES`] are
-    /// a subset of its samples), so a screen in front of a coarse check changes no answer.
+    /// a subset of its samples, and it passes rounding's hair more), so a screen in front of a
+    /// coarse check changes no answer.
     pub fn may_be_feasible(
         &self,
         x: [f64; 2],
         bounds: &Bounds,
         scratch: &mut CycleAnalysis,
     ) -> bool {
-        self.kinematic_limits_may_hold(x, scratch)
-            && is_feasible(&self.evaluate_screen(x, scratch), bounds)
+        if !self.kinematic_limits_may_hold(x, scratch) {
+            return false;
+        }
+        let e = self.evaluate_screen(x, scratch);
+        e.closes()
+            && e.constraints.iter().all(may_hold)
+            && bounds.excesses(x).iter().all(|(_, v)| *v <= 1e-9)
     }
 
     /// Whether the loop closes at the screen's samples and the limits that need only the
@@ -252,12 +258,11 @@ impl<'a> Problem<'a> {
         .into_iter()
         .chain(ankle)
         .all(|(limit, value, bound)| {
-            let c = Constraint {
+            may_hold(&Constraint {
                 limit,
                 value,
                 bound,
-            };
-            value.is_finite() && c.g() <= FEASIBILITY_TOL * c.scale()
+            })
         })
     }
 
@@ -442,6 +447,14 @@ fn closure_margin(link: &Linkage, cycle: &Cycle) -> (f64, f64) {
         .fold((f64::INFINITY, 0.0), |a, b| if b.0 < a.0 { b } else { a })
 }
 
+/// Whether a screen lets constraint `c` pass: within the feasibility tolerance, and a hair
+/// more (1e-9 of its scale or its value), since a screen and a coarse evaluation sample the
+/// same instants but round apart (by up to ~1e-12 of the scale near a limit, measured).
+fn may_hold(c: &Constraint) -> bool {
+    let slack = 1e-9 * c.scale().max(c.value.abs());
+    c.value.is_finite() && c.g() <= FEASIBILITY_TOL * c.scale() + slack
+}
+
 /// [`closure_margin`] over a simulated cycle's samples, from their poses' knee and pedal (the
 /// same points, no trigonometry).
 fn simulated_closure_margin(link: &Linkage, samples: &[Sample]) -> (f64, f64) {
@@ -588,7 +601,7 @@ mod tests {
                     for (c, f) in lower.constraints.iter().zip(&upper.constraints) {
                         proptest::prop_assert_eq!(c.limit, f.limit);
                         proptest::prop_assert!(
-                            c.g() <= f.g() + 1e-9 * f.bound.abs().max(1.0),
+                            c.g() <= f.g() + 1e-9 * f.bound.abs().max(1.0).max(f.value.abs()),
                             "{} {names}: {} vs {}", c.limit.name(), c.value, f.value
                         );
                     }

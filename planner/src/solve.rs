@@ -13,13 +13,12 @@ use crate::problem::{Evaluation, Problem};
 use crate::qp::QpSolver;
 use crate::sqp::{merit, run_sqp, SqpSettings};
 
-/// A grid over a box: `n` values of n (its ends included) by distances at most `d_mm` apart.
+/// A grid over a box: `n` values of n (its ends included, n ≥ 2) by distances at most `d_mm`
+/// apart; the two below are the only ones.
 #[derive(Debug, Clone, Copy)]
 pub struct Grid {
-    /// Values of n.
-    pub n: usize,
-    /// Largest spacing in d [mm].
-    pub d_mm: f64,
+    n: usize,
+    d_mm: f64,
 }
 
 /// The seeding scan's grid: a ranking of SQP starts.
@@ -92,12 +91,15 @@ pub fn solve(
 
     // every SQP end and the scan's best compete: feasible first, then the lower merit
     let mut candidates: Vec<(Evaluation, usize, bool)> = Vec::new();
-    // a later start that reaches an earlier end stops there: it would end there too
-    let mut ends: Vec<[f64; 2]> = Vec::new();
+    // a later start that reaches an earlier converged end, no better than it, stops there: it
+    // would end there too
+    let mut ends: Vec<([f64; 2], f64)> = Vec::new();
     for s in &starts {
         let out = run_sqp(problem, *s, bounds, settings, &ends, &mut scratch, qp)?;
         if !out.joined {
-            ends.push(out.eval.x);
+            if out.converged {
+                ends.push((out.eval.x, merit(&out.eval, mu)));
+            }
             candidates.push((out.eval, out.iterations, out.converged));
         }
     }

@@ -6,10 +6,10 @@
 //! of the cycle, not a cycle; the continuous peaks are smooth in (n, d) away from ties. Each
 //! step p solves the convex QP (elastic in the constraints, so it is always feasible)
 //!
-//! min ‖r + Jp‖² + ½pᵀCp + μ·Σsⱼ   s.t.  ĝ + Ĝp ≤ s,  s ≥ 0,  bounds on u + p,  |pᵢ| ≤ Δᵢ,
+//! min ‖r + Jp‖² + ½pᵀCp + μ·Σsⱼ  s.t.  ĝ + Ĝp ≤ s, s ≥ 0, bounds on u + p, |pᵢ| ≤ Δᵢ,
 //!
-//! with clarabel, where C is the curvature μ·∇²ĝ of the limits that no step in the trust
-//! region can mend ([`limit_curvature`]; 0 while every limit can be met). A step is taken when the merit φ = F + μ·Σmax(0, ĝ) falls by at least a
+//! with clarabel, where C estimates μ·∇²ĝ for the limits that no step in the trust region can
+//! mend (positive semidefinite; 0 while every limit can be met). A step is taken when the merit φ = F + μ·Σmax(0, ĝ) falls by at least a
 //! tenth of what the QP predicted, after a second-order correction when the step was spoiled
 //! by a limit's curvature; the trust region halves on a poor step and doubles on a good one
 //! that reached its edge. Stopping rules (converged): the predicted merit decrease falls below
@@ -110,10 +110,10 @@ pub struct SqpOutcome {
     pub joined: bool,
 }
 
-/// An iterate this close to an end already found, in n [deg] and d [mm], joins it: one step of
-/// the default scales (a later start that comes this near an end goes on to it; over the
-/// 1,000-patient cohort no plan changed from a radius ten times smaller, and later starts
-/// stopped sooner).
+/// An iterate this close to an end already found (a converged one), in n [deg] and d [mm], and
+/// no better than it, joins it: one step of the default scales (a later start that
+/// comes this near an end goes on to it; over the 1,000-patient cohort no plan changed from a
+/// radius ten times smaller, and later starts stopped sooner).
 pub const JOIN: [f64; 2] = [0.1, 5.0];
 
 /// The merit φ = F + μ·Σmax(0, ĝ); infinite where the loop does not close.
@@ -133,6 +133,9 @@ fn to_x(u: [f64; 2]) -> [f64; 2] {
     [u[0], u[1] * D_SCALE_MM]
 }
 
+/// Shortest accepted step in u whose change of the gradients gives a curvature.
+const SECANT_MIN_STEP: f64 = 1e-3;
+
 /// A difference formula: weights of evaluations.
 type Stencil<'a> = Vec<(f64, &'a Evaluation)>;
 
@@ -143,8 +146,8 @@ struct Linearisation {
     gj: Vec<[f64; 2]>,
     /// Each scaled constraint's second derivative along u₀ and along u₁ (0 where not known).
     gh: Vec<[f64; 2]>,
-    /// What the QP adds to the Gauss–Newton Hessian (c₀₀, c₀₁, c₁₁): the limits' curvature
-    /// weighted by their multipliers (0 unless set).
+    /// What the QP adds to the Gauss–Newton Hessian (c₀₀, c₀₁, c₁₁): the penalty times the
+    /// curvature of the limits no step can mend ([`limit_curvature`]; 0 unless set).
     curvature: [f64; 3],
 }
 
@@ -257,7 +260,8 @@ fn limit_curvature(
             .sum::<f64>()
     };
     let diagonal = [0, 1].map(|k| weighted(&|j| lin.gh[j][k]).max(0.0));
-    let Some((step, change)) = secant.filter(|(s, _)| s[0].hypot(s[1]) > 1e-12) else {
+    // (a step shorter than the differences' own would divide their noise by its length)
+    let Some((step, change)) = secant.filter(|(s, _)| s[0].hypot(s[1]) >= SECANT_MIN_STEP) else {
         return [diagonal[0], 0.0, diagonal[1]];
     };
     // along the unit step ŝ: c = ŝᵀΔ∇g / |s|, as c·ŝŝᵀ
@@ -397,7 +401,7 @@ pub fn run_sqp(
     start: [f64; 2],
     bounds: &Bounds,
     settings: &SqpSettings,
-    known_ends: &[[f64; 2]],
+    known_ends: &[([f64; 2], f64)],
     scratch: &mut CycleAnalysis,
     qp: &mut QpSolver,
 ) -> Result<SqpOutcome> {
@@ -455,7 +459,7 @@ pub fn run_sqp(
                 j: lin.j,
                 g: lin.g.clone(),
                 gj: lin.gj.clone(),
-                gh: Vec::new(),
+                gh: lin.gh.clone(),
                 curvature: lin.curvature,
             };
             for (j, c) in trial.constraints.iter().enumerate() {
@@ -477,8 +481,10 @@ pub fn run_sqp(
             e = trial;
             phi = phi_trial;
             accepted.push(phi);
-            let near = |k: &[f64; 2]| (0..2).all(|i| (e.x[i] - k[i]).abs() <= JOIN[i]);
-            if known_ends.iter().any(near) {
+            let joins = |(x, phi_end): &([f64; 2], f64)| {
+                phi >= *phi_end && (0..2).all(|i| (e.x[i] - x[i]).abs() <= JOIN[i])
+            };
+            if known_ends.iter().any(joins) {
                 return Ok(SqpOutcome {
                     eval: e,
                     iterations,

@@ -285,11 +285,14 @@ fn relaxing_a_limit_from_the_plan_finds_what_a_whole_new_plan_finds() {
         assert_eq!(nearby.binding.len(), exact.binding.len());
         for (b, x) in nearby.binding.iter().zip(&exact.binding) {
             assert_eq!(b.limit, x.limit);
-            let (Some(fb), Some(fx)) = (
+            // both say what relaxing does, or neither (a limit that cannot be relaxed)
+            let (fb, fx) = match (
                 objective_lower(&b.explanation),
                 objective_lower(&x.explanation),
-            ) else {
-                continue;
+            ) {
+                (Some(fb), Some(fx)) => (fb, fx),
+                (None, None) => continue,
+                other => panic!("{}: {other:?}", b.limit.name()),
             };
             let direction = |s: &str| {
                 ["knee", "hip"].map(|j| {
