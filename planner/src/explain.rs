@@ -186,7 +186,8 @@ fn explain_binding(
                 ..*settings
             };
             let mut scratch = CycleAnalysis::default();
-            run_sqp(&problem, eval.x, &bounds, &nearby, &[], &mut scratch, qp)?.eval
+            let start = problem.evaluate(eval.x, &mut scratch);
+            run_sqp(&problem, start, &bounds, &nearby, &[], &mut scratch, qp)?.eval
         }
         Explain::Exact => solve(&problem, &bounds, settings, Some(eval.x), qp)?.evaluation,
     };

@@ -94,8 +94,15 @@ pub fn solve(
     // a later start that reaches an earlier converged end, no better than it, stops there: it
     // would end there too
     let mut ends: Vec<([f64; 2], f64)> = Vec::new();
+    // the scan's best, evaluated in full: a start (the first unless there is a seed) and a
+    // candidate of its own
+    let scan_best = ranked.first().map(|g| problem.evaluate(g.x, &mut scratch));
     for s in &starts {
-        let out = run_sqp(problem, *s, bounds, settings, &ends, &mut scratch, qp)?;
+        let start = match &scan_best {
+            Some(b) if b.x.map(f64::to_bits) == s.map(f64::to_bits) => b.clone(),
+            _ => problem.evaluate(*s, &mut scratch),
+        };
+        let out = run_sqp(problem, start, bounds, settings, &ends, &mut scratch, qp)?;
         if !out.joined {
             if out.converged {
                 ends.push((out.eval.x, merit(&out.eval, mu)));
@@ -103,9 +110,8 @@ pub fn solve(
             candidates.push((out.eval, out.iterations, out.converged));
         }
     }
-    if let Some(g) = ranked.first() {
-        // the scan's best competes evaluated in full, as every SQP end is
-        candidates.push((problem.evaluate(g.x, &mut scratch), 0, false));
+    if let Some(b) = scan_best {
+        candidates.push((b, 0, false));
     }
     let better = |a: &Evaluation, b: &Evaluation| {
         let (fa, fb) = (is_feasible(a, bounds), is_feasible(b, bounds));

@@ -395,10 +395,10 @@ fn model_merit(lin: &Linearisation, p: &[f64], penalty: f64) -> f64 {
     f + penalty * viol
 }
 
-/// Runs the SQP from `start` (which should close the loop) within `bounds`.
+/// Runs the SQP from `start`, a full evaluation (which should close the loop), within `bounds`.
 pub fn run_sqp(
     problem: &Problem,
-    start: [f64; 2],
+    start: Evaluation,
     bounds: &Bounds,
     settings: &SqpSettings,
     known_ends: &[([f64; 2], f64)],
@@ -406,7 +406,7 @@ pub fn run_sqp(
     qp: &mut QpSolver,
 ) -> Result<SqpOutcome> {
     let mu = settings.penalty;
-    let mut e = problem.evaluate(start, scratch);
+    let mut e = start;
     let mut phi = merit(&e, mu);
     let mut trust = settings.trust_initial;
     let mut converged = false;
