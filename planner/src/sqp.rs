@@ -9,10 +9,10 @@
 //! min ‖r + Jp‖² + ½pᵀCp + μ·Σsⱼ  s.t.  ĝ + Ĝp ≤ s, s ≥ 0, bounds on u + p, |pᵢ| ≤ Δᵢ,
 //!
 //! with clarabel, where C estimates μ·∇²ĝ for the limits that no step in the trust region can
-//! mend (positive semidefinite; 0 while every limit can be met). A step is taken when the merit φ = F + μ·Σmax(0, ĝ) falls by at least a
-//! tenth of what the QP predicted, after a second-order correction when the step was spoiled
-//! by a limit's curvature; the trust region halves on a poor step and doubles on a good one
-//! that reached its edge. Stopping rules (converged): the predicted merit decrease falls below
+//! mend (positive semidefinite; 0 while every limit can be met). A step is taken when the
+//! merit φ = F + μ·Σmax(0, ĝ) falls by at least a tenth of what the QP predicted, after a
+//! second-order correction when the step was spoiled by a limit's curvature; the trust region
+//! halves on a poor step and doubles on a good one that reached its edge. Stopping rules (converged): the predicted merit decrease falls below
 //! 1e-10·(1 + φ), the step below 1e-7, the trust region below 1e-6, or the merit fell by less
 //! than 1e-7·(1 + φ) over the last five accepted steps (the peaks are maxima over the cycle's
 //! samples, so near a kink the SQP creeps); otherwise 60 iterations (not converged). The plan
@@ -111,9 +111,9 @@ pub struct SqpOutcome {
 }
 
 /// An iterate this close to an end already found (a converged one), in n [deg] and d [mm], and
-/// no better than it, joins it: one step of the default scales (a later start that
-/// comes this near an end goes on to it; over the 1,000-patient cohort no plan changed from a
-/// radius ten times smaller, and later starts stopped sooner).
+/// no better than it, joins it: one step of the default scales (a later start that comes this
+/// near an end goes on to it; over the 1,000-patient cohort no plan changed from a radius ten
+/// times smaller, and later starts stopped sooner).
 pub const JOIN: [f64; 2] = [0.1, 5.0];
 
 /// The merit φ = F + μ·Σmax(0, ĝ); infinite where the loop does not close.
