@@ -12,11 +12,12 @@
 //! mend (positive semidefinite; 0 while every limit can be met). A step is taken when the
 //! merit φ = F + μ·Σmax(0, ĝ) falls by at least a tenth of what the QP predicted, after a
 //! second-order correction when the step was spoiled by a limit's curvature; the trust region
-//! halves on a poor step and doubles on a good one that reached its edge. Stopping rules (converged): the predicted merit decrease falls below
-//! 1e-10·(1 + φ), the step below 1e-7, the trust region below 1e-6, or the merit fell by less
-//! than 1e-7·(1 + φ) over the last five accepted steps (the peaks are maxima over the cycle's
-//! samples, so near a kink the SQP creeps); otherwise 60 iterations (not converged). The plan
-//! then polishes the end point by a compass search on the feasible set (see `solve`).
+//! halves on a poor step and doubles on a good one that reached its edge. Stopping rules
+//! (converged): the predicted merit decrease falls below 1e-10·(1 + φ), the step below 1e-7,
+//! the trust region below 1e-6, or the merit fell by less than 1e-7·(1 + φ) over the last five
+//! accepted steps (the peaks are maxima over the cycle's samples, so near a kink the SQP
+//! creeps); otherwise 60 iterations (not converged). The plan then polishes the end point by a
+//! compass search on the feasible set (see `solve`).
 
 use rehabplan_model::smoothness::CycleAnalysis;
 
