@@ -393,13 +393,7 @@ mod tests {
 
     #[test]
     fn a_file_round_trips_and_fits_like_the_rows() {
-        let fit = fit_reader(
-            cohort().as_bytes(),
-            "c.csv",
-            &FitOptions::default(),
-            &mut Quiet,
-        )
-        .unwrap();
+        let fit = cohort_fit();
         let file = file_of(&fit);
         let back = StatsFile::parse(&file.to_json(), "s.json").unwrap();
         // the same numbers, but for the last bit serde_json's float parser may move
@@ -434,13 +428,7 @@ mod tests {
     }
 
     fn err_with(edit: impl Fn(&mut serde_json::Value)) -> String {
-        let fit = fit_reader(
-            cohort().as_bytes(),
-            "c.csv",
-            &FitOptions::default(),
-            &mut Quiet,
-        )
-        .unwrap();
+        let fit = cohort_fit();
         let mut v = serde_json::to_value(file_of(&fit)).unwrap();
         edit(&mut v);
         StatsFile::parse(&v.to_string(), "s.json")
@@ -514,7 +502,8 @@ mod tests {
         ));
     }
 
-    fn moments() -> Moments {
+    /// The fit of the test cohort's rows.
+    fn cohort_fit() -> CohortFit {
         fit_reader(
             cohort().as_bytes(),
             "c.csv",
@@ -522,6 +511,9 @@ mod tests {
             &mut Quiet,
         )
         .unwrap()
-        .moments
+    }
+
+    fn moments() -> Moments {
+        cohort_fit().moments
     }
 }

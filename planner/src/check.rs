@@ -7,6 +7,9 @@ use crate::problem::Evaluation;
 /// Largest violation of a scaled constraint that still counts as met at the plan.
 pub const FEASIBILITY_TOL: f64 = 1e-6;
 
+/// Largest excess over a bound of the box (in its unit) that still counts as within it.
+pub const BOUND_TOL: f64 = 1e-9;
+
 /// A limit broken at a setting.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Violation {
@@ -36,7 +39,7 @@ pub fn violations(e: &Evaluation, bounds: &Bounds) -> Vec<Violation> {
         bounds
             .excesses(e.x)
             .into_iter()
-            .filter(|(_, v)| *v > 1e-9)
+            .filter(|(_, v)| *v > BOUND_TOL)
             .map(|(limit, amount)| Violation { limit, amount }),
     );
     if !e.closes() && !out.iter().any(|v| v.limit == Limit::ClosureMargin) {

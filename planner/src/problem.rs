@@ -35,7 +35,7 @@ use rehabplan_model::smoothness::{
 use rehabplan_model::{Cycle, CycleParams};
 
 use crate::bounds::Bounds;
-use crate::check::FEASIBILITY_TOL;
+use crate::check::{BOUND_TOL, FEASIBILITY_TOL};
 use crate::limit::{Limit, Sense};
 use crate::request::PlanRequest;
 
@@ -228,7 +228,7 @@ impl<'a> Problem<'a> {
         let e = self.evaluate_screen(x, scratch);
         e.closes()
             && e.constraints.iter().all(may_hold)
-            && bounds.excesses(x).iter().all(|(_, v)| *v <= 1e-9)
+            && bounds.excesses(x).iter().all(|(_, v)| *v <= BOUND_TOL)
     }
 
     /// Whether the loop closes at the screen's samples and the limits that need only the
@@ -244,27 +244,14 @@ impl<'a> Problem<'a> {
         if simulate_into(&link, &cycle, &mut scratch.samples).is_err() {
             return false;
         }
-        let r = sampled_extremes(&scratch.samples).ranges;
-        let p = &self.req.params;
+        // the constraints as assemble builds them, the peaks' (not known yet) left out
+        let ranges = Some(sampled_extremes(&scratch.samples).ranges);
         let margin = simulated_closure_margin(&link, &scratch.samples).0;
-        let ankle = self.req.ankle_rom_deg.map(|limit| {
-            let arc = (r.max[ANKLE] - r.min[ANKLE]).to_degrees();
-            (Limit::AnkleRom, arc, limit)
-        });
-        [
-            (Limit::ClosureMargin, margin, p.closure_margin_mm),
-            (Limit::KneeMin, r.min[KNEE].to_degrees(), p.rom.knee_min_deg),
-            (Limit::KneeMax, r.max[KNEE].to_degrees(), p.rom.knee_max_deg),
-        ]
-        .into_iter()
-        .chain(ankle)
-        .all(|(limit, value, bound)| {
-            may_hold(&Constraint {
-                limit,
-                value,
-                bound,
-            })
-        })
+        self.assemble(x, ranges, None, margin)
+            .constraints
+            .iter()
+            .filter(|c| !matches!(c.limit, Limit::Peak(_)))
+            .all(may_hold)
     }
 
     /// The evaluation on a cycle of `samples` steps: refined between them at
@@ -484,6 +471,19 @@ mod tests {
     use super::*;
     use crate::request::PlanParams;
 
+    /// The default request for a patient of `height_cm`.
+    fn of_height(height_cm: f64) -> PlanRequest {
+        PlanParams {
+            subject: rehabplan_model::SubjectParams {
+                height_cm,
+                ..Default::default()
+            },
+            ..PlanParams::default()
+        }
+        .build()
+        .unwrap()
+    }
+
     /// Each constraint and residual of `e` divided by its scale (residuals by 1).
     fn scaled(e: &Evaluation) -> Vec<f64> {
         let mut v: Vec<f64> = e.constraints.iter().map(|c| c.g() / c.scale()).collect();
@@ -552,12 +552,7 @@ mod tests {
             d in 400.0f64..900.0,
             k in 0usize..2,
         ) {
-            let req = PlanParams {
-                subject: rehabplan_model::SubjectParams { height_cm: height, ..Default::default() },
-                ..PlanParams::default()
-            }
-            .build()
-            .unwrap();
+            let req = of_height(height);
             let problem = Problem::new(&req);
             let h = [1e-3, 0.1][k];
             let found = derivatives(&problem, [n, d], k, h, h);
@@ -584,12 +579,7 @@ mod tests {
             n in 3.0f64..7.0,
             d in 400.0f64..900.0,
         ) {
-            let req = PlanParams {
-                subject: rehabplan_model::SubjectParams { height_cm: height, ..Default::default() },
-                ..PlanParams::default()
-            }
-            .build()
-            .unwrap();
+            let req = of_height(height);
             let problem = Problem::new(&req);
             let mut scratch = CycleAnalysis::default();
             let full = problem.evaluate([n, d], &mut scratch);

@@ -247,8 +247,7 @@ fn limit_curvature(
 ) -> [f64; 3] {
     // a limit no step in the trust region can bring back: the merit is μ·ĝ there, smooth
     let weight = |j: usize| {
-        let reach = lin.gj[j][0].abs() * trust[0] + lin.gj[j][1].abs() * trust[1];
-        if lin.g[j] - reach > 0.0 {
+        if lin.g[j] - reach(lin, j, trust) > 0.0 {
             penalty
         } else {
             0.0
@@ -274,6 +273,11 @@ fn limit_curvature(
     let across = diagonal[0] * normal[0] * normal[0] + diagonal[1] * normal[1] * normal[1];
     let c = |a: usize, b: usize| along * dir[a] * dir[b] + across * normal[a] * normal[b];
     [c(0, 0), c(0, 1), c(1, 1)]
+}
+
+/// How far a step within the trust region can move limit `j`'s linearisation.
+fn reach(lin: &Linearisation, j: usize, trust: [f64; 2]) -> f64 {
+    lin.gj[j][0].abs() * trust[0] + lin.gj[j][1].abs() * trust[1]
 }
 
 /// The elastic trust-region QP at a linearisation: returns (step, multipliers of all rows:
@@ -303,8 +307,7 @@ fn far_rows_left_out(lin: &Linearisation, trust: [f64; 2]) -> Vec<usize> {
     // 1e-6 of room for the interior-point solver's tolerance on the trust region's rows)
     (0..lin.g.len())
         .filter(|&j| {
-            let reach = lin.gj[j][0].abs() * trust[0] + lin.gj[j][1].abs() * trust[1];
-            let highest = lin.g[j] + 1.1 * reach;
+            let highest = lin.g[j] + 1.1 * reach(lin, j, trust);
             highest.is_nan() || highest > -INSIDE - 1e-6
         })
         .collect()
