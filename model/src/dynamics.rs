@@ -124,19 +124,21 @@ pub fn com_motion(
     (v, a)
 }
 
-/// The torques and energies at one instant.
+/// The torques, their rates and the energies at one instant.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct DynamicsSample {
     /// (τ_hip, τ_crank) [N·m], positive counter-clockwise.
     pub torque_nm: [f64; 2],
+    /// (dτ_hip/dt, dτ_crank/dt) [N·m/s] along the motion, from the segments' jerks.
+    pub torque_rate_nm_s: [f64; 2],
     /// Kinetic energy T [J].
     pub kinetic_j: f64,
     /// Potential energy V = Σ m g y_COM, hip at y = 0 [J].
     pub potential_j: f64,
 }
 
-/// Inverse dynamics and energies for a closed pose whose segment motion `d` is known
-/// (from [`segment_derivatives`] with the prescribed q̇ and q̈).
+/// Inverse dynamics, its time derivative and the energies for a closed pose whose segment
+/// motion `d` is known (from [`segment_derivatives`] with the prescribed q̇, q̈ and q⃛).
 #[inline(always)]
 pub fn inverse_dynamics(
     model: &DynamicModel,
@@ -144,46 +146,66 @@ pub fn inverse_dynamics(
     d: &SegmentDerivatives,
 ) -> DynamicsSample {
     // Written out per body rather than through the Jacobians: each segment angle k gets the
-    // generalised force Qₖ = e⊥ₖ·Σᵢ rᵢₖ fᵢ + Iₖαₖ (fᵢ = mᵢ(aᵢ + g ŷ)), and τ = Sᵀ Q.
-    let [a1, a2, _, _] = model.link.lengths;
+    // generalised force Qₖ = e⊥ₖ·Rₖ + Iₖαₖ, Rₖ = Σᵢ rᵢₖ fᵢ (fᵢ = mᵢ(aᵢ + g ŷ)), and τ = Sᵀ Q.
+    // The rates differentiate every line in t, with ėₖ = ωₖe⊥ₖ and ė⊥ₖ = −ωₖeₖ.
+    let [a1, a2, a3, a4] = model.link.lengths;
     let [bt, bs, bf, bc] = model.bodies.0;
     let e = &pose.dirs;
     let n = e.map(perp);
-    let w = d.rate;
-    // per segment: velocity and acceleration of a unit arm along it
+    let (w, alpha, jerk) = (d.rate, d.acc, d.jerk);
+    // per segment: velocity, acceleration and its rate of a unit arm along it
     let vel: [Vector2<f64>; 4] = std::array::from_fn(|k| n[k] * w[k]);
-    let acc: [Vector2<f64>; 4] = std::array::from_fn(|k| n[k] * d.acc[k] - e[k] * (w[k] * w[k]));
-    let v = [
-        bt.com_m * vel[THIGH],
-        a1 * vel[THIGH] + bs.com_m * vel[SHANK],
-        a1 * vel[THIGH] + a2 * vel[SHANK] + bf.com_m * vel[FOOT],
-        bc.com_m * vel[CRANK],
-    ];
-    let a = [
-        bt.com_m * acc[THIGH],
-        a1 * acc[THIGH] + bs.com_m * acc[SHANK],
-        a1 * acc[THIGH] + a2 * acc[SHANK] + bf.com_m * acc[FOOT],
-        bc.com_m * acc[CRANK],
-    ];
+    let acc: [Vector2<f64>; 4] = std::array::from_fn(|k| n[k] * alpha[k] - e[k] * (w[k] * w[k]));
+    let acc_rate: [Vector2<f64>; 4] = std::array::from_fn(|k| {
+        n[k] * (jerk[k] - w[k] * w[k] * w[k]) - e[k] * (3.0 * w[k] * alpha[k])
+    });
+    // the same of each body's COM: its arms along the segments before it
+    let com = |u: &[Vector2<f64>; 4]| {
+        [
+            bt.com_m * u[THIGH],
+            a1 * u[THIGH] + bs.com_m * u[SHANK],
+            a1 * u[THIGH] + a2 * u[SHANK] + bf.com_m * u[FOOT],
+            bc.com_m * u[CRANK],
+        ]
+    };
+    let (v, a, a_rate) = (com(&vel), com(&acc), com(&acc_rate));
     let g = Vector2::new(0.0, model.gravity);
-    let f: [Vector2<f64>; 4] = std::array::from_fn(|i| model.bodies.0[i].mass_kg * (a[i] + g));
-    let q = [
-        n[THIGH].dot(&(bt.com_m * f[THIGH] + a1 * (f[SHANK] + f[FOOT])))
-            + bt.inertia_kgm2 * d.acc[THIGH],
-        n[SHANK].dot(&(bs.com_m * f[SHANK] + a2 * f[FOOT])) + bs.inertia_kgm2 * d.acc[SHANK],
-        n[FOOT].dot(&(bf.com_m * f[FOOT])) + bf.inertia_kgm2 * d.acc[FOOT],
-        n[CRANK].dot(&(bc.com_m * f[CRANK])) + bc.inertia_kgm2 * d.acc[CRANK],
-    ];
+    let mass = model.bodies.0.map(|b| b.mass_kg);
+    let f: [Vector2<f64>; 4] = std::array::from_fn(|i| mass[i] * (a[i] + g));
+    let f_rate: [Vector2<f64>; 4] = std::array::from_fn(|i| mass[i] * a_rate[i]);
+    // Rₖ: the forces of the bodies that segment k carries, by their arms along it
+    let resultant = |f: &[Vector2<f64>; 4]| {
+        [
+            bt.com_m * f[THIGH] + a1 * (f[SHANK] + f[FOOT]),
+            bs.com_m * f[SHANK] + a2 * f[FOOT],
+            bf.com_m * f[FOOT],
+            bc.com_m * f[CRANK],
+        ]
+    };
+    let (r, r_rate) = (resultant(&f), resultant(&f_rate));
+    let inertia = model.bodies.0.map(|b| b.inertia_kgm2);
+    let q: [f64; 4] = std::array::from_fn(|k| n[k].dot(&r[k]) + inertia[k] * alpha[k]);
+    let q_rate: [f64; 4] = std::array::from_fn(|k| {
+        n[k].dot(&r_rate[k]) - w[k] * e[k].dot(&r[k]) + inertia[k] * jerk[k]
+    });
     // τ = [Q₁, Q₄] + Gᵀ[Q₂, Q₃] with G = −[c₂ c₃]⁻¹[c₁ c₄] (cₖ = sₖaₖe⊥ₖ, s = +,+,+,−):
-    // one transposed 2×2 solve [c₂ c₃]ᵀλ = [Q₂, Q₃], then τ = [Q₁ − c₁·λ, Q₄ − c₄·λ]
-    let [_, _, a3, a4] = model.link.lengths;
-    let (c1, c2, c3, c4) = (a1 * n[THIGH], a2 * n[SHANK], a3 * n[FOOT], -a4 * n[CRANK]);
+    // one transposed 2×2 solve [c₂ c₃]ᵀλ = [Q₂, Q₃], then τ = [Q₁ − c₁·λ, Q₄ − c₄·λ]; in t,
+    // [c₂ c₃]ᵀλ̇ = [Q̇₂ − ċ₂·λ, Q̇₃ − ċ₃·λ] and τ̇ = [Q̇₁ − ċ₁·λ − c₁·λ̇, Q̇₄ − ċ₄·λ − c₄·λ̇]
+    let signed = [a1, a2, a3, -a4];
+    let c: [Vector2<f64>; 4] = std::array::from_fn(|k| signed[k] * n[k]);
+    let c_rate: [Vector2<f64>; 4] = std::array::from_fn(|k| -(signed[k] * w[k]) * e[k]);
+    let (c2, c3) = (c[SHANK], c[FOOT]);
     let inv_det = 1.0 / (c2.x * c3.y - c2.y * c3.x);
-    let lam = Vector2::new(
-        c3.y * q[SHANK] - c2.y * q[FOOT],
-        c2.x * q[FOOT] - c3.x * q[SHANK],
-    ) * inv_det;
-    let torque_nm = [q[THIGH] - c1.dot(&lam), q[CRANK] - c4.dot(&lam)];
+    let solve =
+        |b2: f64, b3: f64| Vector2::new(c3.y * b2 - c2.y * b3, c2.x * b3 - c3.x * b2) * inv_det;
+    let lam = solve(q[SHANK], q[FOOT]);
+    let lam_rate = solve(
+        q_rate[SHANK] - c_rate[SHANK].dot(&lam),
+        q_rate[FOOT] - c_rate[FOOT].dot(&lam),
+    );
+    let torque_nm = [q[THIGH] - c[THIGH].dot(&lam), q[CRANK] - c[CRANK].dot(&lam)];
+    let rate = |k: usize| q_rate[k] - c_rate[k].dot(&lam) - c[k].dot(&lam_rate);
+    let torque_rate_nm_s = [rate(THIGH), rate(CRANK)];
     let mut kinetic_j = 0.0;
     for (i, body) in model.bodies.0.iter().enumerate() {
         kinetic_j += 0.5 * (body.mass_kg * v[i].norm_squared() + body.inertia_kgm2 * w[i] * w[i]);
@@ -199,6 +221,7 @@ pub fn inverse_dynamics(
         .sum();
     DynamicsSample {
         torque_nm,
+        torque_rate_nm_s,
         kinetic_j,
         potential_j,
     }
@@ -292,6 +315,46 @@ mod tests {
             "{} vs {dv1}",
             tau[1]
         );
+    }
+
+    #[test]
+    fn torque_rates_are_the_torques_derivative_in_time() {
+        // against a fourth-order central difference of τ(t) along the cycle (truncation
+        // ~(ωh)⁴, rounding ~ε|τ|/h: both far below the tolerance)
+        use crate::cycle::sample_at;
+        let model = DynamicModel::new(&Subject::reference(), &Device::reference());
+        for params in [
+            CycleParams::default(),
+            CycleParams {
+                n_deg: 12.0,
+                period_s: 2.0,
+                ..CycleParams::default()
+            },
+        ] {
+            let cycle = params.build().unwrap();
+            let at = |t: f64| {
+                let s = sample_at(&model.link, &cycle, t).unwrap();
+                inverse_dynamics(&model, &s.pose, &s.segments)
+            };
+            let h = 1e-4 * cycle.period_s;
+            for k in 0..40 {
+                let t = cycle.period_s * (k as f64 + 0.37) / 40.0;
+                let rate = at(t).torque_rate_nm_s;
+                let tau = |j: f64| at(t + j * h).torque_nm;
+                let scale = (0..200)
+                    .map(|m| at(cycle.period_s * m as f64 / 200.0).torque_rate_nm_s)
+                    .fold(0.0f64, |acc, r| acc.max(r[0].abs()).max(r[1].abs()));
+                for i in 0..2 {
+                    let fd = (tau(-2.0)[i] - 8.0 * tau(-1.0)[i] + 8.0 * tau(1.0)[i] - tau(2.0)[i])
+                        / (12.0 * h);
+                    assert!(
+                        (rate[i] - fd).abs() < 1e-8 * scale,
+                        "τ{i} at t = {t}: {} vs {fd} (scale {scale})",
+                        rate[i]
+                    );
+                }
+            }
+        }
     }
 
     #[test]

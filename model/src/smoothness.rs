@@ -13,11 +13,11 @@
 //! quantity evaluated by the model itself at any t ([`sample_at`], [`inverse_dynamics`],
 //! [`com_motion`]):
 //! - where the next time derivative is analytic (angle → rate → acceleration → jerk; COM
-//!   speed, whose slope is v·a/|v|; the singularity margin, whose slope is the ankle rate), the
-//!   root of the slope, bracketed by a sign change between two samples, by Newton or secant
-//!   steps to [`ROOT_XTOL`]·T;
-//! - otherwise (jerks, COM acceleration, torques, torque rates) Brent's method on the values
-//!   over [t_{k−1}, t_{k+1}] around a sampled local maximum.
+//!   speed, whose slope is v·a/|v|; the singularity margin, whose slope is the ankle rate; the
+//!   torques, whose slope is their rate), the root of the slope, bracketed by a sign change
+//!   between two samples, by Newton or secant steps to [`ROOT_XTOL`]·T;
+//! - otherwise (jerks, COM acceleration, torque rates) Brent's method on the values over
+//!   [t_{k−1}, t_{k+1}] around a sampled local maximum.
 //!
 //! Candidates are refined branch-and-bound: each has a bound, those within
 //! [`CANDIDATE_SLACK`] (20 %) of the sampled peak are kept, and they are refined largest bound
@@ -28,13 +28,10 @@
 //! unless f is under-resolved (two extrema of one quantity within one step), which sampling
 //! cannot rule out. [`CycleAnalysis::sampled_peaks`] keeps the maxima over the samples.
 //!
-//! Torque rates are fourth-order central differences of τ(t) with step h = [`RATE_STEP`]·T:
-//! truncation (kωh)⁴/30 relative for the cycle's k-th harmonic (~1e-12 up to k = 10), rounding
-//! ~ε/(ωh) ≈ 1e-13. The second-order difference with h = 1e-5·T was measured 4e-8 low at a
-//! sharp peak (T = 2 s), a truncation error the fourth-order one removes for two more
-//! evaluations. An analytic rate would need the inverse dynamics differentiated once more. The
-//! sampled torque rates are second-order differences over the samples (error O((T/N)²)) and
-//! serve only to find candidates.
+//! Torque rates are the inverse dynamics differentiated in time ([`inverse_dynamics`], from the
+//! segments' jerks): exact at every instant, samples included, so that the sampled peaks are
+//! at most the continuous ones for them too. (They were fourth-order differences of τ(t), four
+//! instants each.)
 //!
 //! The default limits are the article's peaks for its accepted protocol at n = 7 (§4.3, Fig. 9):
 //! segment angular velocity thigh 52, shank 130, foot 150 °/s and angular acceleration thigh 68,
@@ -61,9 +58,6 @@ pub const ROOT_XTOL: f64 = 1e-10;
 
 /// Absolute tolerance of the value searches (Brent), as a fraction of the period T.
 pub const VALUE_XTOL: f64 = 1e-9;
-
-/// Step of the central differences of the torques, as a fraction of the period T.
-pub const RATE_STEP: f64 = 1e-4;
 
 /// Most candidates refined per quantity (the largest bounds first).
 const MAX_CANDIDATES: usize = 8;
@@ -109,8 +103,8 @@ pub struct CycleAnalysis {
     pub dynamics: Vec<DynamicsSample>,
     /// The continuous peaks: maxima (the singularity margin: minimum) over the whole cycle.
     pub peaks: Peaks,
-    /// The maxima over the N + 1 samples only (torque rates: central differences over the
-    /// samples). At most [`CycleAnalysis::peaks`] (at least, for the singularity margin).
+    /// The maxima over the N + 1 samples only. At most [`CycleAnalysis::peaks`] (at least, for
+    /// the singularity margin).
     pub sampled_peaks: Peaks,
     /// The time [s] at which each quantity of [`CycleAnalysis::peaks`] is reached, by
     /// [`PeakQuantity::index`]: where [`peaks_at_times`] differentiates a peak in the setting.
@@ -267,8 +261,8 @@ fn abs_slope(x: f64, dx: f64, d2x: Option<f64>) -> Slope {
 }
 
 /// A quantity at one instant, in the maximised sense (SI; the singularity margin negated),
-/// with its slope where analytic (`df` is NaN where it is not). Not for the torque rates.
-/// `com`: the COM motion at the instant if known (else computed where needed).
+/// with its slope where analytic (`df` is NaN where it is not). `com`: the COM motion at the
+/// instant if known (else computed where needed).
 #[inline(always)]
 fn at_sample(
     model: &DynamicModel,
@@ -315,8 +309,10 @@ fn at_sample(
             }
         }
         PeakQuantity::ComAcc(g) => value(com().1[g.segment()].norm()),
-        PeakQuantity::HipTorque => value(d.torque_nm[0].abs()),
-        PeakQuantity::CrankTorque => value(d.torque_nm[1].abs()),
+        PeakQuantity::HipTorque => abs_slope(d.torque_nm[0], d.torque_rate_nm_s[0], None),
+        PeakQuantity::CrankTorque => abs_slope(d.torque_nm[1], d.torque_rate_nm_s[1], None),
+        PeakQuantity::HipTorqueRate => value(d.torque_rate_nm_s[0].abs()),
+        PeakQuantity::CrankTorqueRate => value(d.torque_rate_nm_s[1].abs()),
         PeakQuantity::SingularityMargin => {
             // margin = min(a, π − a); maximise −margin
             let (a, r, acc) = (jm.angle[ANKLE], jm.rate[ANKLE], jm.acc[ANKLE]);
@@ -333,9 +329,6 @@ fn at_sample(
                     d2f: Some(acc),
                 }
             }
-        }
-        PeakQuantity::HipTorqueRate | PeakQuantity::CrankTorqueRate => {
-            unreachable!("torque rates are differences of two instants")
         }
     }
 }
@@ -354,8 +347,8 @@ fn closure_failure(model: &DynamicModel, cycle: &Cycle, t: f64, knee_pedal_m: f6
     })
 }
 
-/// `q` at any time t [s] through the model (the torque rates by central differences), given
-/// e(φ₀), the crank's direction at t = 0 (computed once for the many instants of a search).
+/// `q` at any time t [s] through the model, given e(φ₀), the crank's direction at t = 0
+/// (computed once for the many instants of a search).
 fn at_time(
     model: &DynamicModel,
     cycle: &Cycle,
@@ -363,41 +356,21 @@ fn at_time(
     q: PeakQuantity,
     t: f64,
 ) -> Result<Slope> {
-    let sample = |t: f64| {
-        sample_at_phase(&model.link, cycle, t, e_phase)
-            .map_err(|l| closure_failure(model, cycle, t, l))
+    let s = sample_at_phase(&model.link, cycle, t, e_phase)
+        .map_err(|l| closure_failure(model, cycle, t, l))?;
+    let torques = matches!(
+        q,
+        PeakQuantity::HipTorque
+            | PeakQuantity::CrankTorque
+            | PeakQuantity::HipTorqueRate
+            | PeakQuantity::CrankTorqueRate
+    );
+    let d = if torques {
+        inverse_dynamics(model, &s.pose, &s.segments)
+    } else {
+        DynamicsSample::default()
     };
-    let torque = |t: f64| -> Result<[f64; 2]> {
-        let s = sample(t)?;
-        Ok(inverse_dynamics(model, &s.pose, &s.segments).torque_nm)
-    };
-    let rate = |i: usize| -> Result<Slope> {
-        let h = RATE_STEP * cycle.period_s;
-        let (m2, m1) = (torque(t - 2.0 * h)?[i], torque(t - h)?[i]);
-        let (p1, p2) = (torque(t + h)?[i], torque(t + 2.0 * h)?[i]);
-        let r = (m2 - 8.0 * m1 + 8.0 * p1 - p2) / (12.0 * h);
-        Ok(Slope {
-            f: r.abs(),
-            df: f64::NAN,
-            d2f: None,
-        })
-    };
-    match q {
-        PeakQuantity::HipTorqueRate => rate(0),
-        PeakQuantity::CrankTorqueRate => rate(1),
-        PeakQuantity::HipTorque | PeakQuantity::CrankTorque => {
-            let s = sample(t)?;
-            let d = inverse_dynamics(model, &s.pose, &s.segments);
-            Ok(at_sample(model, q, &s, &d, None))
-        }
-        _ => Ok(at_sample(
-            model,
-            q,
-            &sample(t)?,
-            &DynamicsSample::default(),
-            None,
-        )),
-    }
+    Ok(at_sample(model, q, &s, &d, None))
 }
 
 /// Whether the model gives `q`'s slope analytically (then it is refined by its root).
@@ -410,6 +383,8 @@ fn has_slope(q: PeakQuantity) -> bool {
             | PeakQuantity::JointAcc(_)
             | PeakQuantity::ComSpeed(_)
             | PeakQuantity::SingularityMargin
+            | PeakQuantity::HipTorque
+            | PeakQuantity::CrankTorque
     )
 }
 
@@ -426,28 +401,8 @@ fn sample_values(
 ) -> (f64, f64) {
     // the cycle is periodic: point N is point 0, so the N distinct points wrap around
     let n = cycle.steps;
-    let dt = cycle.period_s / n as f64;
     values.clear();
-    match q {
-        PeakQuantity::HipTorqueRate | PeakQuantity::CrankTorqueRate => {
-            let i = usize::from(q == PeakQuantity::CrankTorqueRate);
-            values.extend((0..n).map(|k| {
-                let (prev, next) = (&dynamics[(k + n - 1) % n], &dynamics[k + 1]);
-                let r = if n >= 2 {
-                    (next.torque_nm[i] - prev.torque_nm[i]) / (2.0 * dt)
-                } else {
-                    0.0
-                };
-                Slope {
-                    f: r.abs(),
-                    df: f64::NAN,
-                    d2f: None,
-                }
-            }));
-        }
-        _ => values
-            .extend((0..n).map(|k| at_sample(model, q, &samples[k], &dynamics[k], Some(&coms[k])))),
-    }
+    values.extend((0..n).map(|k| at_sample(model, q, &samples[k], &dynamics[k], Some(&coms[k]))));
     let (mut best, mut at) = (f64::NEG_INFINITY, 0);
     for (k, v) in values.iter().enumerate() {
         if v.f > best {
@@ -489,11 +444,6 @@ fn refine(
         }
     };
     let slope = has_slope(q);
-    let rate = matches!(
-        q,
-        PeakQuantity::HipTorqueRate | PeakQuantity::CrankTorqueRate
-    );
-    let rate_slack = if rate { 0.01 } else { 0.0 };
     for k in 0..n {
         let (here, next) = (at(k), at(k + 1));
         if slope {
@@ -506,17 +456,16 @@ fn refine(
             let prev = at(k + n - 1);
             if here.f >= prev.f && here.f >= next.f {
                 // the parabola through the three points rises at most curv/8 above f_k: take
-                // 8 times that (and 1 % for the coarse sampled torque rates)
+                // 8 times that
                 let curv = 2.0 * here.f - prev.f - next.f;
-                keep(here.f + curv + rate_slack * here.f.abs(), k);
+                keep(here.f + curv, k);
             }
         }
     }
 
     // branch and bound: the largest bounds first, and none that cannot beat a value found
-    // (the coarse sampled torque rates are no value of the fine ones)
     cands.sort_unstable_by(|a, b| b.0.total_cmp(&a.0));
-    let mut best = if rate { f64::NEG_INFINITY } else { sampled };
+    let mut best = sampled;
     let mut t_best = t_sampled;
     let e_phase = unit(model.link.crank_phase);
     let eval = |t: f64| at_time(model, cycle, e_phase, q, t);
@@ -534,11 +483,7 @@ fn refine(
             )?
         } else {
             let (t0, t1, t2) = (time(ki - 1), time(ki), time(ki + 1));
-            let (mut f0, mut f1, mut f2) = (at(k + n - 1).f, at(k).f, at(k + 1).f);
-            if rate {
-                // the sampled rates are coarse differences: seed with the fine ones
-                (f0, f1, f2) = (eval(t0)?.f, eval(t1)?.f, eval(t2)?.f);
-            }
+            let (f0, f1, f2) = (at(k + n - 1).f, at(k).f, at(k + 1).f);
             // Brent wants the best seed as x
             let mut pts = [(t1, f1), (t2, f2), (t0, f0)];
             pts.sort_by(|a, b| b.1.total_cmp(&a.1));
