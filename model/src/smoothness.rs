@@ -217,6 +217,12 @@ impl Peaks {
         p
     }
 
+    /// Every quantity's value, by [`PeakQuantity::index`].
+    pub fn to_array(&self) -> [f64; PeakQuantity::COUNT] {
+        let mut p = *self;
+        PeakQuantity::ALL.map(|q| *p.slot(q))
+    }
+
     fn slot(&mut self, q: PeakQuantity) -> &mut f64 {
         match q {
             PeakQuantity::SegmentVel(s) => &mut self.segment_vel_dps[s.index()],
@@ -922,15 +928,18 @@ impl SmoothnessLimits {
 
     /// Every limited figure of `peaks` against its limit, in [`PeakQuantity::all`]'s order.
     pub fn checks(&self, peaks: &Peaks) -> Vec<LimitCheck> {
-        PeakQuantity::all()
-            .filter_map(|quantity| {
-                self.get(quantity).map(|limit| LimitCheck {
+        let values = peaks.to_array();
+        let mut out = Vec::with_capacity(PeakQuantity::COUNT);
+        for quantity in PeakQuantity::all() {
+            if let Some(limit) = self.get(quantity) {
+                out.push(LimitCheck {
                     quantity,
-                    value: quantity.of(peaks),
+                    value: values[quantity.index()],
                     limit,
-                })
-            })
-            .collect()
+                });
+            }
+        }
+        out
     }
 }
 

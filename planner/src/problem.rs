@@ -369,17 +369,18 @@ impl<'a> Problem<'a> {
         ];
 
         let nan = f64::NAN;
-        let mut constraints: Vec<Constraint> = self
-            .req
-            .smoothness
-            .checks(&peaks.unwrap_or_default())
-            .into_iter()
-            .map(|c| Constraint {
-                limit: Limit::Peak(c.quantity),
-                value: if peaks.is_some() { c.value } else { nan },
-                bound: c.limit,
-            })
-            .collect();
+        let values = peaks.map(|p| p.to_array());
+        // the smoothness limits, then at most four more
+        let mut constraints = Vec::with_capacity(PeakQuantity::COUNT + 4);
+        for q in PeakQuantity::all() {
+            if let Some(bound) = self.req.smoothness.get(q) {
+                constraints.push(Constraint {
+                    limit: Limit::Peak(q),
+                    value: values.map_or(nan, |v| v[q.index()]),
+                    bound,
+                });
+            }
+        }
         let deg = |v: Option<f64>| v.map_or(nan, f64::to_degrees);
         let r = ranges;
         let mut push = |limit, value, bound| {
