@@ -28,9 +28,14 @@ pub struct Slope {
 /// Most evaluations either method spends on one bracket (a guard; both converge in far fewer).
 const MAX_EVALUATIONS: usize = 80;
 
+/// A slope this small relative to the bracket's end slopes is rounding, not a direction: the
+/// slope search stops there (the value is then within ~f′²/f″ of the maximum, far below ε·f).
+pub const SLOPE_FLOOR: f64 = 1e-12;
+
 /// The largest value of f on [a, b], where f′(a) > 0 ≥ f′(b) (`fa`, `fb` the values at the
-/// ends): the root of f′ by safeguarded Newton/secant steps to `xtol` [s]. `at` evaluates f at
-/// a time; an error stops the search and is passed on. Returns (time [s], value).
+/// ends): the root of f′ by safeguarded Newton/secant steps to `xtol` [s], or until |f′| is
+/// rounding's ([`SLOPE_FLOOR`] × the larger end slope). `at` evaluates f at a time; an error
+/// stops the search and is passed on. Returns (time [s], value).
 pub fn maximise_by_slope<E>(
     mut at: impl FnMut(f64) -> Result<Slope, E>,
     (mut a, fa): (f64, Slope),
@@ -39,21 +44,26 @@ pub fn maximise_by_slope<E>(
 ) -> Result<(f64, f64), E> {
     debug_assert!(a < b && fa.df > 0.0 && fb.df <= 0.0);
     let mut best = if fb.f > fa.f { (b, fb.f) } else { (a, fa.f) };
-    // start from the secant of f′ between the ends; keep the last point for secant steps
+    let floor = SLOPE_FLOOR * fa.df.max(-fb.df);
+    let (mut da, mut db) = (fa.df, fb.df);
+    // f′ between the ends' slopes: where its chord crosses 0 (regula falsi)
+    let chord = |a: f64, b: f64, da: f64, db: f64| a + (b - a) * da / (da - db);
+    // start from the chord; keep the last point for secant steps
     let (mut prev_t, mut prev_df) = (a, fa.df);
-    let mut t = a + (b - a) * fa.df / (fa.df - fb.df);
+    let mut t = chord(a, b, da, db);
     for _ in 0..MAX_EVALUATIONS {
         let s = at(t)?;
         if s.f > best.1 {
             best = (t, s.f);
         }
-        if s.df == 0.0 {
+        // at rounding's level f′ has no sign to follow: a step on it would wander the bracket
+        if s.df.abs() <= floor {
             break;
         }
         if s.df > 0.0 {
-            a = t;
+            (a, da) = (t, s.df);
         } else {
-            b = t;
+            (b, db) = (t, s.df);
         }
         let step = match s.d2f {
             Some(d2f) if d2f < 0.0 => -s.df / d2f,
@@ -62,7 +72,12 @@ pub fn maximise_by_slope<E>(
         };
         let mut next = t + step;
         if !(next > a && next < b) {
-            next = 0.5 * (a + b);
+            // the bracket's chord, or its middle where the chord hugs an end
+            next = chord(a, b, da, db);
+            let margin = 0.01 * (b - a);
+            if !(next > a + margin && next < b - margin) {
+                next = 0.5 * (a + b);
+            }
         }
         if (next - t).abs() < xtol || b - a < xtol {
             break;
@@ -183,6 +198,29 @@ mod tests {
         assert!((best - 1.0).abs() < 1e-15, "{best}");
         assert!((t - 0.3).abs() < 1e-9, "{t}");
         assert!(calls <= 6, "{calls} evaluations");
+    }
+
+    #[test]
+    fn slope_search_stops_at_a_maximum_on_the_bracket_end() {
+        // the maximum at a sample, as the cycle's symmetric peaks are: f′(a) is rounding (the
+        // search bisected towards it, one halving per evaluation, before the slope floor)
+        let mut calls = 0;
+        let bump = |t: f64| Slope {
+            f: (t - 0.3).cos(),
+            df: -(t - 0.3).sin() + 1e-17,
+            d2f: None,
+        };
+        let f = |t: f64| {
+            calls += 1;
+            Ok::<_, ()>(bump(t))
+        };
+        let (t, best) =
+            maximise_by_slope(f, (0.3, bump(0.3)), (0.325, bump(0.325)), 5e-10).unwrap();
+        assert!(
+            (best - 1.0).abs() < 1e-15 && (t - 0.3).abs() < 1e-9,
+            "{t} {best}"
+        );
+        assert!(calls <= 2, "{calls} evaluations");
     }
 
     #[test]
