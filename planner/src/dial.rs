@@ -147,5 +147,5 @@ fn box_holds(problem: &Problem, tolerance: &Bounds, scratch: &mut CycleAnalysis)
     box_points(tolerance)
         .enumerate()
         .filter(|(k, _)| *k != CENTRE)
-        .all(|(_, x)| is_feasible(&problem.evaluate(x, scratch), tolerance))
+        .all(|(_, x)| problem.holds_at(x, tolerance, scratch))
 }
