@@ -13,11 +13,13 @@
 //! merit φ = F + μ·Σmax(0, ĝ) falls by at least a tenth of what the QP predicted, after a
 //! second-order correction when the step was spoiled by a limit's curvature; the trust region
 //! halves on a poor step and doubles on a good one that reached its edge. Stopping rules
-//! (converged): the predicted merit decrease falls below 1e-10·(1 + φ), the step below 1e-7,
+//! (converged): the predicted merit decrease falls below 1e-8·(1 + φ), the step below 1e-7,
 //! the trust region below 1e-6, or the merit fell by less than 1e-7·(1 + φ) over the last five
 //! accepted steps (the peaks are maxima over the cycle's samples, so near a kink the SQP
 //! creeps); otherwise 60 iterations (not converged). The plan then polishes the end point by a
-//! compass search on the feasible set (see `solve`).
+//! compass search on the feasible set (see `solve`). (With 1e-10, the Gauss–Newton steps'
+//! linear convergence took about two more iterations a run for F's last 1e-8; no dialled
+//! setting of the 1,000-patient cohort changed.)
 
 use rehabplan_model::smoothness::CycleAnalysis;
 
@@ -449,7 +451,7 @@ pub fn run_sqp(
         let (z, _) = step_qp(lin, u, bounds, trust, mu, qp)?;
         let pred = phi - model_merit(lin, &z, mu);
         let step = z[0].abs().max(z[1].abs());
-        if pred <= 1e-10 * (1.0 + phi.abs()) || step < 1e-7 {
+        if pred <= 1e-8 * (1.0 + phi.abs()) || step < 1e-7 {
             converged = true;
             break;
         }
