@@ -523,18 +523,22 @@ mod tests {
     }
 
     /// d/dx_k of every scaled constraint and residual at x: by the extremes' times
-    /// (`danskin`, steps `h`) and by forward and backward differences of full evaluations;
-    /// and the row of the closure margin if its minimising sample differs between x and a
-    /// full evaluation's (the margin is a minimum over samples: a tie of two samples crossed
-    /// within the step, where it has no derivative).
+    /// (`danskin`, steps `h`) and by forward and backward differences of full evaluations
+    /// (steps `h` too); and the rows without a derivative to compare: the closure margin's if
+    /// its minimising sample differs between x and a full evaluation's (the margin is a
+    /// minimum over samples: a tie of two samples crossed within the step), and every
+    /// constraint whose full evaluation at x ± h is below its value there at x's times (no
+    /// extreme is below a value it is taken over: that evaluation missed a peak between two
+    /// samples, under-resolved, as near the loop's closure edge, where lobes narrower than a
+    /// step appear).
     #[allow(clippy::type_complexity)]
     fn derivatives(
         problem: &Problem,
         x: [f64; 2],
         k: usize,
         h: f64,
-        big: f64,
-    ) -> Option<(Vec<f64>, Vec<f64>, Vec<f64>, Option<usize>)> {
+    ) -> Option<(Vec<f64>, Vec<f64>, Vec<f64>, Vec<usize>)> {
+        let big = h;
         let mut scratch = CycleAnalysis::default();
         let e = problem.evaluate(x, &mut scratch);
         let times = e.times?;
@@ -555,18 +559,26 @@ mod tests {
             return None;
         }
         let sample = |f: &Evaluation| f.times.map(|t| t.closure.to_bits());
-        let crossed = (sample(&fp) != sample(&e) || sample(&fm) != sample(&e))
+        let mut skipped: Vec<usize> = (sample(&fp) != sample(&e) || sample(&fm) != sample(&e))
             .then(|| {
                 e.constraints
                     .iter()
                     .position(|c| c.limit == Limit::ClosureMargin)
             })
-            .flatten();
+            .flatten()
+            .into_iter()
+            .collect();
+        let missed = |at: &Evaluation, full: &Evaluation, j: usize| {
+            let (a, f) = (&at.constraints[j], &full.constraints[j]);
+            a.g() > f.g() + 1e-9 * f.scale().max(f.value.abs())
+        };
+        skipped
+            .extend((0..e.constraints.len()).filter(|&j| missed(&p, &fp, j) || missed(&m, &fm, j)));
         let (p, m, fp, fm, e) = (scaled(&p), scaled(&m), scaled(&fp), scaled(&fm), scaled(&e));
         let danskin = (0..e.len()).map(|i| (p[i] - m[i]) / (2.0 * h)).collect();
         let forward = (0..e.len()).map(|i| (fp[i] - e[i]) / big).collect();
         let backward = (0..e.len()).map(|i| (e[i] - fm[i]) / big).collect();
-        Some((danskin, forward, backward, crossed))
+        Some((danskin, forward, backward, skipped))
     }
 
     proptest::proptest! {
@@ -586,11 +598,11 @@ mod tests {
             let req = of_height(height);
             let problem = Problem::new(&req);
             let h = [1e-3, 0.1][k];
-            let found = derivatives(&problem, [n, d], k, h, h);
+            let found = derivatives(&problem, [n, d], k, h);
             // settings where the loop does not close have no derivatives
             proptest::prop_assume!(found.is_some());
-            let (danskin, forward, backward, crossed) = found.unwrap();
-            for i in (0..danskin.len()).filter(|&i| Some(i) != crossed) {
+            let (danskin, forward, backward, skipped) = found.unwrap();
+            for i in (0..danskin.len()).filter(|i| !skipped.contains(i)) {
                 let central = 0.5 * (forward[i] + backward[i]);
                 let tol = 1e-6 * (1.0 + central.abs()) + (forward[i] - backward[i]).abs();
                 proptest::prop_assert!(
