@@ -45,27 +45,24 @@ pub fn dial(
     let ranges = [index_range(0), index_range(1)];
     let mut seen = std::collections::HashSet::new();
     for ring in RINGS {
-        // the ring's new points that the coarse screen passes, with a lower bound of F
-        let mut pending: Vec<(f64, [f64; 2])> = Vec::new();
+        // the ring's new points that the screen passes, with a lower bound of F (the screen's,
+        // tightened by the coarse evaluation's when the point comes up)
+        let mut pending: Vec<(f64, [f64; 2], Bound)> = Vec::new();
         for i in (centre[0] - ring).max(ranges[0].0)..=(centre[0] + ring).min(ranges[0].1) {
             for j in (centre[1] - ring).max(ranges[1].0)..=(centre[1] + ring).min(ranges[1].1) {
                 if seen.insert((i, j)) {
                     let x = [on_scale(i, steps[0]), on_scale(j, steps[1])];
-                    // the coarse evaluation errs only towards feasible (its samples are a
-                    // subset of the full ones): a point it rejects is infeasible (and one the
-                    // screen rejects, the coarse evaluation would)
-                    if problem.may_be_feasible(x, bounds, scratch) {
-                        let coarse = problem.evaluate_coarse(x, scratch);
-                        if is_feasible(&coarse, bounds) {
-                            pending.push((objective_lower_bound(&coarse), x));
-                        }
+                    // the screen and the coarse evaluation err only towards feasible (their
+                    // samples are subsets of the full ones): a point they reject is infeasible
+                    if let Some(screen) = problem.screen(x, bounds, scratch) {
+                        pending.push((objective_lower_bound(&screen), x, Bound::Screen));
                     }
                 }
             }
         }
         // the ring's feasible points in order of F, as if all were evaluated in full and
         // sorted: a point is evaluated only when its lower bound is below every F known, and
-        // the lowest F known is taken when no bound is below it
+        // the lowest F known is taken when no bound is below it (the lowest last)
         pending.sort_by(|a, b| b.0.total_cmp(&a.0));
         let mut known: Vec<Evaluation> = Vec::new();
         loop {
@@ -84,7 +81,15 @@ pub fn dial(
                     }
                 }
                 _ => match pending.pop() {
-                    Some((_, x)) => {
+                    Some((_, x, Bound::Screen)) => {
+                        let coarse = problem.evaluate_coarse(x, scratch);
+                        if is_feasible(&coarse, bounds) {
+                            let bound = objective_lower_bound(&coarse);
+                            let at = pending.partition_point(|p| p.0 > bound);
+                            pending.insert(at, (bound, x, Bound::Coarse));
+                        }
+                    }
+                    Some((_, x, Bound::Coarse)) => {
                         let e = problem.evaluate(x, scratch);
                         if is_feasible(&e, bounds) {
                             known.push(e);
@@ -98,13 +103,22 @@ pub fn dial(
     None
 }
 
-/// A lower bound of the full objective F from a coarse evaluation: F without the knee ROM term
-/// (≥ 0, and the coarse knee range is no bound of the full one). Every other term is equal or,
-/// the ankle arc's cost, no larger coarse (the coarse arc is sampled on a subset of the full
-/// samples, so at most the refined one); 1e-9 relative below, for the rounding of the two
-/// simulations.
-fn objective_lower_bound(coarse: &Evaluation) -> f64 {
-    let f: f64 = coarse
+/// Which evaluation a candidate's lower bound of F comes from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Bound {
+    /// The screen's: the coarse evaluation is to come.
+    Screen,
+    /// The coarse evaluation's, a tighter one (more samples of the ankle's arc).
+    Coarse,
+}
+
+/// A lower bound of the full objective F from a sampled evaluation (a screen or a coarse one):
+/// F without the knee ROM term (≥ 0, and a sampled knee range is no bound of the full one).
+/// Every other term is equal or, the ankle arc's cost, no larger sampled (the arc is sampled
+/// on a subset of the full samples, so at most the refined one); 1e-9 relative below, for the
+/// rounding of the two simulations.
+fn objective_lower_bound(sampled: &Evaluation) -> f64 {
+    let f: f64 = sampled
         .residuals
         .iter()
         .enumerate()

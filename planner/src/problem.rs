@@ -238,13 +238,25 @@ impl<'a> Problem<'a> {
         bounds: &Bounds,
         scratch: &mut CycleAnalysis,
     ) -> bool {
+        self.screen(x, bounds, scratch).is_some()
+    }
+
+    /// The screen's evaluation ([`Problem::evaluate_screen`]) of a setting that
+    /// [`Problem::may_be_feasible`]; `None` where it surely is not.
+    pub fn screen(
+        &self,
+        x: [f64; 2],
+        bounds: &Bounds,
+        scratch: &mut CycleAnalysis,
+    ) -> Option<Evaluation> {
         if !self.kinematic_limits_may_hold(x, scratch) {
-            return false;
+            return None;
         }
         let e = self.evaluate_screen(x, scratch);
-        e.closes()
+        (e.closes()
             && e.constraints.iter().all(may_hold)
-            && bounds.excesses(x).iter().all(|(_, v)| *v <= BOUND_TOL)
+            && bounds.excesses(x).iter().all(|(_, v)| *v <= BOUND_TOL))
+        .then_some(e)
     }
 
     /// Whether the loop closes at the screen's samples and the limits that need only the
