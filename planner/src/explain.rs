@@ -208,7 +208,14 @@ fn explain_binding(
 /// grid over the box and `best`, the solver's least-violating end.
 pub fn infeasibility(problem: &Problem, best: &Evaluation, bounds: &Bounds) -> PlanStatus {
     let screened = screened(problem, bounds, SEARCH_GRID, &mut CycleAnalysis::default());
-    let grid = needed_in_full(problem, &screened);
+    // the limit named is the one whose least value over the grid and `best` is furthest past
+    // it: a limit that holds at `best` cannot be, and needs no search (most hold there); the
+    // total violation is searched only if no limit is past everywhere
+    let past_at_best: Vec<Option<usize>> = (0..best.constraints.len())
+        .filter(|&j| !best.closes() || best.constraints[j].g() > 0.0)
+        .map(Some)
+        .collect();
+    let mut grid = needed_in_full(problem, &screened, &past_at_best);
     let (n, d) = (bounds.n, bounds.distance_mm);
     let setting = format!(
         "n in [{:.1}, {:.1}] deg and distance in [{:.0}, {:.0}] mm",
@@ -224,11 +231,20 @@ pub fn infeasibility(problem: &Problem, best: &Evaluation, bounds: &Bounds) -> P
             "; no setting with n <= {CLINICAL_N_CAP_DEG} deg and distance in [200, 1200] mm works"
         ),
     };
-    let closing: Vec<&Evaluation> = grid
-        .iter()
-        .chain(std::iter::once(best))
-        .filter(|e| e.closes())
-        .collect();
+    let closing = |grid: &[Evaluation]| -> Vec<Evaluation> {
+        grid.iter()
+            .chain(std::iter::once(best))
+            .filter(|e| e.closes())
+            .cloned()
+            .collect()
+    };
+    let first = closing(&grid);
+    if !first.is_empty() && furthest_past(&first.iter().collect::<Vec<_>>()).is_none() {
+        let keys: Vec<Option<usize>> = past_at_best.into_iter().chain([None]).collect();
+        grid = needed_in_full(problem, &screened, &keys);
+    }
+    let closing = closing(&grid);
+    let closing: Vec<&Evaluation> = closing.iter().collect();
     let (limit, sentence) = if closing.is_empty() {
         (
             Some(Limit::ClosureMargin),
@@ -281,13 +297,15 @@ pub fn infeasibility(problem: &Problem, best: &Evaluation, bounds: &Bounds) -> P
 /// subsets of the full ones), so each least point is found by evaluating in the screen's order
 /// until no bound can beat the best found, coarsely first: a few full evaluations instead of
 /// the whole grid, the same answer.
-fn needed_in_full(problem: &Problem, grid: &[Evaluation]) -> Vec<Evaluation> {
+fn needed_in_full(
+    problem: &Problem,
+    grid: &[Evaluation],
+    keys: &[Option<usize>],
+) -> Vec<Evaluation> {
     let mut coarse: Vec<Option<Evaluation>> = vec![None; grid.len()];
     let mut full: Vec<Option<Evaluation>> = vec![None; grid.len()];
     let mut scratch = CycleAnalysis::default();
-    let limits = grid.first().map_or(0, |e| e.constraints.len());
-    let keys = (0..limits).map(Some).chain(std::iter::once(None));
-    for key in keys {
+    for &key in keys {
         let value = |e: &Evaluation| match key {
             Some(j) => e.constraints[j].g(),
             None => e.violation(),
