@@ -221,26 +221,23 @@ fn analyse_with(
                 let (s, t) = sample_values(model, cycle, samples, dynamics, coms, q, values);
                 (s, s, t)
             }
-            (None, Refinement::Every) => refine(
-                model,
-                cycle,
-                samples,
-                dynamics,
-                coms,
-                q,
-                values,
-                f64::NEG_INFINITY,
-            )?,
-            (None, Refinement::ReachingLimits(below)) => refine(
-                model,
-                cycle,
-                samples,
-                dynamics,
-                coms,
-                q,
-                values,
-                below[q.index()],
-            )?,
+            (None, refinement) => {
+                // a bound below which the peak is left unrefined: none for every peak
+                let unless_below = match refinement {
+                    Refinement::ReachingLimits(below) => below[q.index()],
+                    _ => f64::NEG_INFINITY,
+                };
+                refine(
+                    model,
+                    cycle,
+                    samples,
+                    dynamics,
+                    coms,
+                    q,
+                    values,
+                    unless_below,
+                )?
+            }
         };
         sampled[q.index()] = s;
         continuous[q.index()] = c;
