@@ -231,20 +231,15 @@ pub fn infeasibility(problem: &Problem, best: &Evaluation, bounds: &Bounds) -> P
             "; no setting with n <= {CLINICAL_N_CAP_DEG} deg and distance in [200, 1200] mm works"
         ),
     };
-    let closing = |grid: &[Evaluation]| -> Vec<Evaluation> {
-        grid.iter()
-            .chain(std::iter::once(best))
-            .filter(|e| e.closes())
-            .cloned()
-            .collect()
+    let nothing_past = {
+        let c = closing(&grid, best);
+        !c.is_empty() && furthest_past(&c).is_none()
     };
-    let first = closing(&grid);
-    if !first.is_empty() && furthest_past(&first.iter().collect::<Vec<_>>()).is_none() {
+    if nothing_past {
         let keys: Vec<Option<usize>> = past_at_best.into_iter().chain([None]).collect();
         grid = needed_in_full(problem, &screened, &keys);
     }
-    let closing = closing(&grid);
-    let closing: Vec<&Evaluation> = closing.iter().collect();
+    let closing = closing(&grid, best);
     let (limit, sentence) = if closing.is_empty() {
         (
             Some(Limit::ClosureMargin),
@@ -291,8 +286,17 @@ pub fn infeasibility(problem: &Problem, best: &Evaluation, bounds: &Bounds) -> P
     }
 }
 
+/// The evaluations that close, of `grid` and of `best`.
+fn closing<'e>(grid: &'e [Evaluation], best: &'e Evaluation) -> Vec<&'e Evaluation> {
+    grid.iter()
+        .chain(std::iter::once(best))
+        .filter(|e| e.closes())
+        .collect()
+}
+
 /// The points of the screened `grid` that [`infeasibility`] reads, evaluated in full: for each
-/// limit, and for the total violation, the grid point of least value in full. The screen's
+/// of `keys` (a limit by its index, or `None`, the total violation), the grid point of least
+/// value in full. The screen's
 /// value is a lower bound of the coarse one, and that of the full one (their samples are
 /// subsets of the full ones), so each least point is found by evaluating in the screen's order
 /// until no bound can beat the best found, coarsely first: a few full evaluations instead of
