@@ -221,23 +221,26 @@ fn analyse_with(
                 let (s, t) = sample_values(model, cycle, samples, dynamics, coms, q, values);
                 (s, s, t)
             }
-            (None, refinement) => {
-                // a bound below which the peak is left unrefined: none for every peak
-                let unless_below = match refinement {
-                    Refinement::ReachingLimits(below) => below[q.index()],
-                    _ => f64::NEG_INFINITY,
-                };
-                refine(
-                    model,
-                    cycle,
-                    samples,
-                    dynamics,
-                    coms,
-                    q,
-                    values,
-                    unless_below,
-                )?
-            }
+            (None, Refinement::Every) => refine(
+                model,
+                cycle,
+                samples,
+                dynamics,
+                coms,
+                q,
+                values,
+                f64::NEG_INFINITY,
+            )?,
+            (None, Refinement::ReachingLimits(below)) => refine(
+                model,
+                cycle,
+                samples,
+                dynamics,
+                coms,
+                q,
+                values,
+                below[q.index()],
+            )?,
         };
         sampled[q.index()] = s;
         continuous[q.index()] = c;
