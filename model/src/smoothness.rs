@@ -122,29 +122,7 @@ type ComMotion = ([nalgebra::Vector2<f64>; 4], [nalgebra::Vector2<f64>; 4]);
 /// sampled peaks. Fails if the loop does not close at a sample, or at a time the refinement
 /// visits.
 pub fn analyse_into(model: &DynamicModel, cycle: &Cycle, out: &mut CycleAnalysis) -> Result<()> {
-    analyse_with(model, cycle, out, Refinement::Every)
-}
-
-/// [`analyse_into`] for a yes/no check of `limits`, at a fraction of its cost: a quantity whose
-/// bound between the samples (the branch and bound's, see the module doc, its rise over the
-/// sampled peak doubled) stays below its limit, or that has none, is not refined, and its entry
-/// in `peaks` is that bound, at least its continuous peak. So every limit that holds for these
-/// peaks holds for the continuous ones; one that seems broken may not be. Never for a
-/// reported value.
-pub fn analyse_against_into(
-    model: &DynamicModel,
-    cycle: &Cycle,
-    limits: &SmoothnessLimits,
-    out: &mut CycleAnalysis,
-) -> Result<()> {
-    let mut below = PeakQuantity::ALL.map(|q| limits.get(q).map_or(f64::INFINITY, |l| q.to_si(l)));
-    // a thigh's peak is the hip's too: refined if it could reach either limit
-    for hip in PeakQuantity::all() {
-        if let Some(thigh) = thighs(hip) {
-            below[thigh.index()] = below[thigh.index()].min(below[hip.index()]);
-        }
-    }
-    analyse_with(model, cycle, out, Refinement::ReachingLimits(&below))
+    analyse_with(model, cycle, out, true)
 }
 
 /// [`analyse_into`] without the continuous refinement: `peaks` are the sampled peaks (at most
@@ -154,37 +132,14 @@ pub fn analyse_sampled_into(
     cycle: &Cycle,
     out: &mut CycleAnalysis,
 ) -> Result<()> {
-    analyse_with(model, cycle, out, Refinement::None)
-}
-
-/// The thigh's quantity that a hip quantity equals (the hip's angle is the thigh's plus 90°): the
-/// hip's peaks are the thigh's, found before them.
-fn thighs(q: PeakQuantity) -> Option<PeakQuantity> {
-    match q {
-        PeakQuantity::JointVel(Joint::Hip) => Some(PeakQuantity::SegmentVel(Segment::Thigh)),
-        PeakQuantity::JointAcc(Joint::Hip) => Some(PeakQuantity::SegmentAcc(Segment::Thigh)),
-        PeakQuantity::JointJerk(Joint::Hip) => Some(PeakQuantity::SegmentJerk(Segment::Thigh)),
-        _ => None,
-    }
-}
-
-/// Which peaks [`analyse_with`] refines between the samples.
-#[derive(Clone, Copy)]
-enum Refinement<'a> {
-    /// None: the sampled peaks.
-    None,
-    /// Every one.
-    Every,
-    /// Those whose bound reaches the given value (internal sense and units, by index); the
-    /// others keep their bound.
-    ReachingLimits(&'a [f64; PeakQuantity::COUNT]),
+    analyse_with(model, cycle, out, false)
 }
 
 fn analyse_with(
     model: &DynamicModel,
     cycle: &Cycle,
     out: &mut CycleAnalysis,
-    refinement: Refinement,
+    continuous_peaks: bool,
 ) -> Result<()> {
     simulate_into(&model.link, cycle, &mut out.samples)?;
     out.dynamics.clear();
@@ -211,36 +166,24 @@ fn analyse_with(
     let mut sampled = [0.0; PeakQuantity::COUNT];
     let mut continuous = [0.0; PeakQuantity::COUNT];
     for q in PeakQuantity::all() {
-        let (s, c, t) = match (thighs(q), refinement) {
-            (Some(t), _) => (
+        // the hip's rates are the thigh's (its angle is the thigh's plus 90°), found before
+        let thigh = match q {
+            PeakQuantity::JointVel(Joint::Hip) => Some(PeakQuantity::SegmentVel(Segment::Thigh)),
+            PeakQuantity::JointAcc(Joint::Hip) => Some(PeakQuantity::SegmentAcc(Segment::Thigh)),
+            PeakQuantity::JointJerk(Joint::Hip) => Some(PeakQuantity::SegmentJerk(Segment::Thigh)),
+            _ => None,
+        };
+        let (s, c, t) = match thigh {
+            Some(t) => (
                 sampled[t.index()],
                 continuous[t.index()],
                 peak_times[t.index()],
             ),
-            (None, Refinement::None) => {
+            None if continuous_peaks => refine(model, cycle, samples, dynamics, coms, q, values)?,
+            None => {
                 let (s, t) = sample_values(model, cycle, samples, dynamics, coms, q, values);
                 (s, s, t)
             }
-            (None, Refinement::Every) => refine(
-                model,
-                cycle,
-                samples,
-                dynamics,
-                coms,
-                q,
-                values,
-                f64::NEG_INFINITY,
-            )?,
-            (None, Refinement::ReachingLimits(below)) => refine(
-                model,
-                cycle,
-                samples,
-                dynamics,
-                coms,
-                q,
-                values,
-                below[q.index()],
-            )?,
         };
         sampled[q.index()] = s;
         continuous[q.index()] = c;
@@ -476,10 +419,7 @@ fn sample_values(
 }
 
 /// The sampled and the continuous peak of `q` (internal sense and units) and the time [s] of
-/// the continuous one, `values` scratch. Unrefined if the candidates' bound is below
-/// `unless_below` with twice its rise over the sampled peak (a margin for the bound's own
-/// assumptions): then that doubled bound and the sampled peak's time.
-#[allow(clippy::too_many_arguments)]
+/// the continuous one, `values` scratch.
 fn refine(
     model: &DynamicModel,
     cycle: &Cycle,
@@ -488,7 +428,6 @@ fn refine(
     coms: &[ComMotion],
     q: PeakQuantity,
     values: &mut Vec<Slope>,
-    unless_below: f64,
 ) -> Result<(f64, f64, f64)> {
     // the cycle is periodic: point N is point 0, so the N distinct points wrap around
     let n = cycle.steps;
@@ -530,10 +469,6 @@ fn refine(
         }
     }
 
-    let bound = sampled + 2.0 * (cands.iter().fold(sampled, |b, c| b.max(c.0)) - sampled);
-    if bound < unless_below {
-        return Ok((sampled, bound, t_sampled));
-    }
     // branch and bound: the largest bounds first, and none that cannot beat a value found
     cands.sort_unstable_by(|a, b| b.0.total_cmp(&a.0));
     let mut best = sampled;
@@ -776,17 +711,6 @@ impl PeakQuantity {
             ComAcc(s) => 22 + 2 * s.index(),
             HipTorqueRate => 27,
             CrankTorqueRate => 28,
-        }
-    }
-
-    /// A value in this quantity's clinical unit in the internal sense and units of the
-    /// analysis (SI, a maximum; the margin negated): the inverse of [`Peaks`]' conversion.
-    fn to_si(self, v: f64) -> f64 {
-        match self.family() {
-            Family::Angular => v.to_radians(),
-            Family::Linear => v / 1000.0,
-            Family::Torque => v,
-            Family::Margin => -v.to_radians(),
         }
     }
 
@@ -1133,42 +1057,6 @@ mod tests {
                     "{q} {got} {rich}"
                 );
             }
-        }
-    }
-
-    #[test]
-    fn an_analysis_against_limits_bounds_every_peak_and_finds_every_broken_one() {
-        for (n_deg, period_s, dd_m) in [(7.0, 5.0, 0.0), (12.0, 2.0, 0.05), (4.0, 3.0, -0.05)] {
-            let model = model_at(dd_m);
-            let (_, cycle) = reference(n_deg, period_s, 200);
-            let full = analyse(&model, &cycle).unwrap().peaks;
-            // limits just below and just above the continuous peaks, in turn
-            let mut limits = SmoothnessLimits::none();
-            for (i, q) in PeakQuantity::all().enumerate() {
-                limits.set(q, q.of(&full) * if i % 2 == 0 { 0.99 } else { 1.01 });
-            }
-            let mut out = CycleAnalysis::default();
-            analyse_against_into(&model, &cycle, &limits, &mut out).unwrap();
-            let mut bounded = 0;
-            for q in PeakQuantity::all() {
-                let (got, exact, limit) = (q.of(&out.peaks), q.of(&full), limits.get(q).unwrap());
-                let sense = if q.is_lower_limit() { -1.0 } else { 1.0 };
-                // never below the continuous peak (in the limit's sense) ...
-                assert!(
-                    sense * (got - exact) >= -1e-12 * exact.abs(),
-                    "{q}: {got} < {exact}"
-                );
-                // ... and the peak itself wherever that breaks its limit
-                if sense * (exact - limit) > 0.0 {
-                    assert!(
-                        (got - exact).abs() <= 1e-12 * exact.abs(),
-                        "{q}: {got} vs {exact}"
-                    );
-                }
-                bounded += usize::from((got - exact).abs() > 1e-12 * exact.abs());
-            }
-            // the point of it: the peaks far from their limits are left at a bound
-            assert!(bounded > 0, "n = {n_deg}: every peak was refined");
         }
     }
 

@@ -161,5 +161,5 @@ fn box_holds(problem: &Problem, tolerance: &Bounds, scratch: &mut CycleAnalysis)
     box_points(tolerance)
         .enumerate()
         .filter(|(k, _)| *k != CENTRE)
-        .all(|(_, x)| problem.holds_at(x, tolerance, scratch))
+        .all(|(_, x)| is_feasible(&problem.evaluate(x, scratch), tolerance))
 }

@@ -29,13 +29,13 @@ use rehabplan_model::cycle::{
 use rehabplan_model::dynamics::DynamicModel;
 use rehabplan_model::kinematics::{unit, Linkage, ANKLE, KNEE};
 use rehabplan_model::smoothness::{
-    analyse_against_into, analyse_into, analyse_sampled_into, peaks_at_times, CycleAnalysis,
-    PeakQuantity, Peaks, CLINICAL_N_CAP_DEG,
+    analyse_into, analyse_sampled_into, peaks_at_times, CycleAnalysis, PeakQuantity, Peaks,
+    CLINICAL_N_CAP_DEG,
 };
 use rehabplan_model::{Cycle, CycleParams};
 
 use crate::bounds::Bounds;
-use crate::check::{is_feasible, BOUND_TOL, FEASIBILITY_TOL};
+use crate::check::{BOUND_TOL, FEASIBILITY_TOL};
 use crate::limit::{Limit, Sense};
 use crate::request::PlanRequest;
 
@@ -197,22 +197,6 @@ impl<'a> Problem<'a> {
         self.evaluate_at(x, scratch, PLAN_SAMPLES)
     }
 
-    /// Whether the loop closes and every limit and bound holds at x, as the full evaluation
-    /// ([`Problem::evaluate`]) finds, at a fraction of its cost where they hold: first on the
-    /// same simulation with only the peaks that could reach their limits refined
-    /// ([`analyse_against_into`]; the others at an upper bound), then, where that finds a limit
-    /// broken, in full.
-    pub fn holds_at(&self, x: [f64; 2], bounds: &Bounds, scratch: &mut CycleAnalysis) -> bool {
-        is_feasible(&self.evaluate_against_limits(x, scratch), bounds)
-            || is_feasible(&self.evaluate(x, scratch), bounds)
-    }
-
-    /// [`Problem::evaluate`] with the peaks that cannot reach their limits at an upper bound:
-    /// for [`Problem::holds_at`] only.
-    fn evaluate_against_limits(&self, x: [f64; 2], scratch: &mut CycleAnalysis) -> Evaluation {
-        self.evaluate_with(x, scratch, PLAN_SAMPLES, true)
-    }
-
     /// A cheap approximation of [`Problem::evaluate`]: the cycle at [`COARSE_SAMPLES`] steps,
     /// sampled peaks and ranges (never above the refined ones), by which the dial ranks its
     /// candidates and which checks what a screen let pass. A setting it ranks is evaluated in
@@ -285,26 +269,12 @@ impl<'a> Problem<'a> {
     /// The evaluation on a cycle of `samples` steps: refined between them at
     /// [`PLAN_SAMPLES`], sampled otherwise.
     fn evaluate_at(&self, x: [f64; 2], scratch: &mut CycleAnalysis, samples: usize) -> Evaluation {
-        self.evaluate_with(x, scratch, samples, false)
-    }
-
-    /// [`Problem::evaluate_at`], the peaks refined only where they could reach their limits if
-    /// `against_limits` (at [`PLAN_SAMPLES`]).
-    fn evaluate_with(
-        &self,
-        x: [f64; 2],
-        scratch: &mut CycleAnalysis,
-        samples: usize,
-        against_limits: bool,
-    ) -> Evaluation {
         let full = samples == PLAN_SAMPLES;
         let device = self.req.device.at_distance(x[1] / 1000.0);
         let model = DynamicModel::new(&self.req.subject, &device);
         let cycle = self.cycle(x[0], samples);
         let analysed = cycle.as_ref().is_some_and(|c| {
-            if full && against_limits {
-                analyse_against_into(&model, c, &self.req.smoothness, scratch).is_ok()
-            } else if full {
+            if full {
                 analyse_into(&model, c, scratch).is_ok()
             } else {
                 analyse_sampled_into(&model, c, scratch).is_ok()
@@ -653,35 +623,6 @@ mod tests {
                     }
                 }
             }
-        }
-
-        /// The check against the limits errs only towards broken: each of its constraints is at
-        /// least the full evaluation's, and equal where the full one breaks its limit, so
-        /// `holds_at` answers as the full evaluation does.
-        #[test]
-        fn a_check_against_the_limits_answers_as_the_full_evaluation(
-            height in 150.0f64..195.0,
-            n in 3.0f64..7.0,
-            d in 400.0f64..900.0,
-        ) {
-            let req = of_height(height);
-            let problem = Problem::new(&req);
-            let bounds = Bounds::of(&req);
-            let mut scratch = CycleAnalysis::default();
-            let full = problem.evaluate([n, d], &mut scratch);
-            let checked = problem.evaluate_against_limits([n, d], &mut scratch);
-            proptest::prop_assert_eq!(full.closes(), checked.closes());
-            for (c, f) in checked.constraints.iter().zip(&full.constraints).filter(|_| full.closes()) {
-                let tol = 1e-12 * f.bound.abs().max(f.value.abs()).max(1.0);
-                proptest::prop_assert!(c.g() >= f.g() - tol, "{}: {} vs {}", c.limit.name(), c.value, f.value);
-                if f.g() > 0.0 {
-                    proptest::prop_assert!((c.g() - f.g()).abs() <= tol, "{}: {} vs {}", c.limit.name(), c.value, f.value);
-                }
-            }
-            proptest::prop_assert_eq!(
-                problem.holds_at([n, d], &bounds, &mut scratch),
-                is_feasible(&full, &bounds)
-            );
         }
     }
 }
