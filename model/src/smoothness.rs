@@ -99,7 +99,7 @@ pub struct Peaks {
 pub struct CycleAnalysis {
     /// The N + 1 kinematic samples.
     pub samples: Vec<Sample>,
-    /// Torques and energies at each sample.
+    /// Torques, their rates and energies at each sample.
     pub dynamics: Vec<DynamicsSample>,
     /// The continuous peaks: maxima (the singularity margin: minimum) over the whole cycle.
     pub peaks: Peaks,

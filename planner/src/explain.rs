@@ -209,10 +209,11 @@ fn explain_binding(
 pub fn infeasibility(problem: &Problem, best: &Evaluation, bounds: &Bounds) -> PlanStatus {
     let screened = screened(problem, bounds, SEARCH_GRID, &mut CycleAnalysis::default());
     // the limit named is the one whose least value over the grid and `best` is furthest past
-    // it: a limit that holds at `best` cannot be, and needs no search (most hold there); the
-    // total violation is searched only if no limit is past everywhere
+    // it: a limit that holds at `best` cannot be, and needs no search (most hold there; one
+    // without a value there is searched); the total violation is searched only if no limit is
+    // past everywhere
     let past_at_best: Vec<Option<usize>> = (0..best.constraints.len())
-        .filter(|&j| !best.closes() || best.constraints[j].g() > 0.0)
+        .filter(|&j| !(best.closes() && best.constraints[j].g() <= 0.0))
         .map(Some)
         .collect();
     let mut grid = needed_in_full(problem, &screened, &past_at_best);
@@ -236,8 +237,7 @@ pub fn infeasibility(problem: &Problem, best: &Evaluation, bounds: &Bounds) -> P
         !c.is_empty() && furthest_past(&c).is_none()
     };
     if nothing_past {
-        let keys: Vec<Option<usize>> = past_at_best.into_iter().chain([None]).collect();
-        grid = needed_in_full(problem, &screened, &keys);
+        grid.extend(needed_in_full(problem, &screened, &[None]));
     }
     let closing = closing(&grid, best);
     let (limit, sentence) = if closing.is_empty() {
@@ -296,11 +296,10 @@ fn closing<'e>(grid: &'e [Evaluation], best: &'e Evaluation) -> Vec<&'e Evaluati
 
 /// The points of the screened `grid` that [`infeasibility`] reads, evaluated in full: for each
 /// of `keys` (a limit by its index, or `None`, the total violation), the grid point of least
-/// value in full. The screen's
-/// value is a lower bound of the coarse one, and that of the full one (their samples are
-/// subsets of the full ones), so each least point is found by evaluating in the screen's order
-/// until no bound can beat the best found, coarsely first: a few full evaluations instead of
-/// the whole grid, the same answer.
+/// value in full. The screen's value is a lower bound of the coarse one, and that of the full
+/// one (their samples are subsets of the full ones), so each least point is found by
+/// evaluating in the screen's order until no bound can beat the best found, coarsely first: a
+/// few full evaluations instead of the whole grid, the same answer.
 fn needed_in_full(
     problem: &Problem,
     grid: &[Evaluation],

@@ -198,9 +198,9 @@ impl<'a> Problem<'a> {
     }
 
     /// A cheap approximation of [`Problem::evaluate`]: the cycle at [`COARSE_SAMPLES`] steps,
-    /// sampled peaks and ranges (never above the refined ones), by which the dial ranks its
-    /// candidates and which checks what a screen let pass. A setting it ranks is evaluated in
-    /// full before anything is concluded.
+    /// sampled peaks and ranges (never above the refined ones), which tightens the dial's
+    /// ranking of its candidates and checks what a screen let pass. A setting it ranks is
+    /// evaluated in full before anything is concluded.
     pub fn evaluate_coarse(&self, x: [f64; 2], scratch: &mut CycleAnalysis) -> Evaluation {
         self.evaluate_at(x, scratch, COARSE_SAMPLES)
     }

@@ -11,7 +11,7 @@ use crate::check::is_feasible;
 use crate::error::Result;
 use crate::problem::{Evaluation, Problem};
 use crate::qp::QpSolver;
-use crate::sqp::{merit, run_sqp, SqpSettings};
+use crate::sqp::{merit, run_sqp, End, SqpSettings};
 
 /// A grid over a box: `n` values of n (its ends included, n ≥ 2) by distances at most `d_mm`
 /// apart; the two below are the only ones.
@@ -93,7 +93,7 @@ pub fn solve(
     let mut candidates: Vec<(Evaluation, usize, bool)> = Vec::new();
     // a later start that reaches an earlier converged end, no better than it, stops there: it
     // would end there too
-    let mut ends: Vec<([f64; 2], f64)> = Vec::new();
+    let mut ends: Vec<End> = Vec::new();
     // the scan's best, evaluated in full: a start (the first unless there is a seed) and a
     // candidate of its own
     let scan_best = ranked.first().map(|g| problem.evaluate(g.x, &mut scratch));
@@ -105,7 +105,11 @@ pub fn solve(
         let out = run_sqp(problem, start, bounds, settings, &ends, &mut scratch, qp)?;
         if !out.joined {
             if out.converged {
-                ends.push((out.eval.x, merit(&out.eval, mu)));
+                ends.push(End {
+                    x: out.eval.x,
+                    merit: merit(&out.eval, mu),
+                    feasible: is_feasible(&out.eval, bounds),
+                });
             }
             candidates.push((out.eval, out.iterations, out.converged));
         }

@@ -24,6 +24,7 @@
 use rehabplan_model::smoothness::CycleAnalysis;
 
 use crate::bounds::Bounds;
+use crate::check::is_feasible;
 use crate::error::{PlanError, Result};
 use crate::problem::{Evaluation, Problem, RESIDUALS};
 use crate::qp::{csc_from_columns, QpSolver};
@@ -120,6 +121,18 @@ pub struct SqpOutcome {
 /// optima by at most 9e-10 in F), and at the smaller radius the runs that joined took about a
 /// fifth of a plan's full evaluations.
 pub const JOIN: [f64; 2] = [0.5, 25.0];
+
+/// A converged end of an earlier SQP run, which later runs may join ([`JOIN`]).
+#[derive(Debug, Clone, Copy)]
+pub struct End {
+    /// Where it is.
+    pub x: [f64; 2],
+    /// Its merit.
+    pub merit: f64,
+    /// Whether every limit and bound holds there: a feasible iterate never joins an end that
+    /// is not (its merit may be higher only by the penalty's rounding).
+    pub feasible: bool,
+}
 
 /// The merit φ = F + μ·Σmax(0, ĝ); infinite where the loop does not close.
 pub fn merit(e: &Evaluation, penalty: f64) -> f64 {
@@ -409,7 +422,7 @@ pub fn run_sqp(
     start: Evaluation,
     bounds: &Bounds,
     settings: &SqpSettings,
-    known_ends: &[([f64; 2], f64)],
+    known_ends: &[End],
     scratch: &mut CycleAnalysis,
     qp: &mut QpSolver,
 ) -> Result<SqpOutcome> {
@@ -489,8 +502,11 @@ pub fn run_sqp(
             e = trial;
             phi = phi_trial;
             accepted.push(phi);
-            let joins = |(x, phi_end): &([f64; 2], f64)| {
-                phi >= *phi_end && (0..2).all(|i| (e.x[i] - x[i]).abs() <= JOIN[i])
+            let feasible = is_feasible(&e, bounds);
+            let joins = |end: &End| {
+                phi >= end.merit
+                    && (end.feasible || !feasible)
+                    && (0..2).all(|i| (e.x[i] - end.x[i]).abs() <= JOIN[i])
             };
             if known_ends.iter().any(joins) {
                 return Ok(SqpOutcome {
