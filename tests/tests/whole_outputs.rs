@@ -94,6 +94,22 @@ const CASES: &[Case] = &[
         outputs: &[],
     },
     Case {
+        // each knee limit holds somewhere in the box, never both: the reasons' last branch
+        name: "plan_knee_limits_never_both",
+        args: &[
+            "plan",
+            "--height-cm",
+            "175",
+            "--weight-kg",
+            "70",
+            "--knee-min-deg",
+            "70",
+            "--knee-max-deg",
+            "95",
+        ],
+        outputs: &[],
+    },
+    Case {
         name: "plan_infeasible_json",
         args: &["plan", "--height-cm", "150", "--weight-kg", "48", "--json"],
         outputs: &[],
