@@ -380,14 +380,13 @@ fn nearest_feasible(problem: &Problem, bounds: &Bounds) -> Option<Setting> {
         .collect();
     points.sort_by(|a, b| a.0.total_cmp(&b.0));
     let mut scratch = CycleAnalysis::default();
-    let works = |e: &Evaluation| e.closes() && violations(e, &wide).is_empty();
     points
         .into_iter()
         // the coarse evaluation errs only towards feasible: what it rejects needs no full one
         .find(|&(_, x)| {
             problem.may_be_feasible(x, &wide, &mut scratch)
-                && works(&problem.evaluate_coarse(x, &mut scratch))
-                && works(&problem.evaluate(x, &mut scratch))
+                && is_feasible(&problem.evaluate_coarse(x, &mut scratch), &wide)
+                && is_feasible(&problem.evaluate(x, &mut scratch), &wide)
         })
         .map(|(_, [n, d])| Setting { n, distance_mm: d })
 }

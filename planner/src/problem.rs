@@ -520,7 +520,6 @@ mod tests {
         k: usize,
         h: f64,
     ) -> Option<(Vec<f64>, Vec<f64>, Vec<f64>, Vec<usize>)> {
-        let big = h;
         let mut scratch = CycleAnalysis::default();
         let e = problem.evaluate(x, &mut scratch);
         let times = e.times?;
@@ -534,8 +533,8 @@ mod tests {
             problem.evaluate_at_times(at(-h), &times),
         );
         let (fp, fm) = (
-            problem.evaluate(at(big), &mut scratch),
-            problem.evaluate(at(-big), &mut scratch),
+            problem.evaluate(at(h), &mut scratch),
+            problem.evaluate(at(-h), &mut scratch),
         );
         if !(p.closes() && m.closes() && fp.closes() && fm.closes()) {
             return None;
@@ -558,8 +557,8 @@ mod tests {
             .extend((0..e.constraints.len()).filter(|&j| missed(&p, &fp, j) || missed(&m, &fm, j)));
         let (p, m, fp, fm, e) = (scaled(&p), scaled(&m), scaled(&fp), scaled(&fm), scaled(&e));
         let danskin = (0..e.len()).map(|i| (p[i] - m[i]) / (2.0 * h)).collect();
-        let forward = (0..e.len()).map(|i| (fp[i] - e[i]) / big).collect();
-        let backward = (0..e.len()).map(|i| (e[i] - fm[i]) / big).collect();
+        let forward = (0..e.len()).map(|i| (fp[i] - e[i]) / h).collect();
+        let backward = (0..e.len()).map(|i| (e[i] - fm[i]) / h).collect();
         Some((danskin, forward, backward, skipped))
     }
 

@@ -157,6 +157,7 @@ const SECANT_MIN_STEP: f64 = 1e-3;
 /// A difference formula: weights of evaluations.
 type Stencil<'a> = Vec<(f64, &'a Evaluation)>;
 
+#[derive(Clone)]
 struct Linearisation {
     r: [f64; RESIDUALS],
     j: [[f64; 2]; RESIDUALS],
@@ -475,14 +476,7 @@ pub fn run_sqp(
         if (phi - phi_trial) / pred <= 0.1 && trial.closes() {
             // second-order correction: the constraints as they are at the trial point, so
             // that a step along a curved limit is not rejected for its curvature (Maratos)
-            let mut soc = Linearisation {
-                r: lin.r,
-                j: lin.j,
-                g: lin.g.clone(),
-                gj: lin.gj.clone(),
-                gh: lin.gh.clone(),
-                curvature: lin.curvature,
-            };
+            let mut soc = lin.clone();
             for (j, c) in trial.constraints.iter().enumerate() {
                 if c.value.is_finite() {
                     soc.g[j] = c.g() / c.scale() - (lin.gj[j][0] * z[0] + lin.gj[j][1] * z[1]);
@@ -502,11 +496,10 @@ pub fn run_sqp(
             e = trial;
             phi = phi_trial;
             accepted.push(phi);
-            let feasible = is_feasible(&e, bounds);
             let joins = |end: &End| {
-                phi >= end.merit
-                    && (end.feasible || !feasible)
-                    && (0..2).all(|i| (e.x[i] - end.x[i]).abs() <= JOIN[i])
+                (0..2).all(|i| (e.x[i] - end.x[i]).abs() <= JOIN[i])
+                    && phi >= end.merit
+                    && (end.feasible || !is_feasible(&e, bounds))
             };
             if known_ends.iter().any(joins) {
                 return Ok(SqpOutcome {
