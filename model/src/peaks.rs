@@ -9,7 +9,9 @@
 //! - [`maximise_by_value`]: f only. Brent's method (parabolic interpolation safeguarded by
 //!   golden sections, Brent 1973, ch. 5), seeded with three known points. From values alone a
 //!   maximiser is located only to about √ε·|t|, but the value there is within f″·δt²/2 of the
-//!   maximum: a relative error of order (ω δt)², ~1e-14 for δt ~ 1e-8·T.
+//!   maximum: a relative error of order (ω δt)², ~1e-14 for δt ~ 1e-8·T. So the search stops
+//!   as soon as a parabolic step is shorter than that resolution, where Brent's method would
+//!   go on probing both sides of the point until its bracket shrinks.
 //!
 //! Both return the largest value they evaluated with its time, never less than the seeds': a
 //! refined peak is never below the sampled one. Both are free of allocation.
@@ -106,8 +108,9 @@ pub fn maximise_by_value<E>(
     let (mut gx, mut gw, mut gv) = (-fx, -fw, -fv);
     const GOLD: f64 = 0.381_966_011_250_105_1; // (3 − √5)/2
     let sqrt_eps = f64::EPSILON.sqrt();
-    // the seeds make a parabola at once: allow it as the first step
-    let (mut d, mut e) = (0.0_f64, b - a);
+    // the seeds make a parabola at once: allow it as the first step, and the second (as if
+    // the two steps before had spanned the bracket)
+    let (mut d, mut e) = (b - a, b - a);
     for _ in 0..MAX_EVALUATIONS {
         let m = 0.5 * (a + b);
         let tol = sqrt_eps * x.abs() + xtol;
@@ -130,6 +133,12 @@ pub fn maximise_by_value<E>(
             if p.abs() < (0.5 * q * e_old).abs() && p > q * (a - x) && p < q * (b - x) {
                 e = d;
                 d = p / q;
+                if d.abs() < tol {
+                    // the parabola's vertex is x itself: f(x) is within f″·tol²/2 of the
+                    // maximum (~1e-14 of f). Brent would probe x ± tol until the bracket
+                    // shrinks around it, evaluations that change f only in rounding
+                    break;
+                }
                 let u = x + d;
                 if u - a < tol2 || b - u < tol2 {
                     d = if x < m { tol } else { -tol };
@@ -235,7 +244,9 @@ mod tests {
         assert!((best - 1.0).abs() < 1e-15, "{best}");
         // from values alone the maximiser is found to about √ε
         assert!((t - 0.3).abs() < 1e-6, "{t}");
-        assert!(calls <= 12, "{calls} evaluations");
+        // the seeds' parabola, a second parabolic step (no golden section between), and no
+        // probing of t ± tol once a step is shorter than the resolution: 4 (Brent's finish: 7)
+        assert!(calls <= 4, "{calls} evaluations");
         // a seed already at the maximum of a tiny bracket needs nothing more
         let (t, best) = maximise_by_value(never, (0.3, 0.3), c(0.3), c(0.3), c(0.3), 1e-9).unwrap();
         assert!((best - 1.0).abs() < 1e-15 && (t - 0.3).abs() < 1e-15);
