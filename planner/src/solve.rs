@@ -1,5 +1,6 @@
 //! Finding the best setting in a box: a scan (the cheapest evaluation on a grid) seeds SQP
-//! runs from the best distinct starts (a run that reaches an earlier end stops there); the
+//! runs from the best distinct starts (a run that reaches an earlier end stops there, and so
+//! do the starts: two that agree leave the rest unrun); the
 //! winner, a full evaluation as every candidate is, is checked and, if its SQP did not
 //! converge, polished on the feasible set. Solving knows nothing of explanations; `explain`
 //! re-solves relaxed requests through it.
@@ -25,7 +26,7 @@ pub struct Grid {
 pub const SEED_GRID: Grid = Grid { n: 5, d_mm: 50.0 };
 /// The grid that the advice's screens and an infeasible plan's reasons search, finer.
 pub const SEARCH_GRID: Grid = Grid { n: 9, d_mm: 25.0 };
-/// SQP runs from this many distinct starts.
+/// SQP runs from at most this many distinct starts.
 const STARTS: usize = 3;
 /// Starts closer than this in n [deg] and in d [mm] are one start.
 const APART: [f64; 2] = [1.0, 50.0];
@@ -103,16 +104,19 @@ pub fn solve(
             _ => problem.evaluate(*s, &mut scratch),
         };
         let out = run_sqp(problem, start, bounds, settings, &ends, &mut scratch, qp)?;
-        if !out.joined {
-            if out.converged {
-                ends.push(End {
-                    x: out.eval.x,
-                    merit: merit(&out.eval, mu),
-                    feasible: is_feasible(&out.eval, bounds),
-                });
-            }
-            candidates.push((out.eval, out.iterations, out.converged));
+        if out.joined {
+            // two starts agree on an end: the scan's next-best start would most likely end
+            // there too (on the 1,000-patient cohort even one start gives the same plans)
+            break;
         }
+        if out.converged {
+            ends.push(End {
+                x: out.eval.x,
+                merit: merit(&out.eval, mu),
+                feasible: is_feasible(&out.eval, bounds),
+            });
+        }
+        candidates.push((out.eval, out.iterations, out.converged));
     }
     if let Some(b) = scan_best {
         candidates.push((b, 0, false));
