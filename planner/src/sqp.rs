@@ -311,11 +311,102 @@ fn step_qp(
     let m_all = lin.g.len();
     let all: Vec<usize> = (0..m_all).collect();
     let kept = far_rows_left_out(lin, trust);
+    // where no step is needed to keep the limits (p = 0 holds every row), the elastic QP's
+    // optimum is the plain QP's whenever no multiplier reaches the penalty: its slacks are 0
+    // (an exact penalty). The plain QP has 2 variables instead of 2 + m, and m + 8 rows
+    // instead of 2m + 8: that is most iterations, from a feasible iterate
+    if kept.iter().all(|&j| lin.g[j] <= -INSIDE) {
+        if let Ok(out) = step_qp_plain(lin, &kept, u, bounds, trust, penalty, qp) {
+            return Ok(out);
+        }
+    }
     match step_qp_rows(lin, &kept, u, bounds, trust, penalty, qp) {
         // the reduced QP is the same problem: if the solver fails on it, it gets the whole one
         Err(_) if kept.len() < m_all => step_qp_rows(lin, &all, u, bounds, trust, penalty, qp),
         out => out,
     }
+}
+
+/// The Gauss–Newton Hessian on (u₀, u₁) with the limits' curvature, as P's columns (upper
+/// triangle), and the linear term, both of the step's two variables.
+fn objective_model(lin: &Linearisation) -> ([Vec<(usize, f64)>; 2], [f64; 2]) {
+    let gn = |a: usize, b: usize| {
+        2.0 * (0..RESIDUALS)
+            .map(|i| lin.j[i][a] * lin.j[i][b])
+            .sum::<f64>()
+    };
+    let c = lin.curvature;
+    let p = [
+        vec![(0, gn(0, 0) + c[0] + 1e-9)],
+        vec![(0, gn(0, 1) + c[1]), (1, gn(1, 1) + c[2] + 1e-9)],
+    ];
+    let q = [0, 1].map(|a| 2.0 * (0..RESIDUALS).map(|i| lin.j[i][a] * lin.r[i]).sum::<f64>());
+    (p, q)
+}
+
+/// The rows of the bounds (n_lo, n_hi, d_lo, d_hi) and of the trust region after `first` rows,
+/// as entries of the step's two columns and right-hand sides.
+fn box_rows(
+    first: usize,
+    u: [f64; 2],
+    bounds: &Bounds,
+    trust: [f64; 2],
+    columns: &mut [Vec<(usize, f64)>],
+    b: &mut Vec<f64>,
+) {
+    let (lo, hi) = (to_u(bounds.lo()), to_u(bounds.hi()));
+    for k in 0..2 {
+        let (bound_row, trust_row) = (first + 2 * k, first + 4 + 2 * k);
+        columns[k].extend([
+            (bound_row, -1.0),
+            (bound_row + 1, 1.0),
+            (trust_row, -1.0),
+            (trust_row + 1, 1.0),
+        ]);
+    }
+    for k in 0..2 {
+        b.extend([(u[k] - lo[k]).max(0.0), (hi[k] - u[k]).max(0.0)]);
+    }
+    for k in 0..2 {
+        b.extend([trust[k], trust[k]]);
+    }
+}
+
+/// [`step_qp_rows`] without the slacks, for a linearisation that p = 0 satisfies: the limits
+/// g + ∇g·p ≤ −INSIDE (0..m), the bounds and the trust region (m..m+8). Multipliers in
+/// [`step_qp`]'s layout, each slack's μ − λ (the elastic QP's, its slack 0); an error where a
+/// multiplier reaches μ, for the elastic QP to take over.
+fn step_qp_plain(
+    lin: &Linearisation,
+    kept: &[usize],
+    u: [f64; 2],
+    bounds: &Bounds,
+    trust: [f64; 2],
+    penalty: f64,
+    qp: &mut QpSolver,
+) -> Result<(Vec<f64>, Vec<f64>)> {
+    let (m_all, m) = (lin.g.len(), kept.len());
+    let (p_columns, q) = objective_model(lin);
+    let mut a_columns: Vec<Vec<(usize, f64)>> = vec![Vec::with_capacity(m + 4); 2];
+    for (k, column) in a_columns.iter_mut().enumerate() {
+        column.extend(kept.iter().enumerate().map(|(row, &j)| (row, lin.gj[j][k])));
+    }
+    let mut b: Vec<f64> = kept.iter().map(|&j| -lin.g[j] - INSIDE).collect();
+    box_rows(m, u, bounds, trust, &mut a_columns, &mut b);
+    let p = csc_from_columns(2, &p_columns);
+    let a = csc_from_columns(b.len(), &a_columns);
+    let sol = qp.solve(&p, &q, &a, &b)?;
+    if sol.z[..m].iter().any(|&z| z >= penalty) {
+        return Err(PlanError::Qp("a multiplier reaches the penalty".into()));
+    }
+    let mut z = vec![0.0; 2 * m_all + 8];
+    z[m_all..2 * m_all].fill(penalty);
+    for (row, &j) in kept.iter().enumerate() {
+        z[j] = sol.z[row];
+        z[m_all + j] = penalty - sol.z[row];
+    }
+    z[2 * m_all..].copy_from_slice(&sol.z[m..]);
+    Ok((sol.x, z))
 }
 
 /// The limits the trust-region QP keeps.
@@ -345,35 +436,18 @@ fn step_qp_rows(
     let m = kept.len();
     let nv = 2 + m;
     // P: the Gauss–Newton Hessian on (u0, u1) only (its upper triangle); the slacks are linear
-    let gn = |a: usize, b: usize| {
-        2.0 * (0..RESIDUALS)
-            .map(|i| lin.j[i][a] * lin.j[i][b])
-            .sum::<f64>()
-    };
+    let (step_p, step_q) = objective_model(lin);
     let mut p_columns = vec![Vec::new(); nv];
-    let c = lin.curvature;
-    p_columns[0].push((0, gn(0, 0) + c[0] + 1e-9));
-    p_columns[1] = vec![(0, gn(0, 1) + c[1]), (1, gn(1, 1) + c[2] + 1e-9)];
+    let [p0, p1] = step_p;
+    (p_columns[0], p_columns[1]) = (p0, p1);
     let mut q = vec![penalty; nv];
-    for (a, v) in q.iter_mut().take(2).enumerate() {
-        *v = 2.0 * (0..RESIDUALS).map(|i| lin.j[i][a] * lin.r[i]).sum::<f64>();
-    }
+    q[..2].copy_from_slice(&step_q);
     // rows: the elastic limits g + ∇g·p − s ≤ −INSIDE (0..m), the slacks s ≥ 0 (m..2m), the
     // bounds n_lo, n_hi, d_lo, d_hi (2m..2m+4), then the trust region (2m+4..2m+8), kept
     // apart so that the bounds' multipliers are the bounds' own
-    let (lo, hi) = (to_u(bounds.lo()), to_u(bounds.hi()));
     let mut a_columns: Vec<Vec<(usize, f64)>> = vec![Vec::with_capacity(m + 4); nv];
-    for k in 0..2 {
-        for (row, &j) in kept.iter().enumerate() {
-            a_columns[k].push((row, lin.gj[j][k]));
-        }
-        let (bound_row, trust_row) = (2 * m + 2 * k, 2 * m + 4 + 2 * k);
-        a_columns[k].extend([
-            (bound_row, -1.0),
-            (bound_row + 1, 1.0),
-            (trust_row, -1.0),
-            (trust_row + 1, 1.0),
-        ]);
+    for (k, column) in a_columns.iter_mut().take(2).enumerate() {
+        column.extend(kept.iter().enumerate().map(|(row, &j)| (row, lin.gj[j][k])));
     }
     for j in 0..m {
         a_columns[2 + j] = vec![(j, -1.0), (m + j, -1.0)];
@@ -381,12 +455,7 @@ fn step_qp_rows(
     // aim a hair inside each limit so that the iterates end feasible, not on the wrong side
     let mut b: Vec<f64> = kept.iter().map(|&j| -lin.g[j] - INSIDE).collect();
     b.extend(std::iter::repeat_n(0.0, m));
-    for k in 0..2 {
-        b.extend([(u[k] - lo[k]).max(0.0), (hi[k] - u[k]).max(0.0)]);
-    }
-    for k in 0..2 {
-        b.extend([trust[k], trust[k]]);
-    }
+    box_rows(2 * m, u, bounds, trust, &mut a_columns, &mut b);
     let p = csc_from_columns(nv, &p_columns);
     let a = csc_from_columns(b.len(), &a_columns);
     let sol = qp.solve(&p, &q, &a, &b)?;
