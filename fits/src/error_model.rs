@@ -61,10 +61,16 @@ impl ErrorModel {
         }
     }
 
-    /// The fit of the article's cohort with the default settings (compiled in).
+    /// The fit of the article's cohort with the default settings (compiled in), read once: every
+    /// default request holds it (a batch row's parse of the JSON was 3.7 % of its plan).
     pub fn embedded() -> ErrorModel {
-        ErrorModel::from_json(EMBEDDED_MODEL_JSON, "embedded model")
-            .expect("the embedded model is valid")
+        static EMBEDDED: std::sync::OnceLock<ErrorModel> = std::sync::OnceLock::new();
+        EMBEDDED
+            .get_or_init(|| {
+                ErrorModel::from_json(EMBEDDED_MODEL_JSON, "embedded model")
+                    .expect("the embedded model is valid")
+            })
+            .clone()
     }
 
     /// Reads a model file written by `rehabplan fit --out`.
