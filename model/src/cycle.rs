@@ -316,11 +316,13 @@ pub fn refined_extremes(link: &Linkage, cycle: &Cycle, samples: &[Sample]) -> Ex
     }
     for j in 0..3 {
         for k in 0..n {
-            // the cycle is periodic: the last point is the first
+            // the cycle is periodic: the last point is the first (indices wrapped by a
+            // comparison, cheaper than `%`'s division)
+            let wrapped = |i: usize| if i >= n - 1 { i - (n - 1) } else { i };
             let (prev, here, next) = (
-                &samples[(k + n - 2) % (n - 1)],
+                &samples[wrapped(k + n - 2)],
                 &samples[k],
-                &samples[(k + 1) % (n - 1)],
+                &samples[wrapped(k + 1)],
             );
             let a = here.joints.angle[j];
             let is_max = a >= prev.joints.angle[j] && a >= next.joints.angle[j];

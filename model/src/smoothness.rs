@@ -450,8 +450,10 @@ fn refine(
         }
     };
     let slope = has_slope(q);
+    // the neighbours' indices wrap by comparison, not by `%`: the integer divisions were
+    // ~10 µs of a full evaluation's 67
     for k in 0..n {
-        let (here, next) = (at(k), at(k + 1));
+        let (here, next) = (&values[k], &values[if k + 1 == n { 0 } else { k + 1 }]);
         if slope {
             // a maximum of f in [t_k, t_{k+1}]: f′ falls through 0; bound: the tangents' meet
             if here.df > 0.0 && next.df <= 0.0 {
@@ -459,7 +461,7 @@ fn refine(
                 keep(bound, k);
             }
         } else {
-            let prev = at(k + n - 1);
+            let prev = &values[if k == 0 { n - 1 } else { k - 1 }];
             if here.f >= prev.f && here.f >= next.f {
                 // the parabola through the three points rises at most curv/8 above f_k: take
                 // 8 times that
