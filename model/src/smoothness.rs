@@ -409,13 +409,36 @@ fn sample_values(
     let n = cycle.steps;
     values.clear();
     values.extend((0..n).map(|k| at_sample(model, q, &samples[k], &dynamics[k], Some(&coms[k]))));
-    let (mut best, mut at) = (f64::NEG_INFINITY, 0);
-    for (k, v) in values.iter().enumerate() {
-        if v.f > best {
-            (best, at) = (v.f, k);
+    let (best, at) = first_maximum(values);
+    (best, cycle.period_s * at as f64 / n as f64)
+}
+
+/// The largest f of `values` and the first index that reaches it. Four interleaved running
+/// maxima, merged at the end (the smallest index among equals): one running maximum is a chain
+/// of dependent compares, which took a quarter of the sampled peaks' time.
+fn first_maximum(values: &[Slope]) -> (f64, usize) {
+    let mut lanes = [(f64::NEG_INFINITY, 0usize); 4];
+    let chunks = values.chunks_exact(4);
+    let rest = chunks.remainder();
+    for (c, chunk) in chunks.enumerate() {
+        for (l, v) in chunk.iter().enumerate() {
+            if v.f > lanes[l].0 {
+                lanes[l] = (v.f, 4 * c + l);
+            }
         }
     }
-    (best, cycle.period_s * at as f64 / n as f64)
+    let mut best = (f64::NEG_INFINITY, 0);
+    for (k, v) in rest.iter().enumerate() {
+        if v.f > best.0 {
+            best = (v.f, values.len() - rest.len() + k);
+        }
+    }
+    for lane in lanes {
+        if lane.0 > best.0 || (lane.0 >= best.0 && lane.1 < best.1) {
+            best = lane;
+        }
+    }
+    best
 }
 
 /// The sampled and the continuous peak of `q` (internal sense and units) and the time [s] of
@@ -948,6 +971,36 @@ impl SmoothnessLimits {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn first_maximum_is_the_running_maximum_ties_to_the_first() {
+        let slope = |f: f64| Slope {
+            f,
+            df: 0.0,
+            d2f: None,
+        };
+        let running = |v: &[Slope]| {
+            let (mut best, mut at) = (f64::NEG_INFINITY, 0);
+            for (k, s) in v.iter().enumerate() {
+                if s.f > best {
+                    (best, at) = (s.f, k);
+                }
+            }
+            (best, at)
+        };
+        // ties across the four interleaved maxima and in the remainder, every length to 11
+        let f = [3.0, 1.0, 5.0, 5.0, 2.0, 5.0, 0.0, 4.0, 5.0, 5.0, 1.0];
+        for len in 1..=f.len() {
+            for rot in 0..len {
+                let v: Vec<Slope> = (0..len).map(|k| slope(f[(k + rot) % len])).collect();
+                let (a, b) = (first_maximum(&v), running(&v));
+                assert!(
+                    a.0.to_bits() == b.0.to_bits() && a.1 == b.1,
+                    "{len} {rot}: {a:?} {b:?}"
+                );
+            }
+        }
+    }
     use crate::cycle::{sample_at, CycleParams};
     use crate::{Device, Subject};
     use proptest::prelude::*;
