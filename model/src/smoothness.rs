@@ -473,25 +473,29 @@ fn refine(
         }
     };
     let slope = has_slope(q);
-    // the neighbours' indices wrap by comparison, not by `%`: the integer divisions were
-    // ~10 µs of a full evaluation's 67
-    for k in 0..n {
-        let (here, next) = (&values[k], &values[if k + 1 == n { 0 } else { k + 1 }]);
+    let mut consider = |k: usize, prev: &Slope, here: &Slope, next: &Slope| {
         if slope {
             // a maximum of f in [t_k, t_{k+1}]: f′ falls through 0; bound: the tangents' meet
             if here.df > 0.0 && next.df <= 0.0 {
                 let bound = here.f.max(next.f) + dt * here.df.max(-next.df);
                 keep(bound, k);
             }
-        } else {
-            let prev = &values[if k == 0 { n - 1 } else { k - 1 }];
-            if here.f >= prev.f && here.f >= next.f {
-                // the parabola through the three points rises at most curv/8 above f_k: take
-                // 8 times that
-                let curv = 2.0 * here.f - prev.f - next.f;
-                keep(here.f + curv, k);
-            }
+        } else if here.f >= prev.f && here.f >= next.f {
+            // the parabola through the three points rises at most curv/8 above f_k: take 8
+            // times that
+            let curv = 2.0 * here.f - prev.f - next.f;
+            keep(here.f + curv, k);
         }
+    };
+    // each sample with its neighbours, the cycle wrapping around at both ends: by windows,
+    // not by indices wrapped with `%` (an integer division per look was ~10 µs of a full
+    // evaluation's 67)
+    consider(0, at(n - 1), at(0), at(1));
+    for (k, w) in values[..n].windows(3).enumerate() {
+        consider(k + 1, &w[0], &w[1], &w[2]);
+    }
+    if n > 1 {
+        consider(n - 1, at(n - 2), at(n - 1), at(0));
     }
 
     // branch and bound: the largest bounds first, and none that cannot beat a value found
