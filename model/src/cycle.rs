@@ -334,7 +334,8 @@ pub fn refined_extremes(link: &Linkage, cycle: &Cycle, samples: &[Sample]) -> Ex
                 here.t_s - cycle.period_s / (n - 1) as f64,
                 here.t_s + cycle.period_s / (n - 1) as f64,
             );
-            if let Some((t, angle)) = extreme_near(link, cycle, j, here.t_s, (lo, hi)) {
+            let ends = (prev.joints.rate[j], next.joints.rate[j]);
+            if let Some((t, angle)) = extreme_near(link, cycle, j, here, (lo, hi), ends) {
                 if angle < e.ranges.min[j] {
                     (e.ranges.min[j], e.t_min[j]) = (angle, t);
                 }
@@ -348,23 +349,23 @@ pub fn refined_extremes(link: &Linkage, cycle: &Cycle, samples: &[Sample]) -> Ex
 }
 
 /// Joint `j`'s (time, angle) where its rate vanishes near `t0` within `(lo, hi)`, by Newton
-/// steps on the rate (bisection when a step leaves the bracket); `None` if the loop does not
-/// close.
+/// steps on the rate (bisection when a step leaves the bracket), given the rate at `lo` and at
+/// `hi` (the neighbouring samples'); `None` if the loop does not close.
 fn extreme_near(
     link: &Linkage,
     cycle: &Cycle,
     j: usize,
-    t0: f64,
+    start: &Sample,
     (mut lo, mut hi): (f64, f64),
+    (rate_lo, rate_hi): (f64, f64),
 ) -> Option<(f64, f64)> {
     let at = |t: f64| sample_at(link, cycle, t).ok();
-    let (slo, shi) = (at(lo)?, at(hi)?);
-    if slo.joints.rate[j].signum() == shi.joints.rate[j].signum() {
+    if rate_lo.signum() == rate_hi.signum() {
         return None;
     }
-    let rising = slo.joints.rate[j] < 0.0;
-    let mut t = t0;
-    let mut best = at(t)?;
+    let rising = rate_lo < 0.0;
+    let mut t = start.t_s;
+    let mut best = *start;
     for _ in 0..40 {
         let rate = best.joints.rate[j];
         if rate.abs() < 1e-13 || hi - lo < 1e-12 * cycle.period_s {
