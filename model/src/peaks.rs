@@ -34,9 +34,13 @@ const MAX_EVALUATIONS: usize = 80;
 /// slope search stops there (the value is then within ~f′²/f″ of the maximum, far below ε·f).
 pub const SLOPE_FLOOR: f64 = 1e-12;
 
+/// A predicted rise of f this small relative to f is rounding: the slope search stops there.
+pub const RISE_RESOLUTION: f64 = 1e-15;
+
 /// The largest value of f on [a, b], where f′(a) > 0 ≥ f′(b) (`fa`, `fb` the values at the
 /// ends): the root of f′ by safeguarded Newton/secant steps to `xtol` [s], or until |f′| is
-/// rounding's ([`SLOPE_FLOOR`] × the larger end slope). `at` evaluates f at a time; an error
+/// rounding's ([`SLOPE_FLOOR`] × the larger end slope), or until the next step's predicted
+/// rise of f is ([`RISE_RESOLUTION`]). `at` evaluates f at a time; an error
 /// stops the search and is passed on. Returns (time [s], value).
 pub fn maximise_by_slope<E>(
     mut at: impl FnMut(f64) -> Result<Slope, E>,
@@ -73,6 +77,11 @@ pub fn maximise_by_slope<E>(
             _ => f64::NAN,
         };
         let mut next = t + step;
+        // the model's predicted rise f′·step/2 is below the value's resolution: f(t) is the
+        // maximum to ~1e-15 of f, and the step's evaluation could change it only in rounding
+        if next > a && next < b && (0.5 * s.df * step).abs() <= RISE_RESOLUTION * s.f.abs() {
+            break;
+        }
         if !(next > a && next < b) {
             // the bracket's chord, or its middle where the chord hugs an end
             next = chord(a, b, da, db);
@@ -207,6 +216,35 @@ mod tests {
         assert!((best - 1.0).abs() < 1e-15, "{best}");
         assert!((t - 0.3).abs() < 1e-9, "{t}");
         assert!(calls <= 6, "{calls} evaluations");
+    }
+
+    #[test]
+    fn slope_search_stopped_by_its_predicted_rise_has_the_maximum_to_rounding() {
+        // a skewed peak (two harmonics, as the cycle's are), secant steps on f′ (no f″) from a
+        // bracket of one sample step: the search may stop where the predicted rise is below
+        // RISE_RESOLUTION, and must then still hold the maximum to rounding
+        let f = |t: f64| 2.0 + (4.0 * t).cos() + 0.3 * (12.0 * t + 0.5).cos();
+        let bump = |t: f64| Slope {
+            f: f(t),
+            df: -4.0 * (4.0 * t).sin() - 3.6 * (12.0 * t + 0.5).sin(),
+            d2f: None,
+        };
+        let mut calls = 0;
+        let at = |t: f64| {
+            calls += 1;
+            Ok::<_, ()>(bump(t))
+        };
+        let (a, b) = (-0.05, -0.025);
+        let (_, best) = maximise_by_slope(at, (a, bump(a)), (b, bump(b)), 5e-12).unwrap();
+        // the maximum over a fine grid of the bracket, within a point of the true one
+        let dense = (0..=200_000)
+            .map(|k| f(a + (b - a) * k as f64 / 200_000.0))
+            .fold(f64::NEG_INFINITY, f64::max);
+        assert!(
+            best >= dense - 4.0 * f64::EPSILON * dense,
+            "{best} vs {dense}"
+        );
+        assert!(calls <= 3, "{calls} evaluations");
     }
 
     #[test]
