@@ -374,8 +374,8 @@ fn box_rows(
 
 /// [`step_qp_rows`] without the slacks, for a linearisation that p = 0 satisfies: the limits
 /// g + ∇g·p ≤ −INSIDE (0..m), the bounds and the trust region (m..m+8). Multipliers in
-/// [`step_qp`]'s layout, each slack's μ − λ (the elastic QP's, its slack 0); an error where a
-/// multiplier reaches μ, for the elastic QP to take over.
+/// [`step_qp`]'s layout, each kept slack's μ − λ (the elastic QP's, its slack 0); an error
+/// where a multiplier reaches μ, for the elastic QP to take over.
 fn step_qp_plain(
     lin: &Linearisation,
     kept: &[usize],
@@ -399,8 +399,8 @@ fn step_qp_plain(
     if sol.z[..m].iter().any(|&z| z >= penalty) {
         return Err(PlanError::Qp("a multiplier reaches the penalty".into()));
     }
+    // (the limits left out keep 0 and 0, as in the elastic QP)
     let mut z = vec![0.0; 2 * m_all + 8];
-    z[m_all..2 * m_all].fill(penalty);
     for (row, &j) in kept.iter().enumerate() {
         z[j] = sol.z[row];
         z[m_all + j] = penalty - sol.z[row];
@@ -437,9 +437,8 @@ fn step_qp_rows(
     let nv = 2 + m;
     // P: the Gauss–Newton Hessian on (u0, u1) only (its upper triangle); the slacks are linear
     let (step_p, step_q) = objective_model(lin);
-    let mut p_columns = vec![Vec::new(); nv];
-    let [p0, p1] = step_p;
-    (p_columns[0], p_columns[1]) = (p0, p1);
+    let mut p_columns = Vec::from(step_p);
+    p_columns.resize(nv, Vec::new());
     let mut q = vec![penalty; nv];
     q[..2].copy_from_slice(&step_q);
     // rows: the elastic limits g + ∇g·p − s ≤ −INSIDE (0..m), the slacks s ≥ 0 (m..2m), the
