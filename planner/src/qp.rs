@@ -80,10 +80,6 @@ impl QpSolver {
             let settings = DefaultSettingsBuilder::default()
                 .verbose(false)
                 .presolve_enable(false)
-                // a 2-variable QP's KKT system is small and well scaled: the interior-point
-                // iterations converge on the true residuals without refining each solve
-                // (20 % of a QP's time; the 1,000 cohort plans are the same)
-                .iterative_refinement_enable(false)
                 .build()
                 .map_err(|e| PlanError::Qp(format!("settings: {e:?}")))?;
             let s = DefaultSolver::new(p, q, a, b, &[NonnegativeConeT(m)], settings)
