@@ -316,13 +316,17 @@ fn step_qp(
     // (an exact penalty). The plain QP has 2 variables instead of 2 + m, and m + 8 rows
     // instead of 2m + 8: that is most iterations, from a feasible iterate
     if kept.iter().all(|&j| lin.g[j] <= -INSIDE) {
-        if let Ok(out) = step_qp_plain(lin, &kept, u, bounds, trust, penalty, qp) {
-            return Ok(out);
+        let plain = step_qp_rows(lin, &kept, Slacks::Plain, u, bounds, trust, penalty, qp);
+        if plain.is_ok() {
+            return plain;
         }
     }
-    match step_qp_rows(lin, &kept, u, bounds, trust, penalty, qp) {
+    let elastic = |rows: &[usize], qp: &mut QpSolver| {
+        step_qp_rows(lin, rows, Slacks::Elastic, u, bounds, trust, penalty, qp)
+    };
+    match elastic(&kept, qp) {
         // the reduced QP is the same problem: if the solver fails on it, it gets the whole one
-        Err(_) if kept.len() < m_all => step_qp_rows(lin, &all, u, bounds, trust, penalty, qp),
+        Err(_) if kept.len() < m_all => elastic(&all, qp),
         out => out,
     }
 }
@@ -372,43 +376,6 @@ fn box_rows(
     }
 }
 
-/// [`step_qp_rows`] without the slacks, for a linearisation that p = 0 satisfies: the limits
-/// g + ∇g·p ≤ −INSIDE (0..m), the bounds and the trust region (m..m+8). Multipliers in
-/// [`step_qp`]'s layout, each kept slack's μ − λ (the elastic QP's, its slack 0); an error
-/// where a multiplier reaches μ, for the elastic QP to take over.
-fn step_qp_plain(
-    lin: &Linearisation,
-    kept: &[usize],
-    u: [f64; 2],
-    bounds: &Bounds,
-    trust: [f64; 2],
-    penalty: f64,
-    qp: &mut QpSolver,
-) -> Result<(Vec<f64>, Vec<f64>)> {
-    let (m_all, m) = (lin.g.len(), kept.len());
-    let (p_columns, q) = objective_model(lin);
-    let mut a_columns: Vec<Vec<(usize, f64)>> = vec![Vec::with_capacity(m + 4); 2];
-    for (k, column) in a_columns.iter_mut().enumerate() {
-        column.extend(kept.iter().enumerate().map(|(row, &j)| (row, lin.gj[j][k])));
-    }
-    let mut b: Vec<f64> = kept.iter().map(|&j| -lin.g[j] - INSIDE).collect();
-    box_rows(m, u, bounds, trust, &mut a_columns, &mut b);
-    let p = csc_from_columns(2, &p_columns);
-    let a = csc_from_columns(b.len(), &a_columns);
-    let sol = qp.solve(&p, &q, &a, &b)?;
-    if sol.z[..m].iter().any(|&z| z >= penalty) {
-        return Err(PlanError::Qp("a multiplier reaches the penalty".into()));
-    }
-    // (the limits left out keep 0 and 0, as in the elastic QP)
-    let mut z = vec![0.0; 2 * m_all + 8];
-    for (row, &j) in kept.iter().enumerate() {
-        z[j] = sol.z[row];
-        z[m_all + j] = penalty - sol.z[row];
-    }
-    z[2 * m_all..].copy_from_slice(&sol.z[m..]);
-    Ok((sol.x, z))
-}
-
 /// The limits the trust-region QP keeps.
 fn far_rows_left_out(lin: &Linearisation, trust: [f64; 2]) -> Vec<usize> {
     // a limit no step in the trust region can bring within INSIDE of its bound is left out:
@@ -422,10 +389,22 @@ fn far_rows_left_out(lin: &Linearisation, trust: [f64; 2]) -> Vec<usize> {
         .collect()
 }
 
-/// [`step_qp`] with the limits `kept` only (the others' multipliers are 0).
+/// Whether the step's QP has a slack per limit (elastic: it always has a solution) or none
+/// (plain: for a linearisation that p = 0 satisfies).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Slacks {
+    Elastic,
+    Plain,
+}
+
+/// [`step_qp`] with the limits `kept` only (the others' multipliers are 0). Plain, an error
+/// where a limit's multiplier reaches μ (then the elastic QP's optimum is not the plain one's),
+/// and each kept slack's multiplier is μ − λ, the elastic QP's at its slack 0.
+#[allow(clippy::too_many_arguments)]
 fn step_qp_rows(
     lin: &Linearisation,
     kept: &[usize],
+    slacks: Slacks,
     u: [f64; 2],
     bounds: &Bounds,
     trust: [f64; 2],
@@ -434,37 +413,45 @@ fn step_qp_rows(
 ) -> Result<(Vec<f64>, Vec<f64>)> {
     let m_all = lin.g.len();
     let m = kept.len();
-    let nv = 2 + m;
+    let ms = if slacks == Slacks::Elastic { m } else { 0 };
+    let nv = 2 + ms;
     // P: the Gauss–Newton Hessian on (u0, u1) only (its upper triangle); the slacks are linear
     let (step_p, step_q) = objective_model(lin);
     let mut p_columns = Vec::from(step_p);
     p_columns.resize(nv, Vec::new());
     let mut q = vec![penalty; nv];
     q[..2].copy_from_slice(&step_q);
-    // rows: the elastic limits g + ∇g·p − s ≤ −INSIDE (0..m), the slacks s ≥ 0 (m..2m), the
-    // bounds n_lo, n_hi, d_lo, d_hi (2m..2m+4), then the trust region (2m+4..2m+8), kept
-    // apart so that the bounds' multipliers are the bounds' own
-    let mut a_columns: Vec<Vec<(usize, f64)>> = vec![Vec::with_capacity(m + 4); nv];
+    // rows: the limits g + ∇g·p − s ≤ −INSIDE (0..m), the slacks s ≥ 0 (m..m+ms), the bounds
+    // n_lo, n_hi, d_lo, d_hi, then the trust region (4 rows each), kept apart so that the
+    // bounds' multipliers are the bounds' own
+    let mut a_columns: Vec<Vec<(usize, f64)>> = vec![Vec::new(); nv];
     for (k, column) in a_columns.iter_mut().take(2).enumerate() {
+        column.reserve(m + 8);
         column.extend(kept.iter().enumerate().map(|(row, &j)| (row, lin.gj[j][k])));
     }
-    for j in 0..m {
+    for j in 0..ms {
         a_columns[2 + j] = vec![(j, -1.0), (m + j, -1.0)];
     }
     // aim a hair inside each limit so that the iterates end feasible, not on the wrong side
     let mut b: Vec<f64> = kept.iter().map(|&j| -lin.g[j] - INSIDE).collect();
-    b.extend(std::iter::repeat_n(0.0, m));
-    box_rows(2 * m, u, bounds, trust, &mut a_columns, &mut b);
+    b.extend(std::iter::repeat_n(0.0, ms));
+    box_rows(m + ms, u, bounds, trust, &mut a_columns, &mut b);
     let p = csc_from_columns(nv, &p_columns);
     let a = csc_from_columns(b.len(), &a_columns);
     let sol = qp.solve(&p, &q, &a, &b)?;
+    if slacks == Slacks::Plain && sol.z[..m].iter().any(|&z| z >= penalty) {
+        return Err(PlanError::Qp("a multiplier reaches the penalty".into()));
+    }
     // the multipliers in the layout of all the limits: 0 for those left out
     let mut z = vec![0.0; 2 * m_all + 8];
     for (row, &j) in kept.iter().enumerate() {
         z[j] = sol.z[row];
-        z[m_all + j] = sol.z[m + row];
+        z[m_all + j] = match slacks {
+            Slacks::Elastic => sol.z[m + row],
+            Slacks::Plain => penalty - sol.z[row],
+        };
     }
-    z[2 * m_all..].copy_from_slice(&sol.z[2 * m..]);
+    z[2 * m_all..].copy_from_slice(&sol.z[m + ms..]);
     Ok((sol.x, z))
 }
 
