@@ -45,18 +45,15 @@ pub fn dial(
     let ranges = [index_range(0), index_range(1)];
     let mut seen = std::collections::HashSet::new();
     for ring in RINGS {
-        // the ring's new points that the screen passes, with a lower bound of F (the screen's,
-        // tightened by the coarse evaluation's when the point comes up)
+        // the ring's new points with a lower bound of F: the terms that need no cycle, then,
+        // as the point comes up, the screen's and the coarse evaluation's, tighter in turn
         let mut pending: Vec<(f64, [f64; 2], Bound)> = Vec::new();
         for i in (centre[0] - ring).max(ranges[0].0)..=(centre[0] + ring).min(ranges[0].1) {
             for j in (centre[1] - ring).max(ranges[1].0)..=(centre[1] + ring).min(ranges[1].1) {
                 if seen.insert((i, j)) {
                     let x = [on_scale(i, steps[0]), on_scale(j, steps[1])];
-                    // the screen and the coarse evaluation err only towards feasible (their
-                    // samples are subsets of the full ones): a point they reject is infeasible
-                    if let Some(screen) = problem.screen(x, bounds, scratch) {
-                        pending.push((objective_lower_bound(&screen), x, Bound::Screen));
-                    }
+                    let bound = objective_lower_bound(&problem.evaluate_without_cycle(x));
+                    pending.push((bound, x, Bound::CycleFree));
                 }
             }
         }
@@ -81,6 +78,15 @@ pub fn dial(
                     }
                 }
                 _ => match pending.pop() {
+                    // the screen and the coarse evaluation err only towards feasible (their
+                    // samples are subsets of the full ones): a point they reject is infeasible
+                    Some((_, x, Bound::CycleFree)) => {
+                        if let Some(screen) = problem.screen(x, bounds, scratch) {
+                            let bound = objective_lower_bound(&screen);
+                            let at = pending.partition_point(|p| p.0 > bound);
+                            pending.insert(at, (bound, x, Bound::Screen));
+                        }
+                    }
                     Some((_, x, Bound::Screen)) => {
                         let coarse = problem.evaluate_coarse(x, scratch);
                         if is_feasible(&coarse, bounds) {
@@ -106,17 +112,19 @@ pub fn dial(
 /// Which evaluation a candidate's lower bound of F comes from.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Bound {
+    /// The terms of F that need no cycle: the screen is to come.
+    CycleFree,
     /// The screen's: the coarse evaluation is to come.
     Screen,
     /// The coarse evaluation's, a tighter one (more samples of the ankle's arc).
     Coarse,
 }
 
-/// A lower bound of the full objective F from a sampled evaluation (a screen or a coarse one):
-/// F without the knee ROM term (≥ 0, and a sampled knee range is no bound of the full one).
-/// Every other term is equal or, the ankle arc's cost, no larger sampled (the arc is sampled
-/// on a subset of the full samples, so at most the refined one); 1e-9 relative below, for the
-/// rounding of the two simulations.
+/// A lower bound of the full objective F from a partial evaluation (a screen, a coarse one or
+/// the cycle-free terms): F without the knee ROM term (≥ 0, and a sampled knee range is no
+/// bound of the full one). Every other term is equal or, the ankle arc's cost, no larger (the
+/// arc is sampled on a subset of the full samples, so at most the refined one; 0 without a
+/// cycle); 1e-9 relative below, for the rounding of the two simulations.
 fn objective_lower_bound(sampled: &Evaluation) -> f64 {
     let f: f64 = sampled
         .residuals

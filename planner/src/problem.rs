@@ -212,6 +212,13 @@ impl<'a> Problem<'a> {
         self.evaluate_at(x, scratch, SCREEN_SAMPLES)
     }
 
+    /// The evaluation's part that needs no cycle: the predicted errors and the terms of F in
+    /// x alone, the knee ROM and ankle arc terms 0 and every constraint unknown (NaN). A lower
+    /// bound of F for ranking settings before any is simulated, never a result.
+    pub fn evaluate_without_cycle(&self, x: [f64; 2]) -> Evaluation {
+        self.assemble(x, None, None, f64::NAN)
+    }
+
     /// Whether a setting may be feasible, at a fraction of a coarse evaluation's cost: `false`
     /// only where the coarse evaluation is infeasible too (the screen's [`SCREEN_SAMPLES`] are
     /// a subset of its samples, and it passes rounding's hair more), so a screen in front of a
@@ -592,6 +599,29 @@ mod tests {
                     danskin[i], central, forward[i], backward[i]
                 );
             }
+        }
+
+        /// The cycle-free evaluation's residuals are the full one's with the knee ROM and
+        /// ankle arc terms 0: its F is a lower bound of the full F (the dial's first ranking).
+        #[test]
+        fn the_cycle_free_terms_are_the_full_ones_but_the_cycles_own(
+            height in 150.0f64..195.0,
+            n in 3.0f64..7.0,
+            d in 400.0f64..900.0,
+        ) {
+            let req = of_height(height);
+            let problem = Problem::new(&req);
+            let full = problem.evaluate([n, d], &mut CycleAnalysis::default());
+            let free = problem.evaluate_without_cycle([n, d]);
+            for (i, (a, b)) in free.residuals.iter().zip(&full.residuals).enumerate() {
+                // the ankle arc's term is the last
+                if i == KNEE_ROM_RESIDUAL || i == RESIDUALS - 1 {
+                    proptest::prop_assert_eq!(a.to_bits(), 0.0f64.to_bits(), "residual {}", i);
+                } else {
+                    proptest::prop_assert_eq!(a.to_bits(), b.to_bits(), "residual {}", i);
+                }
+            }
+            proptest::prop_assert!(free.objective() <= full.objective());
         }
 
         /// Every constraint of the coarse evaluation is at most the full one's (g ≤ 0 holds),
