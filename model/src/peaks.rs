@@ -9,9 +9,10 @@
 //! - [`maximise_by_value`]: f only. Brent's method (parabolic interpolation safeguarded by
 //!   golden sections, Brent 1973, ch. 5), seeded with three known points. From values alone a
 //!   maximiser is located only to about √ε·|t|, but the value there is within f″·δt²/2 of the
-//!   maximum: a relative error of order (ω δt)², ~1e-14 for δt ~ 1e-8·T. So the search stops
-//!   as soon as a parabolic step is shorter than that resolution, where Brent's method would
-//!   go on probing both sides of the point until its bracket shrinks.
+//!   maximum: a relative error of order (ω δt)², ~1e-14 for δt ~ 1e-8·T. So once a parabolic
+//!   step is shorter than that resolution the search probes the point's two sides at it and
+//!   stops if neither is higher, where Brent's method probes one side and goes on until its
+//!   bracket shrinks.
 //!
 //! Both return the largest value they evaluated with its time, never less than the seeds': a
 //! refined peak is never below the sampled one. Both are free of allocation.
@@ -40,8 +41,8 @@ pub const RISE_RESOLUTION: f64 = 1e-15;
 /// The largest value of f on [a, b], where f′(a) > 0 ≥ f′(b) (`fa`, `fb` the values at the
 /// ends): the root of f′ by safeguarded Newton/secant steps to `xtol` [s], or until |f′| is
 /// rounding's ([`SLOPE_FLOOR`] × the larger end slope), or until the next step's predicted
-/// rise of f is ([`RISE_RESOLUTION`]). `at` evaluates f at a time; an error
-/// stops the search and is passed on. Returns (time [s], value).
+/// rise of f is at most [`RISE_RESOLUTION`]·|f|. `at` evaluates f at a time; an error stops
+/// the search and is passed on. Returns (time [s], value).
 pub fn maximise_by_slope<E>(
     mut at: impl FnMut(f64) -> Result<Slope, E>,
     (mut a, fa): (f64, Slope),
@@ -100,8 +101,9 @@ pub fn maximise_by_slope<E>(
 }
 
 /// The largest value of f on [a, b] by Brent's method, seeded with the best known point `x`
-/// and two others `w`, `v` in [a, b] (pairs of time [s] and value). Stops when the maximiser
-/// is bracketed to 2·(√ε·|x| + `xtol`). Returns (time [s], value) of the best point.
+/// and two others `w`, `v` in [a, b] (pairs of time [s] and value), none higher than `x` and
+/// `a`, `b` no higher than it either. Stops when the maximiser is bracketed to
+/// 2·(√ε·|x| + `xtol`). Returns (time [s], value) of the best point.
 // `w == x`, `v == w`: Brent's tests of whether two of the points are one and the same
 #[allow(clippy::float_cmp)]
 pub fn maximise_by_value<E>(
@@ -143,13 +145,14 @@ pub fn maximise_by_value<E>(
                 e = d;
                 d = p / q;
                 if d.abs() < tol {
-                    // the parabola's vertex is x itself: f(x) is within f″·tol²/2 of the
-                    // maximum (~1e-14 of f). Brent would probe x ± tol until the bracket
-                    // shrinks around it, evaluations that change f only in rounding
-                    break;
-                }
-                let u = x + d;
-                if u - a < tol2 || b - u < tol2 {
+                    // the parabola's vertex is x itself, but a parabola through points a
+                    // sample step apart may miss a skewed peak's maximum: probe x − tol, then
+                    // x + tol. The bracket's ends are points no higher than x, so a side whose
+                    // end is within tol needs no probe; with both, Brent's own stop holds, and
+                    // f(x) is within f″·tol²/2 of the maximum (~1e-14 of f). Brent probes the
+                    // side of d's sign only, and often goes on with golden sections
+                    d = if x - tol > a { -tol } else { tol };
+                } else if x + d - a < tol2 || b - (x + d) < tol2 {
                     d = if x < m { tol } else { -tol };
                 }
                 parabolic = true;
@@ -282,11 +285,47 @@ mod tests {
         assert!((best - 1.0).abs() < 1e-15, "{best}");
         // from values alone the maximiser is found to about √ε
         assert!((t - 0.3).abs() < 1e-6, "{t}");
-        // the seeds' parabola, a second parabolic step (no golden section between), and no
-        // probing of t ± tol once a step is shorter than the resolution: 4 (Brent's finish: 7)
-        assert!(calls <= 4, "{calls} evaluations");
+        // the seeds' parabola, a second parabolic step (no golden section between), and the
+        // probes of t ± tol once a step is shorter than the resolution (Brent's finish: 7)
+        assert!(calls <= 6, "{calls} evaluations");
         // a seed already at the maximum of a tiny bracket needs nothing more
         let (t, best) = maximise_by_value(never, (0.3, 0.3), c(0.3), c(0.3), c(0.3), 1e-9).unwrap();
         assert!((best - 1.0).abs() < 1e-15 && (t - 0.3).abs() < 1e-15);
+    }
+
+    #[test]
+    fn value_search_from_seeds_of_equal_sides_finds_a_skewed_peaks_maximum() {
+        // seeds k − 1, k, k + 1 a sample step h apart with f(t − h) = f(t + h) on a skewed
+        // peak: the seeds' parabola has its vertex at t, but the maximum is elsewhere
+        let f = |t: f64| 2.0 + (4.0 * t).cos() + 0.3 * (12.0 * t + 0.5).cos();
+        for h in [0.01, 0.025, 0.05] {
+            // t with f(t + h) = f(t − h), by bisection on their difference
+            let side = |t: f64| f(t + h) - f(t - h);
+            let (mut lo, mut hi) = (-0.1, 0.05);
+            assert!(side(lo) * side(hi) < 0.0);
+            for _ in 0..200 {
+                let mid = 0.5 * (lo + hi);
+                if (side(mid) > 0.0) == (side(lo) > 0.0) {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            let t = 0.5 * (lo + hi);
+            let at = |t: f64| Ok::<_, ()>(f(t));
+            let (_, best) = maximise_by_value(
+                at,
+                (t - h, t + h),
+                (t, f(t)),
+                (t + h, f(t + h)),
+                (t - h, f(t - h)),
+                1e-9,
+            )
+            .unwrap();
+            let dense = (0..=200_000)
+                .map(|k| f(t - h + 2.0 * h * k as f64 / 200_000.0))
+                .fold(f64::NEG_INFINITY, f64::max);
+            assert!(best >= dense - 1e-14 * dense, "h = {h}: {best} vs {dense}");
+        }
     }
 }
