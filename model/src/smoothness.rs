@@ -490,6 +490,10 @@ fn refine(
     // each sample with its neighbours, the cycle wrapping around at both ends: by windows,
     // not by indices wrapped with `%` (an integer division per look was ~10 µs of a full
     // evaluation's 67)
+    debug_assert!(
+        n >= 1,
+        "a cycle of {n} steps (CycleParams::build refuses fewer than 1)"
+    );
     consider(0, at(n - 1), at(0), at(1));
     for (k, w) in values[..n].windows(3).enumerate() {
         consider(k + 1, &w[0], &w[1], &w[2]);

@@ -106,7 +106,9 @@ pub fn solve(
         let out = run_sqp(problem, start, bounds, settings, &ends, &mut scratch, qp)?;
         if out.joined {
             // two starts agree on an end: the scan's next-best start would most likely end
-            // there too (on the 1,000-patient cohort even one start gives the same plans)
+            // there too. A heuristic, checked only on the 1,000-patient cohort (where even one
+            // start gives the same plans): a third basin would go unseen. Safety does not rest
+            // on it: every candidate is a full evaluation, checked as it is
             break;
         }
         if out.converged {

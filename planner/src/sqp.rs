@@ -8,7 +8,8 @@
 //!
 //! min ‖r + Jp‖² + ½pᵀCp + μ·Σsⱼ  s.t.  ĝ + Ĝp ≤ s, s ≥ 0, bounds on u + p, |pᵢ| ≤ Δᵢ,
 //!
-//! with clarabel, where C estimates μ·∇²ĝ for the limits that no step in the trust region can
+//! with clarabel (from an iterate that holds every kept limit, the same QP without the slacks:
+//! its optimum is the elastic one's while no multiplier reaches μ), where C estimates μ·∇²ĝ for the limits that no step in the trust region can
 //! mend (positive semidefinite; 0 while every limit can be met). A step is taken when the
 //! merit φ = F + μ·Σmax(0, ĝ) falls by at least a tenth of what the QP predicted, after a
 //! second-order correction when the step was spoiled by a limit's curvature; the trust region
@@ -298,8 +299,9 @@ fn reach(lin: &Linearisation, j: usize, trust: [f64; 2]) -> f64 {
     lin.gj[j][0].abs() * trust[0] + lin.gj[j][1].abs() * trust[1]
 }
 
-/// The elastic trust-region QP at a linearisation: returns (step, multipliers of all rows:
-/// the limits', their slacks', the bounds', the trust region's).
+/// The trust-region QP at a linearisation, elastic or, where that gives the elastic one's
+/// answer, plain: returns (step, multipliers of all rows in the elastic QP's layout: the
+/// limits', their slacks', the bounds', the trust region's).
 fn step_qp(
     lin: &Linearisation,
     u: [f64; 2],
