@@ -71,6 +71,17 @@ fn short(v: f64) -> String {
     }
 }
 
+/// A positive amount in words: three decimals, or two significant digits below 0.001
+/// (0.00031, not a 0.000 that reads as nothing).
+fn amount(v: f64) -> String {
+    if v >= 0.001 || v <= 0.0 || !v.is_finite() {
+        format!("{v:.3}")
+    } else {
+        let decimals = (-v.log10()).floor() as usize + 2;
+        format!("{v:.decimals$}")
+    }
+}
+
 /// Points a change of the predicted errors, in words.
 fn change_words(dh: f64, dk: f64) -> String {
     let one = |joint: &str, v: f64| {
@@ -169,7 +180,8 @@ fn explain_binding(
     let (what, unit) = (limit.words(), limit.unit());
     if limit == Limit::NMax && bound >= CLINICAL_N_CAP_DEG {
         return Ok(format!(
-            "n sits at the clinical cap of {CLINICAL_N_CAP_DEG} deg, which no plan may exceed; each degree above it would lower the objective by about {multiplier:.3} (linearised)"
+            "n sits at the clinical cap of {CLINICAL_N_CAP_DEG} deg, which no plan may exceed; each degree above it would lower the objective by about {} (linearised)",
+            amount(multiplier)
         ));
     }
     let binds = format!("{what} binds at {bound} {unit}");
@@ -198,9 +210,9 @@ fn explain_binding(
     let dh = after.predicted[0].mean_pct - eval.predicted[0].mean_pct;
     let dk = after.predicted[1].mean_pct - eval.predicted[1].mean_pct;
     Ok(format!(
-        "{binds}; relaxing it by 1 {unit} would {} (objective {:.3} lower)",
+        "{binds}; relaxing it by 1 {unit} would {} (objective {} lower)",
         change_words(dh, dk),
-        eval.objective() - after.objective()
+        amount(eval.objective() - after.objective())
     ))
 }
 
@@ -389,4 +401,18 @@ fn nearest_feasible(problem: &Problem, bounds: &Bounds) -> Option<Setting> {
                 && is_feasible(&problem.evaluate(x, &mut scratch), &wide)
         })
         .map(|(_, [n, d])| Setting { n, distance_mm: d })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::amount;
+
+    #[test]
+    fn an_amount_below_a_thousandth_keeps_two_significant_digits() {
+        assert_eq!(amount(5.808), "5.808");
+        assert_eq!(amount(0.001), "0.001");
+        assert_eq!(amount(0.00031), "0.00031");
+        assert_eq!(amount(0.000_031_4), "0.000031");
+        assert_eq!(amount(0.000_999), "0.00100");
+    }
 }
