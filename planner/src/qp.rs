@@ -37,18 +37,19 @@ pub struct QpSolver {
 /// Solvers a [`QpSolver`] keeps for reuse.
 const KEPT_SOLVERS: usize = 4;
 
-/// The sparsity pattern of P and A: equal patterns let a solver be reused.
+/// The sparsity pattern of P and A, with A's row count (a row without an entry does not show
+/// in the pattern): equal patterns let a solver be reused.
 #[derive(PartialEq)]
 struct Pattern {
     p: (Vec<usize>, Vec<usize>),
-    a: (Vec<usize>, Vec<usize>),
+    a: (usize, Vec<usize>, Vec<usize>),
 }
 
 impl Pattern {
     fn of(p: &CscMatrix<f64>, a: &CscMatrix<f64>) -> Pattern {
         Pattern {
             p: (p.colptr.clone(), p.rowval.clone()),
-            a: (a.colptr.clone(), a.rowval.clone()),
+            a: (a.m, a.colptr.clone(), a.rowval.clone()),
         }
     }
 }
