@@ -627,6 +627,68 @@ pub fn multipliers_at(
 mod tests {
     use super::*;
 
+    /// Where p = 0 holds every kept limit, the plain QP's step and multipliers are the elastic
+    /// QP's (what `step_qp` relies on when it takes the plain one): at the optimum of the
+    /// article's subject 6 (190 cm, thigh 550 mm, shank 480 mm), where a limit binds, each
+    /// kept limit moved a hair inside so that p = 0 holds it.
+    #[test]
+    fn the_plain_qp_gives_the_elastic_qps_step_and_multipliers_where_p0_holds() {
+        let mut p = crate::PlanParams::default();
+        p.subject.height_cm = 190.0;
+        p.subject.weight_kg = 77.0;
+        p.subject.thigh_mm = Some(550.0);
+        p.subject.shank_mm = Some(480.0);
+        let req = p.build().expect("valid");
+        let (problem, bounds) = (Problem::new(&req), Bounds::of(&req));
+        let settings = SqpSettings::default();
+        let opt = crate::plan(&req)
+            .unwrap()
+            .continuous_optimum
+            .expect("solved");
+        let mut scratch = CycleAnalysis::default();
+        let e = problem.evaluate([opt.n, opt.distance_mm], &mut scratch);
+        let mut lin = linearise(&problem, &e, &bounds, settings.fd_step, &mut scratch);
+        let mut binding = 0;
+        for trust in [settings.trust_initial, [0.05, 0.05], settings.trust_max] {
+            let kept = far_rows_left_out(&lin, trust);
+            for &j in &kept {
+                lin.g[j] = lin.g[j].min(-2.0 * INSIDE);
+            }
+            let mut qp = QpSolver::default();
+            let mut step = |slacks| {
+                let u = to_u(e.x);
+                step_qp_rows(
+                    &lin,
+                    &kept,
+                    slacks,
+                    u,
+                    &bounds,
+                    trust,
+                    settings.penalty,
+                    &mut qp,
+                )
+            };
+            let (pe, ze) = step(Slacks::Elastic).unwrap();
+            let (pp, zp) = step(Slacks::Plain).unwrap();
+            for k in 0..2 {
+                assert!(
+                    (pe[k] - pp[k]).abs() <= 1e-7,
+                    "trust {trust:?}: step {pe:?} vs {pp:?}"
+                );
+            }
+            assert_eq!(ze.len(), zp.len());
+            for (i, (a, b)) in ze.iter().zip(&zp).enumerate() {
+                assert!(
+                    (a - b).abs() <= 1e-6 * (1.0 + a.abs()),
+                    "trust {trust:?}, row {i}: {a} vs {b}"
+                );
+            }
+            binding += kept.iter().filter(|&&j| ze[j] > 1e-3).count();
+        }
+        // the comparison covered limits that bind, not only slack ones
+        assert!(binding > 0, "no kept limit had a multiplier");
+    }
+
     #[test]
     fn defaults_are_valid_and_each_bad_setting_is_named() {
         assert!(SqpSettings::default().validate().is_ok());
