@@ -145,4 +145,39 @@ mod tests {
         assert!((s.x[0] - 2.0).abs() < 1e-7, "{:?}", s.x);
         assert_eq!(qp.reused, 1);
     }
+
+    #[test]
+    fn kept_solvers_answer_each_pattern_as_a_fresh_solver_does() {
+        // three shapes in turn: the box QP above, the same with a third row y ≤ 5, and with a
+        // third row that has no entry (0 ≤ 1: only the row count tells it apart), each
+        // solved again with other data once all three are kept
+        let p = csc_from_columns(2, &[vec![(0, 2.0)], vec![(1, 2.0)]]);
+        let two = csc_from_columns(2, &[vec![(0, 1.0)], vec![(1, -1.0)]]);
+        let three = csc_from_columns(3, &[vec![(0, 1.0)], vec![(1, -1.0), (2, 1.0)]]);
+        let empty_row = csc_from_columns(3, &[vec![(0, 1.0)], vec![(1, -1.0)]]);
+        let problems: [(&CscMatrix<f64>, Vec<f64>); 3] = [
+            (&two, vec![1.0, 0.0]),
+            (&three, vec![1.0, 0.0, 5.0]),
+            (&empty_row, vec![1.0, 0.0, 1.0]),
+        ];
+        let mut kept = QpSolver::default();
+        for shift in [0.0, 2.0] {
+            for (a, b) in &problems {
+                let b: Vec<f64> = b.iter().map(|v| v + shift).collect();
+                let got = kept.solve(&p, &[-4.0, 2.0], a, &b).unwrap();
+                let fresh = QpSolver::default().solve(&p, &[-4.0, 2.0], a, &b).unwrap();
+                assert_eq!(got.z.len(), b.len());
+                for (x, y) in got
+                    .x
+                    .iter()
+                    .chain(&got.z)
+                    .zip(fresh.x.iter().chain(&fresh.z))
+                {
+                    assert!((x - y).abs() < 1e-7, "{:?} vs {:?}", got, fresh);
+                }
+            }
+        }
+        // the second round reused each of the three
+        assert_eq!(kept.reused, 3);
+    }
 }
