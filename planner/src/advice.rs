@@ -12,7 +12,7 @@ use crate::bounds::Bounds;
 use crate::check::is_feasible;
 use crate::error::Result;
 use crate::outcome::{Plan, PlanStatus};
-use crate::plan::plan;
+use crate::plan::solved_setting;
 use crate::problem::Problem;
 use crate::request::{PlanParams, PlanRequest};
 use crate::solve::{grid_points, SEARCH_GRID};
@@ -141,7 +141,7 @@ fn apply(params: &PlanParams, change: &Change) -> PlanParams {
 /// The advice of one change if the changed request plans `solved`. A cheap screen first: a
 /// point of the search grid must be judged feasible by the screen and then by a coarse
 /// evaluation (both optimistic: sampled peaks are at most the continuous ones); only then is
-/// the request planned.
+/// the request planned, without the explanations (only whether it plans solved is needed).
 fn try_change(req: &PlanRequest, change: &Change) -> Result<Option<Advice>> {
     let Ok(changed) = apply(&req.params, change).build() else {
         return Ok(None);
@@ -156,11 +156,9 @@ fn try_change(req: &PlanRequest, change: &Change) -> Result<Option<Advice>> {
     }) {
         return Ok(None);
     }
-    let p = plan(&changed)?;
-    if p.status != PlanStatus::Solved {
+    let Some([n, d]) = solved_setting(&changed)? else {
         return Ok(None);
-    }
-    let [n, d] = p.evaluation.x;
+    };
     debug_assert!(n <= CLINICAL_N_CAP_DEG);
     Ok(Some(Advice {
         flags: BTreeMap::from([(change.field, change.value)]),

@@ -7,14 +7,14 @@ use rehabplan_model::smoothness::CycleAnalysis;
 
 use crate::bounds::Bounds;
 use crate::check::{violations, Violation};
-use crate::dial::dial;
+use crate::dial::{dial, Dialled};
 use crate::error::Result;
 use crate::explain::{binding_constraints, infeasibility};
 use crate::outcome::{Plan, PlanStatus, Setting};
 use crate::problem::{Evaluation, Problem};
 use crate::qp::QpSolver;
 use crate::request::PlanRequest;
-use crate::solve::solve;
+use crate::solve::{solve, Solution};
 use crate::sqp::SqpSettings;
 
 /// Plans one patient with the default SQP settings.
@@ -28,14 +28,9 @@ pub fn plan_with(req: &PlanRequest, settings: &SqpSettings) -> Result<Plan> {
     let problem = Problem::new(req);
     let bounds = Bounds::of(req);
     let mut qp = QpSolver::default();
-    let solution = solve(&problem, &bounds, settings, None, &mut qp)?;
+    let (solution, dialled) = solve_and_dial(req, &problem, &bounds, settings, &mut qp)?;
     let optimum = solution.evaluation;
     let steps = [req.params.n_step_deg, req.params.distance_step_mm];
-    let mut scratch = CycleAnalysis::default();
-    let dialled = solution
-        .feasible
-        .then(|| dial(&problem, &bounds, steps, optimum.x, &mut scratch))
-        .flatten();
     let continuous_optimum = solution.feasible.then_some(Setting {
         n: optimum.x[0],
         distance_mm: optimum.x[1],
@@ -79,6 +74,44 @@ pub fn plan_with(req: &PlanRequest, settings: &SqpSettings) -> Result<Plan> {
         warnings,
         solve_us: t0.elapsed().as_micros(),
     })
+}
+
+/// The best setting in the box and, if it keeps every limit, the best dialable one near it.
+fn solve_and_dial(
+    req: &PlanRequest,
+    problem: &Problem,
+    bounds: &Bounds,
+    settings: &SqpSettings,
+    qp: &mut QpSolver,
+) -> Result<(Solution, Option<Dialled>)> {
+    let solution = solve(problem, bounds, settings, None, qp)?;
+    let steps = [req.params.n_step_deg, req.params.distance_step_mm];
+    let dialled = solution
+        .feasible
+        .then(|| {
+            dial(
+                problem,
+                bounds,
+                steps,
+                solution.evaluation.x,
+                &mut CycleAnalysis::default(),
+            )
+        })
+        .flatten();
+    Ok((solution, dialled))
+}
+
+/// The dialled setting (n [deg], d [mm]) of a plan that would be [`PlanStatus::Solved`], `None`
+/// for any other outcome: [`plan`]'s answer without its explanations, for a caller that only
+/// needs to know whether a request plans (advice tries many).
+pub fn solved_setting(req: &PlanRequest) -> Result<Option<[f64; 2]>> {
+    let (problem, bounds) = (Problem::new(req), Bounds::of(req));
+    let settings = SqpSettings::default();
+    let (solution, dialled) =
+        solve_and_dial(req, &problem, &bounds, &settings, &mut QpSolver::default())?;
+    Ok(dialled
+        .filter(|_| solution.converged)
+        .map(|d| d.evaluation.x))
 }
 
 /// The outcome when settings keep every limit but none can be dialled safely: the feasible
