@@ -998,7 +998,8 @@ mod tests {
         };
         // ties across the four interleaved maxima and in the remainder, every length to 12,
         // and a NaN (never a maximum)
-        let f = [3.0, 1.0, 5.0, 5.0, 2.0, 5.0, 0.0, f64::NAN, 4.0, 5.0, 5.0, 1.0];
+        let nan = f64::NAN;
+        let f = [3.0, 1.0, 5.0, 5.0, 2.0, 5.0, 0.0, nan, 4.0, 5.0, 5.0, 1.0];
         for len in 1..=f.len() {
             for rot in 0..len {
                 let v: Vec<Slope> = (0..len).map(|k| slope(f[(k + rot) % len])).collect();
