@@ -314,11 +314,11 @@ pub fn refined_extremes(link: &Linkage, cycle: &Cycle, samples: &[Sample]) -> Ex
     if n < 3 {
         return e;
     }
+    // the cycle is periodic: the last point is the first (indices wrapped by a comparison,
+    // cheaper than `%`'s division)
+    let wrapped = |i: usize| if i >= n - 1 { i - (n - 1) } else { i };
     for j in 0..3 {
         for k in 0..n {
-            // the cycle is periodic: the last point is the first (indices wrapped by a
-            // comparison, cheaper than `%`'s division)
-            let wrapped = |i: usize| if i >= n - 1 { i - (n - 1) } else { i };
             let (prev, here, next) = (
                 &samples[wrapped(k + n - 2)],
                 &samples[k],

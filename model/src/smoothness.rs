@@ -979,6 +979,9 @@ impl SmoothnessLimits {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::cycle::{sample_at, CycleParams};
+    use crate::{Device, Subject};
+    use proptest::prelude::*;
 
     #[test]
     fn first_maximum_is_the_running_maximum_ties_to_the_first() {
@@ -1011,9 +1014,6 @@ mod tests {
             }
         }
     }
-    use crate::cycle::{sample_at, CycleParams};
-    use crate::{Device, Subject};
-    use proptest::prelude::*;
 
     fn reference(n_deg: f64, period_s: f64, samples: usize) -> (DynamicModel, Cycle) {
         let model = DynamicModel::new(&Subject::reference(), &Device::reference());

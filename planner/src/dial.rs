@@ -82,17 +82,13 @@ pub fn dial(
                     // samples are subsets of the full ones): a point they reject is infeasible
                     Some((_, x, Bound::CycleFree)) => {
                         if let Some(screen) = problem.screen(x, bounds, scratch) {
-                            let bound = objective_lower_bound(&screen);
-                            let at = pending.partition_point(|p| p.0 > bound);
-                            pending.insert(at, (bound, x, Bound::Screen));
+                            insert_by_bound(&mut pending, &screen, Bound::Screen);
                         }
                     }
                     Some((_, x, Bound::Screen)) => {
                         let coarse = problem.evaluate_coarse(x, scratch);
                         if is_feasible(&coarse, bounds) {
-                            let bound = objective_lower_bound(&coarse);
-                            let at = pending.partition_point(|p| p.0 > bound);
-                            pending.insert(at, (bound, x, Bound::Coarse));
+                            insert_by_bound(&mut pending, &coarse, Bound::Coarse);
                         }
                     }
                     Some((_, x, Bound::Coarse)) => {
@@ -118,6 +114,14 @@ enum Bound {
     Screen,
     /// The coarse evaluation's, a tighter one (more samples of the ankle's arc).
     Coarse,
+}
+
+/// Puts a candidate back into `pending` (highest bound first) with the bound of its partial
+/// evaluation `e`, the tier after it to come.
+fn insert_by_bound(pending: &mut Vec<(f64, [f64; 2], Bound)>, e: &Evaluation, tier: Bound) {
+    let bound = objective_lower_bound(e);
+    let at = pending.partition_point(|p| p.0 > bound);
+    pending.insert(at, (bound, e.x, tier));
 }
 
 /// A lower bound of the full objective F from a partial evaluation (a screen, a coarse one or

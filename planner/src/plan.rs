@@ -28,9 +28,9 @@ pub fn plan_with(req: &PlanRequest, settings: &SqpSettings) -> Result<Plan> {
     let problem = Problem::new(req);
     let bounds = Bounds::of(req);
     let mut qp = QpSolver::default();
-    let (solution, dialled) = solve_and_dial(req, &problem, &bounds, settings, &mut qp)?;
-    let optimum = solution.evaluation;
     let steps = [req.params.n_step_deg, req.params.distance_step_mm];
+    let (solution, dialled) = solve_and_dial(&problem, &bounds, steps, settings, &mut qp)?;
+    let optimum = solution.evaluation;
     let continuous_optimum = solution.feasible.then_some(Setting {
         n: optimum.x[0],
         distance_mm: optimum.x[1],
@@ -76,16 +76,16 @@ pub fn plan_with(req: &PlanRequest, settings: &SqpSettings) -> Result<Plan> {
     })
 }
 
-/// The best setting in the box and, if it keeps every limit, the best dialable one near it.
+/// The best setting in the box and, if it keeps every limit, the best one near it on the
+/// scales of resolution `steps` (n [deg], d [mm]).
 fn solve_and_dial(
-    req: &PlanRequest,
     problem: &Problem,
     bounds: &Bounds,
+    steps: [f64; 2],
     settings: &SqpSettings,
     qp: &mut QpSolver,
 ) -> Result<(Solution, Option<Dialled>)> {
     let solution = solve(problem, bounds, settings, None, qp)?;
-    let steps = [req.params.n_step_deg, req.params.distance_step_mm];
     let dialled = solution
         .feasible
         .then(|| {
@@ -106,9 +106,15 @@ fn solve_and_dial(
 /// needs to know whether a request plans (advice tries many).
 pub fn solved_setting(req: &PlanRequest) -> Result<Option<[f64; 2]>> {
     let (problem, bounds) = (Problem::new(req), Bounds::of(req));
+    let steps = [req.params.n_step_deg, req.params.distance_step_mm];
     let settings = SqpSettings::default();
-    let (solution, dialled) =
-        solve_and_dial(req, &problem, &bounds, &settings, &mut QpSolver::default())?;
+    let (solution, dialled) = solve_and_dial(
+        &problem,
+        &bounds,
+        steps,
+        &settings,
+        &mut QpSolver::default(),
+    )?;
     Ok(dialled
         .filter(|_| solution.converged)
         .map(|d| d.evaluation.x))

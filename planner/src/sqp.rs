@@ -9,8 +9,9 @@
 //! min ‖r + Jp‖² + ½pᵀCp + μ·Σsⱼ  s.t.  ĝ + Ĝp ≤ s, s ≥ 0, bounds on u + p, |pᵢ| ≤ Δᵢ,
 //!
 //! with clarabel (from an iterate that holds every kept limit, the same QP without the slacks:
-//! its optimum is the elastic one's while no multiplier reaches μ), where C estimates μ·∇²ĝ for the limits that no step in the trust region can
-//! mend (positive semidefinite; 0 while every limit can be met). A step is taken when the
+//! its optimum is the elastic one's while no multiplier reaches μ), where C estimates μ·∇²ĝ
+//! for the limits that no step in the trust region can mend (positive semidefinite; 0 while
+//! every limit can be met). A step is taken when the
 //! merit φ = F + μ·Σmax(0, ĝ) falls by at least a tenth of what the QP predicted, after a
 //! second-order correction when the step was spoiled by a limit's curvature; the trust region
 //! halves on a poor step and doubles on a good one that reached its edge. Stopping rules
@@ -311,7 +312,6 @@ fn step_qp(
     qp: &mut QpSolver,
 ) -> Result<(Vec<f64>, Vec<f64>)> {
     let m_all = lin.g.len();
-    let all: Vec<usize> = (0..m_all).collect();
     let kept = far_rows_left_out(lin, trust);
     // where no step is needed to keep the limits (p = 0 holds every row), the elastic QP's
     // optimum is the plain QP's whenever no multiplier reaches the penalty: its slacks are 0
@@ -328,7 +328,7 @@ fn step_qp(
     };
     match elastic(&kept, qp) {
         // the reduced QP is the same problem: if the solver fails on it, it gets the whole one
-        Err(_) if kept.len() < m_all => elastic(&all, qp),
+        Err(_) if kept.len() < m_all => elastic(&(0..m_all).collect::<Vec<_>>(), qp),
         out => out,
     }
 }
