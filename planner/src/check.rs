@@ -2,7 +2,7 @@
 
 use crate::bounds::Bounds;
 use crate::limit::Limit;
-use crate::problem::Evaluation;
+use crate::problem::{Constraint, Evaluation};
 
 /// Largest violation of a scaled constraint that still counts as met at the plan.
 pub const FEASIBILITY_TOL: f64 = 1e-6;
@@ -25,7 +25,7 @@ pub fn violations(e: &Evaluation, bounds: &Bounds) -> Vec<Violation> {
     let mut out: Vec<Violation> = e
         .constraints
         .iter()
-        .filter(|c| !c.value.is_finite() || c.g() > FEASIBILITY_TOL * c.scale())
+        .filter(|c| breaks(c))
         .map(|c| Violation {
             limit: c.limit,
             amount: if c.value.is_finite() {
@@ -39,7 +39,7 @@ pub fn violations(e: &Evaluation, bounds: &Bounds) -> Vec<Violation> {
         bounds
             .excesses(e.x)
             .into_iter()
-            .filter(|(_, v)| *v > BOUND_TOL)
+            .filter(|(_, v)| past_bound(*v))
             .map(|(limit, amount)| Violation { limit, amount }),
     );
     if !e.closes() && !out.iter().any(|v| v.limit == Limit::ClosureMargin) {
@@ -51,7 +51,20 @@ pub fn violations(e: &Evaluation, bounds: &Bounds) -> Vec<Violation> {
     out
 }
 
-/// Whether the loop closes and every limit and bound holds at `e`.
+/// Whether the loop closes and every limit and bound holds at `e`: [`violations`] is empty
+/// (without building it; the solver and the dial ask for every point they look at).
 pub fn is_feasible(e: &Evaluation, bounds: &Bounds) -> bool {
-    e.closes() && violations(e, bounds).is_empty()
+    e.closes()
+        && !e.constraints.iter().any(breaks)
+        && !bounds.excesses(e.x).iter().any(|(_, v)| past_bound(*v))
+}
+
+/// Whether a constraint is broken at the plan: past its tolerance, or not evaluated.
+fn breaks(c: &Constraint) -> bool {
+    !c.value.is_finite() || c.g() > FEASIBILITY_TOL * c.scale()
+}
+
+/// Whether an excess over a bound of the box is past its tolerance.
+fn past_bound(excess: f64) -> bool {
+    excess > BOUND_TOL
 }

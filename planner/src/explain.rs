@@ -325,11 +325,15 @@ fn needed_in_full(
             Some(j) => e.constraints[j].g(),
             None => e.violation(),
         };
-        let mut order: Vec<usize> = (0..grid.len()).filter(|&i| grid[i].closes()).collect();
-        order.sort_by(|&a, &b| value(&grid[a]).total_cmp(&value(&grid[b])));
+        // (each point's value once, not at every comparison)
+        let mut order: Vec<(f64, usize)> = (0..grid.len())
+            .filter(|&i| grid[i].closes())
+            .map(|i| (value(&grid[i]), i))
+            .collect();
+        order.sort_by(|a, b| a.0.total_cmp(&b.0));
         let mut least = f64::INFINITY;
-        for i in order {
-            if value(&grid[i]) > least {
+        for (bound, i) in order {
+            if bound > least {
                 break;
             }
             let c =

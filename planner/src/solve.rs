@@ -82,12 +82,12 @@ pub fn solve(
     let mu = settings.penalty;
 
     // starts: the seed, then the best feasible points, else the least violating ones that close
-    let mut ranked: Vec<&Evaluation> = grid.iter().filter(|e| e.closes()).collect();
-    ranked.sort_by(|a, b| {
-        let key = |e: &Evaluation| (!is_feasible(e, bounds), merit(e, mu));
-        let (ka, kb) = (key(a), key(b));
-        ka.0.cmp(&kb.0).then(ka.1.total_cmp(&kb.1))
-    });
+    // (each point's key once, not at every comparison)
+    let mut keyed: Vec<(bool, f64, &Evaluation)> = (grid.iter().filter(|e| e.closes()))
+        .map(|e| (!is_feasible(e, bounds), merit(e, mu), e))
+        .collect();
+    keyed.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    let ranked: Vec<&Evaluation> = keyed.into_iter().map(|(_, _, e)| e).collect();
     let starts = distinct_starts(seed, &ranked);
 
     // every SQP end and the scan's best compete: feasible first, then the lower merit
