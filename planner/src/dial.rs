@@ -3,6 +3,8 @@
 //! over its whole tolerance box (± half a step each way), not just at its centre. The
 //! continuous optimum usually sits on a limit, so its rounded value often breaks it.
 
+use std::collections::{HashMap, HashSet};
+
 use rehabplan_model::smoothness::CycleAnalysis;
 
 use crate::bounds::{Bounds, Interval};
@@ -43,8 +45,10 @@ pub fn dial(
         (first, last)
     };
     let ranges = [index_range(0), index_range(1)];
-    let mut seen = std::collections::HashSet::new();
-    for ring in RINGS {
+    let mut seen = HashSet::new();
+    // the box points judged so far: neighbouring boxes share their edges
+    let mut judged = Judged::new();
+    for (r, ring) in RINGS.into_iter().enumerate() {
         // the ring's new points with a lower bound of F: the terms that need no cycle, then,
         // as the point comes up, the screen's and the coarse evaluation's, tighter in turn
         let mut pending: Vec<(f64, [f64; 2], Bound)> = Vec::new();
@@ -70,7 +74,7 @@ pub fn dial(
                 Some(l) if known[l].objective() <= next_bound => {
                     let e = known.swap_remove(l);
                     let tolerance = tolerance_box(e.x, steps);
-                    if box_holds(problem, &tolerance, scratch) {
+                    if box_holds(problem, &tolerance, &mut judged, scratch) {
                         return Some(Dialled {
                             evaluation: e,
                             tolerance,
@@ -81,6 +85,12 @@ pub fn dial(
                     // the screen and the coarse evaluation err only towards feasible (their
                     // samples are subsets of the full ones): a point they reject is infeasible
                     Some((_, x, Bound::CycleFree)) => {
+                        // beyond the first ring, where nothing could be dialled, the feasible
+                        // region is most likely narrow: a box corner the screen rejects
+                        // rejects up to four candidates for one screen
+                        if r > 0 && !corners_may_hold(problem, x, steps, &mut judged, scratch) {
+                            continue;
+                        }
                         if let Some(screen) = problem.screen(x, bounds, scratch) {
                             insert_by_bound(&mut pending, &screen, Bound::Screen);
                         }
@@ -143,14 +153,20 @@ fn objective_lower_bound(sampled: &Evaluation) -> f64 {
 /// The `i`-th mark of a scale of resolution `step`, as the decimal a therapist reads (6.8,
 /// not 6.800000000000001).
 fn on_scale(i: i64, step: f64) -> f64 {
-    (i as f64 * step * 1e9).round() / 1e9
+    decimal(i as f64 * step)
 }
 
-/// The box ± half a step around `x`.
+/// `v` rounded to 1e-9, the resolution of every mark and half-mark of a scale.
+fn decimal(v: f64) -> f64 {
+    (v * 1e9).round() / 1e9
+}
+
+/// The box ± half a step around `x`, its edges the half-marks' decimals (6.85, not
+/// 6.8500000000000005): neighbouring boxes share an edge exactly.
 pub fn tolerance_box(x: [f64; 2], steps: [f64; 2]) -> Bounds {
     let side = |k: usize| Interval {
-        lo: x[k] - steps[k] / 2.0,
-        hi: x[k] + steps[k] / 2.0,
+        lo: decimal(x[k] - steps[k] / 2.0),
+        hi: decimal(x[k] + steps[k] / 2.0),
     };
     Bounds {
         n: side(0),
@@ -158,20 +174,182 @@ pub fn tolerance_box(x: [f64; 2], steps: [f64; 2]) -> Bounds {
     }
 }
 
-/// The points of `tolerance` that are checked: a [`BOX_POINTS`]² grid over it.
+/// The points of `tolerance` that are checked: a [`BOX_POINTS`]² grid over it, its ends the
+/// box's own edges.
 pub fn box_points(tolerance: &Bounds) -> impl Iterator<Item = [f64; 2]> + '_ {
-    let at = |i: &Interval, k: usize| i.lo + (i.hi - i.lo) * k as f64 / (BOX_POINTS - 1) as f64;
+    let at = |i: &Interval, k: usize| match k {
+        0 => i.lo,
+        k if k == BOX_POINTS - 1 => i.hi,
+        k => i.lo + (i.hi - i.lo) * k as f64 / (BOX_POINTS - 1) as f64,
+    };
     (0..BOX_POINTS).flat_map(move |a| {
         (0..BOX_POINTS).map(move |b| [at(&tolerance.n, a), at(&tolerance.distance_mm, b)])
     })
 }
 
+/// What is known of a box point (by its coordinates' bits: a corner is shared by four boxes,
+/// an edge midpoint by two).
+type Judged = HashMap<[u64; 2], Known>;
+
+/// What a box point's evaluations found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Known {
+    /// A limit breaks there: every box through it fails.
+    Breaks,
+    /// The screen passed it (it may still break a limit).
+    Screened,
+    /// Every limit holds there, in full.
+    Holds,
+}
+
+fn key(x: [f64; 2]) -> [u64; 2] {
+    x.map(f64::to_bits)
+}
+
 /// Whether every limit holds at every checked point of `tolerance` (the box is its own bound)
-/// but its centre, the candidate, which the caller has already found feasible.
-fn box_holds(problem: &Problem, tolerance: &Bounds, scratch: &mut CycleAnalysis) -> bool {
+/// but its centre, the candidate, which the caller has already found feasible. Points judged
+/// for another box are not evaluated again.
+fn box_holds(
+    problem: &Problem,
+    tolerance: &Bounds,
+    judged: &mut Judged,
+    scratch: &mut CycleAnalysis,
+) -> bool {
     const CENTRE: usize = BOX_POINTS * BOX_POINTS / 2;
     box_points(tolerance)
         .enumerate()
         .filter(|(k, _)| *k != CENTRE)
-        .all(|(_, x)| is_feasible(&problem.evaluate(x, scratch), tolerance))
+        .all(|(_, x)| match judged.get(&key(x)) {
+            Some(Known::Breaks) => false,
+            Some(Known::Holds) => true,
+            Some(Known::Screened) | None => {
+                let holds = is_feasible(&problem.evaluate(x, scratch), tolerance);
+                let known = if holds { Known::Holds } else { Known::Breaks };
+                judged.insert(key(x), known);
+                holds
+            }
+        })
+}
+
+/// Whether the box around the lattice point `x` may hold as far as its corners tell: false if
+/// one is known to break a limit, or if the screen rejects its [`shared_corner`] (the box is
+/// the screen's bound; the screen errs only towards feasible). Where nothing can be dialled,
+/// one screen then rejects four boxes.
+fn corners_may_hold(
+    problem: &Problem,
+    x: [f64; 2],
+    steps: [f64; 2],
+    judged: &mut Judged,
+    scratch: &mut CycleAnalysis,
+) -> bool {
+    let tolerance = &tolerance_box(x, steps);
+    let (lo, hi) = (tolerance.lo(), tolerance.hi());
+    let corners = [
+        [lo[0], lo[1]],
+        [lo[0], hi[1]],
+        [hi[0], lo[1]],
+        [hi[0], hi[1]],
+    ];
+    if corners
+        .iter()
+        .any(|&c| judged.get(&key(c)) == Some(&Known::Breaks))
+    {
+        return false;
+    }
+    let corner = shared_corner(x, steps, tolerance);
+    if judged.contains_key(&key(corner)) {
+        return true;
+    }
+    let passes = problem.screen(corner, tolerance, scratch).is_some();
+    let known = if passes {
+        Known::Screened
+    } else {
+        Known::Breaks
+    };
+    judged.insert(key(corner), known);
+    passes
+}
+
+/// The corner of the box `tolerance` around the lattice point `x` that the three other boxes
+/// through it pick too: on each scale, of the box's edges at half-marks 2i − 1 and 2i + 1
+/// (lattice index i), the one ≡ 1 mod 4.
+fn shared_corner(x: [f64; 2], steps: [f64; 2], tolerance: &Bounds) -> [f64; 2] {
+    let (lo, hi) = (tolerance.lo(), tolerance.hi());
+    [0, 1].map(|k| {
+        let odd = (x[k] / steps[k]).round() as i64 % 2 != 0;
+        if odd {
+            lo[k]
+        } else {
+            hi[k]
+        }
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use std::collections::HashMap;
+
+    use super::*;
+
+    /// Steps a device's scales may have (the inputs allow 0.01–1° and 0.1–50 mm).
+    const STEPS: [f64; 8] = [0.01, 0.05, 0.1, 0.25, 0.3, 1.0, 5.0, 2.5];
+
+    #[test]
+    fn neighbouring_boxes_share_their_edges_bit_for_bit() {
+        // what lets the dial judge a box point once for every box through it
+        for step in STEPS {
+            for i in -50..400 {
+                let (a, b) = (on_scale(i, step), on_scale(i + 1, step));
+                let (left, right) = (
+                    tolerance_box([a, a], [step, step]),
+                    tolerance_box([b, b], [step, step]),
+                );
+                assert_eq!(
+                    left.n.hi.to_bits(),
+                    right.n.lo.to_bits(),
+                    "step {step}, i {i}"
+                );
+                // and the checked points' ends are the edges themselves
+                let ends: Vec<[f64; 2]> = box_points(&left).collect();
+                assert_eq!(key(ends[0]), key(left.lo()));
+                assert_eq!(key(ends[BOX_POINTS * BOX_POINTS - 1]), key(left.hi()));
+            }
+        }
+    }
+
+    #[test]
+    fn each_shared_corner_is_picked_by_the_four_boxes_through_it() {
+        for step in STEPS {
+            let steps = [step, 2.0 * step];
+            let mut picked: HashMap<[u64; 2], usize> = HashMap::new();
+            for i in -20..20 {
+                for j in -20..20 {
+                    let x = [on_scale(i, steps[0]), on_scale(j, steps[1])];
+                    let t = tolerance_box(x, steps);
+                    let c = shared_corner(x, steps, &t);
+                    let corners = [
+                        t.lo(),
+                        [t.lo()[0], t.hi()[1]],
+                        [t.hi()[0], t.lo()[1]],
+                        t.hi(),
+                    ];
+                    assert!(
+                        corners.contains(&c),
+                        "step {step}: {c:?} not a corner of {t:?}"
+                    );
+                    *picked.entry(key(c)).or_default() += 1;
+                }
+            }
+            // away from the edge of the patch, every corner picked is picked four times
+            let inner = picked
+                .iter()
+                .filter(|(k, _)| {
+                    let c = k.map(f64::from_bits);
+                    (0..2).all(|m| c[m].abs() < 18.0 * steps[m])
+                })
+                .map(|(_, n)| *n);
+            assert!(inner.clone().count() > 0);
+            assert!(inner.into_iter().all(|n| n == 4), "step {step}");
+        }
+    }
 }
