@@ -135,6 +135,22 @@ pub fn analyse_sampled_into(
     analyse_with(model, cycle, out, false)
 }
 
+/// [`analyse_sampled_into`] of `out.samples` that already are the cycle's samples
+/// ([`simulate_into`] of `cycle` on `model.link`, as for a caller that checked the kinematics
+/// before the dynamics): the same result without simulating the cycle again.
+pub fn analyse_sampled_simulated(
+    model: &DynamicModel,
+    cycle: &Cycle,
+    out: &mut CycleAnalysis,
+) -> Result<()> {
+    debug_assert_eq!(
+        out.samples.len(),
+        cycle.steps + 1,
+        "not this cycle's samples"
+    );
+    analyse_simulated(model, cycle, out, false)
+}
+
 fn analyse_with(
     model: &DynamicModel,
     cycle: &Cycle,
@@ -142,6 +158,16 @@ fn analyse_with(
     continuous_peaks: bool,
 ) -> Result<()> {
     simulate_into(&model.link, cycle, &mut out.samples)?;
+    analyse_simulated(model, cycle, out, continuous_peaks)
+}
+
+/// The dynamics and peaks of the simulated `out.samples`.
+fn analyse_simulated(
+    model: &DynamicModel,
+    cycle: &Cycle,
+    out: &mut CycleAnalysis,
+    continuous_peaks: bool,
+) -> Result<()> {
     out.dynamics.clear();
     out.dynamics.extend(
         out.samples

@@ -29,8 +29,8 @@ use rehabplan_model::cycle::{
 use rehabplan_model::dynamics::DynamicModel;
 use rehabplan_model::kinematics::{unit, Linkage, ANKLE, KNEE};
 use rehabplan_model::smoothness::{
-    analyse_into, analyse_sampled_into, peaks_at_times, CycleAnalysis, PeakQuantity, Peaks,
-    CLINICAL_N_CAP_DEG,
+    analyse_into, analyse_sampled_into, analyse_sampled_simulated, peaks_at_times, CycleAnalysis,
+    PeakQuantity, Peaks, CLINICAL_N_CAP_DEG,
 };
 use rehabplan_model::{Cycle, CycleParams};
 
@@ -141,6 +141,13 @@ impl Evaluation {
     }
 }
 
+/// Whether a sampled evaluation's scratch already holds its cycle's samples.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Simulated {
+    Already,
+    Not,
+}
+
 /// The planning problem for one request: immutable, shared across threads.
 #[derive(Debug, Clone)]
 pub struct Problem<'a> {
@@ -194,7 +201,7 @@ impl<'a> Problem<'a> {
     /// Evaluates the objective and every constraint at x, reusing `scratch`: the cycle at
     /// [`PLAN_SAMPLES`] steps, peaks and ranges refined between the samples.
     pub fn evaluate(&self, x: [f64; 2], scratch: &mut CycleAnalysis) -> Evaluation {
-        self.evaluate_at(x, scratch, PLAN_SAMPLES)
+        self.evaluate_at(x, scratch, PLAN_SAMPLES, Simulated::Not)
     }
 
     /// A cheap approximation of [`Problem::evaluate`]: the cycle at [`COARSE_SAMPLES`] steps,
@@ -202,14 +209,14 @@ impl<'a> Problem<'a> {
     /// ranking of its candidates and checks what a screen let pass. A setting it ranks is
     /// evaluated in full before anything is concluded.
     pub fn evaluate_coarse(&self, x: [f64; 2], scratch: &mut CycleAnalysis) -> Evaluation {
-        self.evaluate_at(x, scratch, COARSE_SAMPLES)
+        self.evaluate_at(x, scratch, COARSE_SAMPLES, Simulated::Not)
     }
 
     /// The cheapest approximation, of the same kind as [`Problem::evaluate_coarse`] at
     /// [`SCREEN_SAMPLES`] steps: what the seeding scan ranks its starts by and the screens
     /// reject settings by. Never above the coarse evaluation's constraints.
     pub fn evaluate_screen(&self, x: [f64; 2], scratch: &mut CycleAnalysis) -> Evaluation {
-        self.evaluate_at(x, scratch, SCREEN_SAMPLES)
+        self.evaluate_at(x, scratch, SCREEN_SAMPLES, Simulated::Not)
     }
 
     /// The evaluation's part that needs no cycle: the predicted errors and the terms of F in
@@ -243,7 +250,8 @@ impl<'a> Problem<'a> {
         if !self.kinematic_limits_may_hold(x, scratch) {
             return None;
         }
-        let e = self.evaluate_screen(x, scratch);
+        // (the kinematic check simulated the screen's cycle into the scratch: not again)
+        let e = self.evaluate_at(x, scratch, SCREEN_SAMPLES, Simulated::Already);
         (e.closes()
             && e.constraints.iter().all(may_hold)
             && bounds.excesses(x).iter().all(|(_, v)| *v <= BOUND_TOL))
@@ -274,8 +282,15 @@ impl<'a> Problem<'a> {
     }
 
     /// The evaluation on a cycle of `samples` steps: refined between them at
-    /// [`PLAN_SAMPLES`], sampled otherwise.
-    fn evaluate_at(&self, x: [f64; 2], scratch: &mut CycleAnalysis, samples: usize) -> Evaluation {
+    /// [`PLAN_SAMPLES`], sampled otherwise (and, sampled, on the scratch's samples where they
+    /// are `Simulated::Already` this cycle's).
+    fn evaluate_at(
+        &self,
+        x: [f64; 2],
+        scratch: &mut CycleAnalysis,
+        samples: usize,
+        simulated: Simulated,
+    ) -> Evaluation {
         let full = samples == PLAN_SAMPLES;
         let device = self.req.device.at_distance(x[1] / 1000.0);
         let model = DynamicModel::new(&self.req.subject, &device);
@@ -283,6 +298,8 @@ impl<'a> Problem<'a> {
         let analysed = cycle.as_ref().is_some_and(|c| {
             if full {
                 analyse_into(&model, c, scratch).is_ok()
+            } else if simulated == Simulated::Already {
+                analyse_sampled_simulated(&model, c, scratch).is_ok()
             } else {
                 analyse_sampled_into(&model, c, scratch).is_ok()
             }
@@ -638,7 +655,7 @@ mod tests {
             let mut scratch = CycleAnalysis::default();
             let full = problem.evaluate([n, d], &mut scratch);
             let coarse = problem.evaluate_coarse([n, d], &mut scratch);
-            let screen = problem.evaluate_at([n, d], &mut scratch, SCREEN_SAMPLES);
+            let screen = problem.evaluate_at([n, d], &mut scratch, SCREEN_SAMPLES, Simulated::Not);
             // the screen against the coarse evaluation, the coarse one against the full one
             for (lower, upper, names) in [(&coarse, &full, "coarse/full"), (&screen, &coarse, "screen/coarse")] {
                 if upper.closes() {
