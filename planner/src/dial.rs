@@ -243,14 +243,7 @@ fn corners_may_hold(
     scratch: &mut CycleAnalysis,
 ) -> bool {
     let tolerance = &tolerance_box(x, steps);
-    let (lo, hi) = (tolerance.lo(), tolerance.hi());
-    let corners = [
-        [lo[0], lo[1]],
-        [lo[0], hi[1]],
-        [hi[0], lo[1]],
-        [hi[0], hi[1]],
-    ];
-    if corners
+    if corners(tolerance)
         .iter()
         .any(|&c| judged.get(&key(c)) == Some(&Known::Breaks))
     {
@@ -268,6 +261,12 @@ fn corners_may_hold(
     };
     judged.insert(key(corner), known);
     passes
+}
+
+/// The four corners of a box.
+fn corners(b: &Bounds) -> [[f64; 2]; 4] {
+    let (lo, hi) = (b.lo(), b.hi());
+    [lo, [lo[0], hi[1]], [hi[0], lo[1]], hi]
 }
 
 /// The corner of the box `tolerance` around the lattice point `x` that the three other boxes
@@ -327,14 +326,8 @@ mod tests {
                     let x = [on_scale(i, steps[0]), on_scale(j, steps[1])];
                     let t = tolerance_box(x, steps);
                     let c = shared_corner(x, steps, &t);
-                    let corners = [
-                        t.lo(),
-                        [t.lo()[0], t.hi()[1]],
-                        [t.hi()[0], t.lo()[1]],
-                        t.hi(),
-                    ];
                     assert!(
-                        corners.contains(&c),
+                        corners(&t).contains(&c),
                         "step {step}: {c:?} not a corner of {t:?}"
                     );
                     *picked.entry(key(c)).or_default() += 1;
