@@ -156,13 +156,15 @@ fn on_scale(i: i64, step: f64) -> f64 {
     decimal(i as f64 * step)
 }
 
-/// `v` rounded to 1e-9, the resolution of every mark and half-mark of a scale.
+/// `v` rounded to 1e-9: a mark of a scale, or a half-mark of a step with at most eight
+/// decimals (a multiple of 2e-9, as every real scale's is).
 fn decimal(v: f64) -> f64 {
     (v * 1e9).round() / 1e9
 }
 
 /// The box ± half a step around `x`, its edges the half-marks' decimals (6.85, not
-/// 6.8500000000000005): neighbouring boxes share an edge exactly.
+/// 6.8500000000000005): neighbouring boxes share an edge exactly (for a step of more
+/// decimals they may not, and the dial then judges their points once per box).
 pub fn tolerance_box(x: [f64; 2], steps: [f64; 2]) -> Bounds {
     let side = |k: usize| Interval {
         lo: decimal(x[k] - steps[k] / 2.0),

@@ -642,8 +642,10 @@ mod tests {
         }
 
         /// Every constraint of the coarse evaluation is at most the full one's (g ≤ 0 holds),
-        /// and the screen's at most the coarse one's: what the seeding scan, the dial's and
-        /// the advice's screens rely on.
+        /// and the screen's at most the coarse one's and the full one's: what the seeding
+        /// scan, the dial's and the advice's screens rely on. Up to 1e-11 relative: the
+        /// sample times' rounding moves values by ~1e-14, far inside the screen's slack of
+        /// 1e-9 (`may_hold`), so a point the screen rejects breaks a limit in full.
         #[test]
         fn a_coarse_evaluation_errs_only_towards_feasible(
             height in 150.0f64..195.0,
@@ -657,13 +659,13 @@ mod tests {
             let coarse = problem.evaluate_coarse([n, d], &mut scratch);
             let screen = problem.evaluate_at([n, d], &mut scratch, SCREEN_SAMPLES, Simulated::Not);
             // the screen against the coarse evaluation, the coarse one against the full one
-            for (lower, upper, names) in [(&coarse, &full, "coarse/full"), (&screen, &coarse, "screen/coarse")] {
+            for (lower, upper, names) in [(&coarse, &full, "coarse/full"), (&screen, &coarse, "screen/coarse"), (&screen, &full, "screen/full")] {
                 if upper.closes() {
                     proptest::prop_assert!(lower.closes());
                     for (c, f) in lower.constraints.iter().zip(&upper.constraints) {
                         proptest::prop_assert_eq!(c.limit, f.limit);
                         proptest::prop_assert!(
-                            c.g() <= f.g() + 1e-9 * f.bound.abs().max(1.0).max(f.value.abs()),
+                            c.g() <= f.g() + 1e-11 * f.bound.abs().max(1.0).max(f.value.abs()),
                             "{} {names}: {} vs {}", c.limit.name(), c.value, f.value
                         );
                     }
