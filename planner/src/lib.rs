@@ -5,6 +5,7 @@ pub mod advice;
 pub mod batch;
 pub mod bounds;
 pub mod check;
+pub mod closure_margin;
 pub mod dial;
 pub mod error;
 pub mod explain;

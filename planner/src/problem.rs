@@ -9,8 +9,8 @@
 //! - r₆ = √w_rom · max(0, ankle arc − 70°): an ankle arc beyond the normal 70° (AAOS) costs
 //!   like a ROM shortfall, so that of two settings the one kinder to the ankle wins.
 //!
-//! Constraints g(x) ≤ 0 from a simulation of the patient's cycle (200 steps, peaks and joint
-//! ranges refined between the samples): the smoothness limits, the ankle's distance from its
+//! Constraints g(x) ≤ 0 from a simulation of the patient's cycle (200 steps, peaks, joint
+//! ranges and the closure margin refined between the samples): the smoothness limits, the ankle's distance from its
 //! singular poses, the closure margin, the knee's and the ankle's ROM limits. Bounds
 //! n_min ≤ n ≤ n_max ≤ 7 and the seat travel are kept apart.
 //!
@@ -24,10 +24,10 @@
 
 use rehabplan_fits::{Feature, Joint, PatientFeatures, Prediction};
 use rehabplan_model::cycle::{
-    refined_extremes, sample_at, sampled_extremes, simulate_into, Ranges, Sample,
+    refined_extremes, sample_at, sampled_extremes, simulate_into, Ranges,
 };
 use rehabplan_model::dynamics::DynamicModel;
-use rehabplan_model::kinematics::{unit, Linkage, ANKLE, KNEE};
+use rehabplan_model::kinematics::{Linkage, ANKLE, KNEE};
 use rehabplan_model::smoothness::{
     analyse_into, analyse_sampled_into, analyse_sampled_simulated, peaks_at_times, CycleAnalysis,
     PeakQuantity, Peaks, CLINICAL_N_CAP_DEG,
@@ -36,6 +36,7 @@ use rehabplan_model::{Cycle, CycleParams};
 
 use crate::bounds::Bounds;
 use crate::check::{BOUND_TOL, FEASIBILITY_TOL};
+use crate::closure_margin;
 use crate::limit::{Limit, Sense};
 use crate::request::PlanRequest;
 
@@ -117,7 +118,7 @@ pub struct ExtremeTimes {
     pub range_min: [f64; 3],
     /// Of each joint's largest angle (hip, knee, ankle).
     pub range_max: [f64; 3],
-    /// Of the smallest closure margin (a sample's).
+    /// Of the smallest closure margin (in a full evaluation refined between the samples).
     pub closure: f64,
 }
 
@@ -146,6 +147,16 @@ impl Evaluation {
 enum Simulated {
     Already,
     Not,
+}
+
+/// How an evaluation takes its cycle's extremes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Resolution {
+    /// At this many steps, refined between them: a full evaluation.
+    Refined(usize),
+    /// At this many steps, sampled only, on the scratch's samples where they are `Already`
+    /// this cycle's.
+    Sampled(usize, Simulated),
 }
 
 /// The planning problem for one request: immutable, shared across threads.
@@ -199,9 +210,10 @@ impl<'a> Problem<'a> {
     }
 
     /// Evaluates the objective and every constraint at x, reusing `scratch`: the cycle at
-    /// [`PLAN_SAMPLES`] steps, peaks and ranges refined between the samples.
+    /// [`PLAN_SAMPLES`] steps, peaks, ranges and the closure margin refined between the
+    /// samples.
     pub fn evaluate(&self, x: [f64; 2], scratch: &mut CycleAnalysis) -> Evaluation {
-        self.evaluate_at(x, scratch, PLAN_SAMPLES, Simulated::Not)
+        self.evaluate_at(x, scratch, Resolution::Refined(PLAN_SAMPLES))
     }
 
     /// A cheap approximation of [`Problem::evaluate`]: the cycle at [`COARSE_SAMPLES`] steps,
@@ -209,14 +221,22 @@ impl<'a> Problem<'a> {
     /// ranking of its candidates and checks what a screen let pass. A setting it ranks is
     /// evaluated in full before anything is concluded.
     pub fn evaluate_coarse(&self, x: [f64; 2], scratch: &mut CycleAnalysis) -> Evaluation {
-        self.evaluate_at(x, scratch, COARSE_SAMPLES, Simulated::Not)
+        self.evaluate_at(
+            x,
+            scratch,
+            Resolution::Sampled(COARSE_SAMPLES, Simulated::Not),
+        )
     }
 
     /// The cheapest approximation, of the same kind as [`Problem::evaluate_coarse`] at
     /// [`SCREEN_SAMPLES`] steps: what the seeding scan ranks its starts by and the screens
     /// reject settings by. Never above the coarse evaluation's constraints.
     pub fn evaluate_screen(&self, x: [f64; 2], scratch: &mut CycleAnalysis) -> Evaluation {
-        self.evaluate_at(x, scratch, SCREEN_SAMPLES, Simulated::Not)
+        self.evaluate_at(
+            x,
+            scratch,
+            Resolution::Sampled(SCREEN_SAMPLES, Simulated::Not),
+        )
     }
 
     /// The evaluation's part that needs no cycle: the predicted errors and the terms of F in
@@ -251,7 +271,11 @@ impl<'a> Problem<'a> {
             return None;
         }
         // (the kinematic check simulated the screen's cycle into the scratch: not again)
-        let e = self.evaluate_at(x, scratch, SCREEN_SAMPLES, Simulated::Already);
+        let e = self.evaluate_at(
+            x,
+            scratch,
+            Resolution::Sampled(SCREEN_SAMPLES, Simulated::Already),
+        );
         (e.closes()
             && e.constraints.iter().all(may_hold)
             && bounds.excesses(x).iter().all(|(_, v)| *v <= BOUND_TOL))
@@ -273,7 +297,7 @@ impl<'a> Problem<'a> {
         }
         // the constraints as assemble builds them, the peaks' (not known yet) left out
         let ranges = Some(sampled_extremes(&scratch.samples).ranges);
-        let margin = simulated_closure_margin(&link, &scratch.samples).0;
+        let margin = closure_margin::sampled(&link, &scratch.samples).0;
         self.assemble(x, ranges, None, margin)
             .constraints
             .iter()
@@ -281,17 +305,17 @@ impl<'a> Problem<'a> {
             .all(may_hold)
     }
 
-    /// The evaluation on a cycle of `samples` steps: refined between them at
-    /// [`PLAN_SAMPLES`], sampled otherwise (and, sampled, on the scratch's samples where they
-    /// are `Simulated::Already` this cycle's).
+    /// The evaluation at one resolution of the cycle.
     fn evaluate_at(
         &self,
         x: [f64; 2],
         scratch: &mut CycleAnalysis,
-        samples: usize,
-        simulated: Simulated,
+        resolution: Resolution,
     ) -> Evaluation {
-        let full = samples == PLAN_SAMPLES;
+        let (full, samples, simulated) = match resolution {
+            Resolution::Refined(steps) => (true, steps, Simulated::Not),
+            Resolution::Sampled(steps, simulated) => (false, steps, simulated),
+        };
         let device = self.req.device.at_distance(x[1] / 1000.0);
         let model = DynamicModel::new(&self.req.subject, &device);
         let cycle = self.cycle(x[0], samples);
@@ -310,11 +334,13 @@ impl<'a> Problem<'a> {
             _ => None,
         };
         let peaks = analysed.then_some(scratch.peaks);
-        let margin = if analysed {
-            Some(simulated_closure_margin(&model.link, &scratch.samples))
-        } else {
-            cycle.map(|c| closure_margin(&model.link, &c))
-        };
+        // (the limits' continuous extreme in full, as the peaks'; the samples' otherwise)
+        let margin = cycle.as_ref().map(|c| match (full, analysed) {
+            (true, true) => closure_margin::refined(&model.link, c, Some(&scratch.samples)),
+            (true, false) => closure_margin::refined(&model.link, c, None),
+            (false, true) => closure_margin::sampled(&model.link, &scratch.samples),
+            (false, false) => closure_margin::sampled_from_inputs(&model.link, c),
+        });
         let times = match (extremes, margin) {
             (Some(e), Some((_, t))) => Some(ExtremeTimes {
                 peaks: scratch.peak_times,
@@ -368,7 +394,7 @@ impl<'a> Problem<'a> {
                 (
                     ranges,
                     peaks.filter(|_| ranges.is_some()),
-                    closure_margin_at(&model.link, c, times.closure),
+                    closure_margin::at_time(&model.link, c, times.closure),
                 )
             }
             None => (None, None, f64::NAN),
@@ -456,51 +482,12 @@ impl<'a> Problem<'a> {
     }
 }
 
-/// How far the knee–pedal distance stays inside [|a₂ − a₃|, a₂ + a₃] over the cycle's points
-/// [mm]; negative where the loop cannot close. Needs no closure, so it is defined everywhere.
-pub fn closure_margin_mm(link: &Linkage, cycle: &Cycle) -> f64 {
-    closure_margin(link, cycle).0
-}
-
-/// [`closure_margin_mm`] and the time [s] of the (first) point where it is reached.
-fn closure_margin(link: &Linkage, cycle: &Cycle) -> (f64, f64) {
-    (0..=cycle.steps)
-        .map(|k| {
-            let t = cycle.time(k);
-            (closure_margin_at(link, cycle, t), t)
-        })
-        .fold((f64::INFINITY, 0.0), |a, b| if b.0 < a.0 { b } else { a })
-}
-
 /// Whether a screen lets constraint `c` pass: within the feasibility tolerance, and a hair
 /// more (1e-9 of its scale or its value), since a screen and a coarse evaluation sample the
 /// same instants but round apart (by up to ~1e-12 of the scale near a limit, measured).
 fn may_hold(c: &Constraint) -> bool {
     let slack = 1e-9 * c.scale().max(c.value.abs());
     c.value.is_finite() && c.g() <= FEASIBILITY_TOL * c.scale() + slack
-}
-
-/// [`closure_margin`] over a simulated cycle's samples, from their poses' knee and pedal (the
-/// same points, no trigonometry).
-fn simulated_closure_margin(link: &Linkage, samples: &[Sample]) -> (f64, f64) {
-    let (lo, hi) = link.closable_interval();
-    samples
-        .iter()
-        .map(|s| {
-            let kp = (s.pose.pedal - s.pose.knee).norm();
-            ((kp - lo).min(hi - kp) * 1000.0, s.t_s)
-        })
-        .fold((f64::INFINITY, 0.0), |a, b| if b.0 < a.0 { b } else { a })
-}
-
-/// The knee–pedal distance's margin inside its closable interval at time t [s], [mm].
-fn closure_margin_at(link: &Linkage, cycle: &Cycle, t: f64) -> f64 {
-    let (lo, hi) = link.closable_interval();
-    let a1 = link.lengths[0];
-    let a4 = link.lengths[3];
-    let i = cycle.input(link, t);
-    let kp = (link.crank_axis + a4 * unit(i.crank[0]) - a1 * unit(i.thigh[0])).norm();
-    (kp - lo).min(hi - kp) * 1000.0
 }
 
 #[cfg(test)]
@@ -657,7 +644,7 @@ mod tests {
             let mut scratch = CycleAnalysis::default();
             let full = problem.evaluate([n, d], &mut scratch);
             let coarse = problem.evaluate_coarse([n, d], &mut scratch);
-            let screen = problem.evaluate_at([n, d], &mut scratch, SCREEN_SAMPLES, Simulated::Not);
+            let screen = problem.evaluate_screen([n, d], &mut scratch);
             // the screen against the coarse evaluation, the coarse one against the full one
             for (lower, upper, names) in [(&coarse, &full, "coarse/full"), (&screen, &coarse, "screen/coarse"), (&screen, &full, "screen/full")] {
                 if upper.closes() {
