@@ -1,0 +1,119 @@
+//! How well a full evaluation's cycle of `--samples` steps resolves what the limits bound,
+//! against a dense cycle of `--dense` steps: the continuous peaks, the refined joint ranges,
+//! the refined closure margin. Over the seeded cohort, each patient at a random setting of
+//! the box under a random change of the protocol (a period of 0.5–60 s, a crank length from
+//! 90 to 150 mm, the crank height ±100 mm), where the loop closes and the ankle keeps 10° from
+//! its singular poses (the limit of every set; `--margin` sets another whole number of
+//! degrees). Prints each quantity's worst relative gap in the unsafe sense (a peak or a
+//! range's top below the dense one, a margin or a range's bottom above it) and how many
+//! settings had a gap beyond 1e-9.
+//!
+//! `cargo run --release -p rehabplan-benches --bin cycle_resolution -- [--samples S]
+//! [--dense D] [--n N] [--margin M]`
+
+use rehabplan_benches::cohort::cohort;
+use rehabplan_model::cycle::refined_extremes;
+use rehabplan_model::dynamics::DynamicModel;
+use rehabplan_model::smoothness::{analyse_into, CycleAnalysis, PeakQuantity};
+use rehabplan_model::CycleParams;
+use rehabplan_planner::closure_margin;
+use rehabplan_planner::PlanParams;
+
+fn arg(name: &str, default: usize) -> usize {
+    let args: Vec<String> = std::env::args().collect();
+    args.iter()
+        .position(|a| a == name)
+        .and_then(|i| args.get(i + 1))
+        .map_or(default, |v| v.parse().expect("a whole number"))
+}
+
+/// What one cycle resolution gives: every peak, then the ranges' ends, then the margin.
+fn measures(
+    model: &DynamicModel,
+    params: CycleParams,
+    scratch: &mut CycleAnalysis,
+) -> Option<Vec<f64>> {
+    let cycle = params.build().ok()?;
+    analyse_into(model, &cycle, scratch).ok()?;
+    let e = refined_extremes(&model.link, &cycle, &scratch.samples);
+    let mut v = scratch.peaks.to_array().to_vec();
+    v.extend(e.ranges.min);
+    v.extend(e.ranges.max);
+    v.push(closure_margin::refined(&model.link, &cycle, Some(&scratch.samples)).0);
+    Some(v)
+}
+
+fn main() {
+    let (samples, dense, n) = (
+        arg("--samples", 100),
+        arg("--dense", 4000),
+        arg("--n", 1000),
+    );
+    let margin_deg = arg("--margin", 10) as f64;
+    let names: Vec<String> = PeakQuantity::all()
+        .map(|q| q.name().to_string())
+        .chain(["hip", "knee", "ankle"].map(|j| format!("{j}_min")))
+        .chain(["hip", "knee", "ankle"].map(|j| format!("{j}_max")))
+        .chain(["closure_margin_mm".to_string()])
+        .collect();
+    // a quantity whose limit is a lower one: too high is unsafe (the margins, the ranges' low ends)
+    let lower: Vec<bool> = PeakQuantity::all()
+        .map(|q| q.is_lower_limit())
+        .chain([true; 3])
+        .chain([false; 3])
+        .chain([true])
+        .collect();
+    let mut worst = vec![0.0_f64; names.len()];
+    let mut beyond = vec![0usize; names.len()];
+    let mut state = 0x9E37_79B9_7F4A_7C15u64;
+    let mut uniform = |lo: f64, hi: f64| {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        lo + (hi - lo) * ((state >> 11) as f64 / (1u64 << 53) as f64)
+    };
+    let (mut a, mut b) = (CycleAnalysis::default(), CycleAnalysis::default());
+    let mut compared = 0;
+    for patient in cohort(n) {
+        let mut p: PlanParams = patient.request().params;
+        p.period_s =
+            [0.5, 1.0, 2.0, 3.0, 5.0, 5.0, 6.0, 8.0, 12.0, 60.0][uniform(0.0, 10.0) as usize];
+        p.device.crank_mm = [90.0, 110.0, 131.0, 131.0, 150.0][uniform(0.0, 5.0) as usize];
+        p.device.crank_height_mm += uniform(-100.0, 100.0);
+        let Ok(req) = p.build() else { continue };
+        let (n_deg, d_mm) = (
+            uniform(0.5, 7.0),
+            uniform(req.params.distance_mm.0, req.params.distance_mm.1),
+        );
+        let model = DynamicModel::new(&req.subject, &req.device.at_distance(d_mm / 1000.0));
+        let at = |steps| CycleParams {
+            n_deg,
+            period_s: req.params.period_s,
+            samples: steps,
+        };
+        let (Some(coarse), Some(fine)) = (
+            measures(&model, at(samples), &mut a),
+            measures(&model, at(dense), &mut b),
+        ) else {
+            continue;
+        };
+        if b.peaks.singularity_margin_deg < margin_deg || fine[fine.len() - 1] < 0.0 {
+            continue;
+        }
+        compared += 1;
+        for i in 0..names.len() {
+            let gap = (coarse[i] - fine[i]) / fine[i].abs().max(1e-9);
+            let unsafe_gap = if lower[i] { gap } else { -gap };
+            if unsafe_gap > 1e-9 {
+                beyond[i] += 1;
+            }
+            worst[i] = worst[i].max(unsafe_gap);
+        }
+    }
+    println!(
+        "{compared} settings (singularity margin at least {margin_deg} deg), {samples} steps against {dense}: worst gap in the unsafe sense, settings beyond 1e-9"
+    );
+    for i in 0..names.len() {
+        println!("{:28} {:+.2e} {:5}", names[i], worst[i], beyond[i]);
+    }
+}
