@@ -9,8 +9,9 @@
 //! - r₆ = √w_rom · max(0, ankle arc − 70°): an ankle arc beyond the normal 70° (AAOS) costs
 //!   like a ROM shortfall, so that of two settings the one kinder to the ankle wins.
 //!
-//! Constraints g(x) ≤ 0 from a simulation of the patient's cycle (200 steps, peaks, joint
-//! ranges and the closure margin refined between the samples): the smoothness limits, the ankle's distance from its
+//! Constraints g(x) ≤ 0 from a simulation of the patient's cycle (100 steps, finer near the
+//! ankle's singular poses; peaks, joint ranges and the closure margin refined between the
+//! samples): the smoothness limits, the ankle's distance from its
 //! singular poses, the closure margin, the knee's and the ankle's ROM limits. Bounds
 //! n_min ≤ n ≤ n_max ≤ 7 and the seat travel are kept apart.
 //!
@@ -40,8 +41,20 @@ use crate::closure_margin;
 use crate::limit::{Limit, Sense};
 use crate::request::PlanRequest;
 
-/// Steps of the simulated cycle the planner checks (0.025 s at T = 5 s).
-pub const PLAN_SAMPLES: usize = 200;
+/// Steps of the simulated cycle a full evaluation refines its extremes between (0.05 s at
+/// T = 5 s), where the ankle keeps [`RESOLVED_MARGIN_DEG`] from its singular poses.
+pub const PLAN_SAMPLES: usize = 100;
+/// The singularity margin [deg] down to which [`PLAN_SAMPLES`] steps resolve every peak; each
+/// halving of the margin takes twice the steps, up to [`MAX_PLAN_SAMPLES`]. Nearer its singular
+/// poses the ankle's jerks and the torque rates peak in humps narrower than a step, which the
+/// refinement misses between two samples. Measured by the benches' `cycle_resolution` against
+/// 4,000 and 16,000 steps, over 20,000 random settings and protocols of the seeded cohort
+/// (periods 0.5–60 s; about 4,700 where the loop closes): 100 steps resolve every quantity to
+/// 1e-12 at a margin of at least 10°, but miss peaks by up to 30 % between 5° and 10°; 200
+/// steps resolve every one at 5°, 400 at 2°, 800 at 1°, 1,600 at any margin.
+pub const RESOLVED_MARGIN_DEG: f64 = 10.0;
+/// The finest cycle a full evaluation takes (for margins below 0.625°).
+pub const MAX_PLAN_SAMPLES: usize = 16 * PLAN_SAMPLES;
 /// Steps of the cycle a coarse evaluation samples (sampled peaks and ranges only).
 pub const COARSE_SAMPLES: usize = 50;
 /// Steps of the cycle the seeding scan ranks settings by, and a screen rejects them by before
@@ -210,10 +223,20 @@ impl<'a> Problem<'a> {
     }
 
     /// Evaluates the objective and every constraint at x, reusing `scratch`: the cycle at
-    /// [`PLAN_SAMPLES`] steps, peaks, ranges and the closure margin refined between the
-    /// samples.
+    /// [`PLAN_SAMPLES`] steps (more where the ankle comes within [`RESOLVED_MARGIN_DEG`] of its
+    /// singular poses), peaks, ranges and the closure margin refined between the samples.
     pub fn evaluate(&self, x: [f64; 2], scratch: &mut CycleAnalysis) -> Evaluation {
-        self.evaluate_at(x, scratch, Resolution::Refined(PLAN_SAMPLES))
+        let mut steps = PLAN_SAMPLES;
+        loop {
+            let e = self.evaluate_at(x, scratch, Resolution::Refined(steps));
+            let resolved = RESOLVED_MARGIN_DEG * (PLAN_SAMPLES as f64 / steps as f64);
+            match e.peaks {
+                Some(p) if p.singularity_margin_deg < resolved && steps < MAX_PLAN_SAMPLES => {
+                    steps *= 2
+                }
+                _ => return e,
+            }
+        }
     }
 
     /// A cheap approximation of [`Problem::evaluate`]: the cycle at [`COARSE_SAMPLES`] steps,
@@ -571,6 +594,48 @@ mod tests {
         let forward = (0..e.len()).map(|i| (fp[i] - e[i]) / h).collect();
         let backward = (0..e.len()).map(|i| (e[i] - fm[i]) / h).collect();
         Some((danskin, forward, backward, skipped))
+    }
+
+    /// A setting 5.04° from the ankle's singular pose (a short patient, a 150 mm crank set
+    /// low; found by `cycle_resolution`), where the shank's jerk peaks in a hump that 100
+    /// steps miss by 7 %: the full evaluation takes a finer cycle and finds it.
+    #[test]
+    fn near_the_singular_pose_a_full_evaluation_resolves_the_peaks() {
+        let mut p = PlanParams::default();
+        p.subject.height_cm = 160.388_453_294_190_07;
+        p.subject.weight_kg = 53.220_755_839_529_524;
+        p.device.crank_mm = 150.0;
+        p.device.crank_height_mm = -304.179_775_859_883;
+        let req = p.build().unwrap();
+        let x = [5.930_317_447_870_648, 606.349_438_149_874_7];
+        let shank_jerk = |steps| {
+            let model = DynamicModel::new(&req.subject, &req.device.at_distance(x[1] / 1000.0));
+            let cycle = CycleParams {
+                n_deg: x[0],
+                period_s: req.params.period_s,
+                samples: steps,
+            }
+            .build()
+            .unwrap();
+            let a = rehabplan_model::smoothness::analyse(&model, &cycle).unwrap();
+            (a.peaks.segment_jerk_dps3[1], a.peaks.singularity_margin_deg)
+        };
+        let (dense, margin) = shank_jerk(4000);
+        let (coarse, _) = shank_jerk(PLAN_SAMPLES);
+        assert!(
+            (5.0..RESOLVED_MARGIN_DEG).contains(&margin),
+            "margin {margin}"
+        );
+        assert!(
+            coarse < dense * (1.0 - 0.05),
+            "{PLAN_SAMPLES} steps: {coarse} vs {dense}"
+        );
+        let e = Problem::new(&req).evaluate(x, &mut CycleAnalysis::default());
+        let full = e.peaks.unwrap().segment_jerk_dps3[1];
+        assert!(
+            (full - dense).abs() <= 1e-9 * dense,
+            "{full} vs dense {dense}"
+        );
     }
 
     proptest::proptest! {
