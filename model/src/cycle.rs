@@ -7,8 +7,8 @@
 use crate::error::{ClosureFailure, ModelError, Result};
 use crate::input_range::{AMPLITUDE_DEG, PERIOD_S};
 use crate::kinematics::{
-    close_loop, close_loop_with, close_loops, joint_motion, segment_derivatives, unit, InputMotion,
-    JointMotion, Linkage, LoopInput, Pose, SegmentDerivatives,
+    close_loop, close_loop_angled, close_loops, joint_motion, segment_derivatives, unit,
+    InputMotion, JointMotion, Linkage, LoopInput, Pose, SegmentDerivatives,
 };
 use nalgebra::Vector2;
 use std::f64::consts::TAU;
@@ -117,43 +117,31 @@ pub struct Sample {
 /// Evaluates the cycle at time `t` [s]; the error is the knee–pedal distance |K − P| [m] where
 /// the loop failed to close.
 pub fn sample_at(link: &Linkage, cycle: &Cycle, t: f64) -> std::result::Result<Sample, f64> {
-    sample_at_phase(link, cycle, t, unit(link.crank_phase))
+    sample_at_phase(link, cycle, t, unit(link.crank_phase), true)
 }
 
 /// [`sample_at`] given e(φ₀), the crank's direction at t = 0, for callers that evaluate many
-/// instants of one linkage (the same sample, one sin/cos fewer).
+/// instants of one linkage (the same sample, one sin/cos fewer). Without `angles`, the
+/// shank's and the foot's angles and the knee's and the ankle's joint motion are NaN (two
+/// `atan2` fewer): for a quantity that reads none of them.
 pub(crate) fn sample_at_phase(
     link: &Linkage,
     cycle: &Cycle,
     t: f64,
     e_phase: Vector2<f64>,
+    angles: bool,
 ) -> std::result::Result<Sample, f64> {
     let mut out = Sample::default();
     let (s, c) = (TAU / cycle.period_s * t).sin_cos();
-    fill_sample(link, cycle, t, (s, c), e_phase, &mut out)?;
-    Ok(out)
-}
-
-/// Evaluates the cycle at time `t` into `out`, given (sin ωt, cos ωt) and e(φ₀): the crank
-/// direction is e(φ₀) turned by ±ωt, so one sin/cos of ωt serves the thigh and the crank.
-#[inline(always)]
-fn fill_sample(
-    link: &Linkage,
-    cycle: &Cycle,
-    t: f64,
-    (s, c): (f64, f64),
-    e_phase: Vector2<f64>,
-    out: &mut Sample,
-) -> std::result::Result<(), f64> {
     let input = cycle.input_from(link, t, s, c);
     let e4 = crank_direction(link, (s, c), e_phase);
     let thigh = input.thigh[0];
     out.t_s = t;
-    out.pose = close_loop_with(link, thigh, unit(thigh), input.crank[0], e4)
+    out.pose = close_loop_angled(link, thigh, unit(thigh), input.crank[0], e4, angles)
         .map_err(|e| e.knee_pedal_m)?;
     out.segments = segment_derivatives(link, &out.pose, &input);
     out.joints = joint_motion(&out.pose, &out.segments);
-    Ok(())
+    Ok(out)
 }
 
 /// The crank's direction e(φ₀ ± ωt) from (sin ωt, cos ωt) and e(φ₀).

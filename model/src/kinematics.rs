@@ -135,6 +135,21 @@ pub fn close_loop_with(
     crank: f64,
     e4: Vector2<f64>,
 ) -> Result<Pose, NoClosure> {
+    close_loop_angled(link, thigh, e1, crank, e4, true)
+}
+
+/// [`close_loop_with`], the shank's and the foot's angles NaN unless `angles` (their
+/// directions are in `dirs` either way): two `atan2` fewer for a caller that reads neither
+/// them nor the knee's and the ankle's joint motion.
+#[inline(always)]
+pub(crate) fn close_loop_angled(
+    link: &Linkage,
+    thigh: f64,
+    e1: Vector2<f64>,
+    crank: f64,
+    e4: Vector2<f64>,
+    angles: bool,
+) -> Result<Pose, NoClosure> {
     let (knee, pedal, kp, l2) = knee_pedal(link, V::from(e1), V::from(e4));
     if !closes(link, l2) {
         return Err(NoClosure {
@@ -142,8 +157,13 @@ pub fn close_loop_with(
         });
     }
     let (ankle, e2, e3) = ankle(link, knee, kp, l2);
+    let (shank, foot) = if angles {
+        (e2.y.atan2(e2.x), e3.y.atan2(e3.x))
+    } else {
+        (f64::NAN, f64::NAN)
+    };
     Ok(Pose {
-        angles: [thigh, e2.y.atan2(e2.x), e3.y.atan2(e3.x), crank],
+        angles: [thigh, shank, foot, crank],
         dirs: [e1, e2.into(), e3.into(), e4],
         knee: knee.into(),
         ankle: ankle.into(),

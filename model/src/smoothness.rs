@@ -388,7 +388,7 @@ fn at_time(
     q: PeakQuantity,
     t: f64,
 ) -> Result<Slope> {
-    let s = sample_at_phase(&model.link, cycle, t, e_phase)
+    let s = sample_at_phase(&model.link, cycle, t, e_phase, reads_knee_or_ankle(q))
         .map_err(|l| closure_failure(model, cycle, t, l))?;
     let torques = matches!(
         q,
@@ -403,6 +403,18 @@ fn at_time(
         DynamicsSample::default()
     };
     Ok(at_sample(model, q, &s, &d, None))
+}
+
+/// Whether [`at_sample`] reads the knee's or the ankle's joint motion for `q` (which needs the
+/// shank's and the foot's angles).
+fn reads_knee_or_ankle(q: PeakQuantity) -> bool {
+    use PeakQuantity::*;
+    match q {
+        JointVel(j) | JointAcc(j) | JointJerk(j) => j != Joint::Hip,
+        SingularityMargin => true,
+        SegmentVel(_) | SegmentAcc(_) | SegmentJerk(_) | ComSpeed(_) | ComAcc(_) | HipTorque
+        | CrankTorque | HipTorqueRate | CrankTorqueRate => false,
+    }
 }
 
 /// Whether the model gives `q`'s slope analytically (then it is refined by its root).
@@ -1051,6 +1063,34 @@ mod tests {
         .build()
         .unwrap();
         (model, cycle)
+    }
+
+    /// A quantity that reads neither the knee's nor the ankle's joint motion is the same, bit
+    /// for bit, at an instant sampled without the shank's and the foot's angles; and one that
+    /// does reads them (it is NaN there), so the rule names every such quantity.
+    #[test]
+    fn the_instants_without_angles_change_no_quantity_that_skips_them() {
+        let model = model_at(0.02);
+        let cycle = CycleParams::default().build().unwrap();
+        let e_phase = unit(model.link.crank_phase);
+        for k in 0..40 {
+            let t = cycle.period_s * (k as f64 + 0.37) / 40.0;
+            let with = sample_at_phase(&model.link, &cycle, t, e_phase, true).unwrap();
+            let without = sample_at_phase(&model.link, &cycle, t, e_phase, false).unwrap();
+            let d = inverse_dynamics(&model, &with.pose, &with.segments);
+            for q in PeakQuantity::all() {
+                let (a, b) = (
+                    at_sample(&model, q, &with, &d, None),
+                    at_sample(&model, q, &without, &d, None),
+                );
+                if reads_knee_or_ankle(q) {
+                    assert!(b.f.is_nan(), "{q} at {t}: {} without the angles", b.f);
+                } else {
+                    assert_eq!(a.f.to_bits(), b.f.to_bits(), "{q} at {t}");
+                    assert_eq!(a.df.to_bits(), b.df.to_bits(), "{q}' at {t}");
+                }
+            }
+        }
     }
 
     #[test]
