@@ -302,6 +302,13 @@ mod tests {
             (hip - std::f64::consts::TAU * 7.0 / 5.0).abs() < 1e-6,
             "{hip}"
         );
+        // the accepted motion keeps the ankle far enough from its singular poses for one cycle
+        // of PLAN_SAMPLES steps to resolve its peaks (accepted_motion_peaks takes no finer one)
+        let margin = reference_peaks().singularity_margin_deg;
+        assert!(
+            margin >= crate::problem::RESOLVED_MARGIN_DEG,
+            "margin {margin}"
+        );
         // torques scale with body weight, the rest does not
         let l = limits_of(LimitSetName::Reference, 150.0);
         let r = limits_of(LimitSetName::Reference, 75.0);
