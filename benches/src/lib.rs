@@ -1,5 +1,6 @@
-//! Benchmarks live in `benches/`; this library holds what they and the cohort reporter
-//! (`src/bin/plan_cohort.rs`) share.
+//! Benchmarks live in `benches/`; this library holds what they and the reporters
+//! (`src/bin/`) share.
 
+pub mod args;
 pub mod cohort;
 pub mod distribution;

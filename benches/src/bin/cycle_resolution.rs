@@ -11,6 +11,7 @@
 //! `cargo run --release -p rehabplan-benches --bin cycle_resolution -- [--samples S]
 //! [--dense D] [--n N] [--margin M]`
 
+use rehabplan_benches::args::whole_number;
 use rehabplan_benches::cohort::cohort;
 use rehabplan_model::cycle::refined_extremes;
 use rehabplan_model::dynamics::DynamicModel;
@@ -18,14 +19,6 @@ use rehabplan_model::smoothness::{analyse_into, CycleAnalysis, PeakQuantity};
 use rehabplan_model::CycleParams;
 use rehabplan_planner::closure_margin;
 use rehabplan_planner::PlanParams;
-
-fn arg(name: &str, default: usize) -> usize {
-    let args: Vec<String> = std::env::args().collect();
-    args.iter()
-        .position(|a| a == name)
-        .and_then(|i| args.get(i + 1))
-        .map_or(default, |v| v.parse().expect("a whole number"))
-}
 
 /// What one cycle resolution gives: every peak, then the ranges' ends, then the margin.
 fn measures(
@@ -45,11 +38,11 @@ fn measures(
 
 fn main() {
     let (samples, dense, n) = (
-        arg("--samples", 100),
-        arg("--dense", 4000),
-        arg("--n", 1000),
+        whole_number("--samples", 100),
+        whole_number("--dense", 4000),
+        whole_number("--n", 1000),
     );
-    let margin_deg = arg("--margin", 10) as f64;
+    let margin_deg = whole_number("--margin", 10) as f64;
     let names: Vec<String> = PeakQuantity::all()
         .map(|q| q.name().to_string())
         .chain(["hip", "knee", "ankle"].map(|j| format!("{j}_min")))

@@ -5,6 +5,7 @@
 //!
 //! `cargo run --release -p rehabplan-benches --bin plan_cohort -- [--reps R] [--n N]`
 
+use rehabplan_benches::args::whole_number;
 use rehabplan_benches::cohort::{cohort, Patient, COHORT_SIZE};
 use rehabplan_benches::distribution::{median, percentile};
 use rehabplan_planner::{plan, PlanStatus};
@@ -13,16 +14,8 @@ use std::time::Instant;
 /// Plans run untimed first (caches, allocator).
 const WARM_UP: usize = 20;
 
-fn arg(name: &str, default: usize) -> usize {
-    let args: Vec<String> = std::env::args().collect();
-    args.iter()
-        .position(|a| a == name)
-        .and_then(|i| args.get(i + 1))
-        .map_or(default, |v| v.parse().expect("a whole number"))
-}
-
 fn main() {
-    let (reps, n) = (arg("--reps", 5), arg("--n", COHORT_SIZE));
+    let (reps, n) = (whole_number("--reps", 5), whole_number("--n", COHORT_SIZE));
     let patients = cohort(n);
     let requests: Vec<_> = patients.iter().map(Patient::request).collect();
     for req in requests.iter().take(WARM_UP) {
