@@ -1077,17 +1077,24 @@ mod tests {
             let t = cycle.period_s * (k as f64 + 0.37) / 40.0;
             let with = sample_at_phase(&model.link, &cycle, t, e_phase, true).unwrap();
             let without = sample_at_phase(&model.link, &cycle, t, e_phase, false).unwrap();
-            let d = inverse_dynamics(&model, &with.pose, &with.segments);
+            // (the torques as at_time computes them, each from its own sample)
+            let dynamics = |s: &Sample| inverse_dynamics(&model, &s.pose, &s.segments);
+            let (dw, dn) = (dynamics(&with), dynamics(&without));
             for q in PeakQuantity::all() {
                 let (a, b) = (
-                    at_sample(&model, q, &with, &d, None),
-                    at_sample(&model, q, &without, &d, None),
+                    at_sample(&model, q, &with, &dw, None),
+                    at_sample(&model, q, &without, &dn, None),
                 );
                 if reads_knee_or_ankle(q) {
                     assert!(b.f.is_nan(), "{q} at {t}: {} without the angles", b.f);
                 } else {
                     assert_eq!(a.f.to_bits(), b.f.to_bits(), "{q} at {t}");
                     assert_eq!(a.df.to_bits(), b.df.to_bits(), "{q}' at {t}");
+                    assert_eq!(
+                        a.d2f.map(f64::to_bits),
+                        b.d2f.map(f64::to_bits),
+                        "{q}'' at {t}"
+                    );
                 }
             }
         }

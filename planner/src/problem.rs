@@ -42,19 +42,23 @@ use crate::limit::{Limit, Sense};
 use crate::request::PlanRequest;
 
 /// Steps of the simulated cycle a full evaluation refines its extremes between (0.05 s at
-/// T = 5 s), where the ankle keeps [`RESOLVED_MARGIN_DEG`] from its singular poses.
+/// T = 5 s), where the ankle keeps [`RESOLVED_MARGIN_DEG`] from its singular poses
+/// ([`steps_resolving`] finer ones nearer).
 pub const PLAN_SAMPLES: usize = 100;
-/// The singularity margin [deg] down to which [`PLAN_SAMPLES`] steps resolve every peak; each
-/// halving of the margin takes twice the steps, up to [`MAX_PLAN_SAMPLES`]. Nearer its singular
-/// poses the ankle's jerks and the torque rates peak in humps narrower than a step, which the
-/// refinement misses between two samples. Measured by the benches' `cycle_resolution` against
-/// 4,000 and 16,000 steps, over 20,000 random settings and protocols of the seeded cohort
-/// (periods 0.5–60 s; about 4,700 where the loop closes): 100 steps resolve every quantity to
-/// 1e-12 at a margin of at least 10°, but miss peaks by up to 30 % between 5° and 10°; 200
-/// steps resolve every one at 5°, 400 at 2°, 800 at 1°, 1,600 at any margin.
-pub const RESOLVED_MARGIN_DEG: f64 = 10.0;
-/// The finest cycle a full evaluation takes (for margins below 0.625°).
-pub const MAX_PLAN_SAMPLES: usize = 16 * PLAN_SAMPLES;
+/// The singularity margin [deg] down to which [`PLAN_SAMPLES`] steps are taken; each halving
+/// of the margin below it doubles the steps, up to [`MAX_PLAN_SAMPLES`]. Nearer its singular
+/// poses the ankle's jerks, the torques and their rates peak in humps narrower than a step,
+/// which the refinement misses between two samples, and the humps narrow with the margin.
+/// Measured against 4,000–16,000 steps (the benches' `cycle_resolution`, and a review that
+/// bisected settings onto the thresholds): 100 steps missed the crank's torque rate by up to
+/// 0.7 % at margins of 10.1–10.6° and by up to 30 % at 5–10°, and no miss was found above
+/// 10.6°; 400 steps missed at 2.5°, 800 at 1.26°. So each step count is kept to margins twice
+/// the largest at which it was seen to miss.
+pub const RESOLVED_MARGIN_DEG: f64 = 20.0;
+/// The finest cycle a full evaluation takes: margins down to 0.08° (nearer, only a
+/// singularity-margin limit below the default 10° lets a plan go, and its peaks may be
+/// under-resolved).
+pub const MAX_PLAN_SAMPLES: usize = 256 * PLAN_SAMPLES;
 /// Steps of the cycle a coarse evaluation samples (sampled peaks and ranges only).
 pub const COARSE_SAMPLES: usize = 50;
 /// Steps of the cycle the seeding scan ranks settings by, and a screen rejects them by before
@@ -223,19 +227,16 @@ impl<'a> Problem<'a> {
     }
 
     /// Evaluates the objective and every constraint at x, reusing `scratch`: the cycle at
-    /// [`PLAN_SAMPLES`] steps (more where the ankle comes within [`RESOLVED_MARGIN_DEG`] of its
-    /// singular poses), peaks, ranges and the closure margin refined between the samples.
+    /// [`PLAN_SAMPLES`] steps, or where the ankle comes within [`RESOLVED_MARGIN_DEG`] of its
+    /// singular poses at [`steps_resolving`] its margin; peaks, ranges and the closure margin
+    /// refined between the samples.
     pub fn evaluate(&self, x: [f64; 2], scratch: &mut CycleAnalysis) -> Evaluation {
-        let mut steps = PLAN_SAMPLES;
-        loop {
-            let e = self.evaluate_at(x, scratch, Resolution::Refined(steps));
-            let resolved = RESOLVED_MARGIN_DEG * (PLAN_SAMPLES as f64 / steps as f64);
-            match e.peaks {
-                Some(p) if p.singularity_margin_deg < resolved && steps < MAX_PLAN_SAMPLES => {
-                    steps *= 2
-                }
-                _ => return e,
+        let e = self.evaluate_at(x, scratch, Resolution::Refined(PLAN_SAMPLES));
+        match e.peaks.map(|p| steps_resolving(p.singularity_margin_deg)) {
+            Some(steps) if steps > PLAN_SAMPLES => {
+                self.evaluate_at(x, scratch, Resolution::Refined(steps))
             }
+            _ => e,
         }
     }
 
@@ -505,6 +506,19 @@ impl<'a> Problem<'a> {
     }
 }
 
+/// The steps of a full evaluation's cycle at a singularity margin [deg]: [`PLAN_SAMPLES`] at
+/// [`RESOLVED_MARGIN_DEG`] or more, twice as many for each halving below it, at most
+/// [`MAX_PLAN_SAMPLES`].
+pub fn steps_resolving(margin_deg: f64) -> usize {
+    let mut steps = PLAN_SAMPLES;
+    while steps < MAX_PLAN_SAMPLES
+        && margin_deg * ((steps / PLAN_SAMPLES) as f64) < RESOLVED_MARGIN_DEG
+    {
+        steps *= 2;
+    }
+    steps
+}
+
 /// Whether a screen lets constraint `c` pass: within the feasibility tolerance, and a hair
 /// more (1e-9 of its scale or its value), since a screen and a coarse evaluation sample the
 /// same instants but round apart (by up to ~1e-12 of the scale near a limit, measured).
@@ -541,8 +555,8 @@ mod tests {
     /// d/dx_k of every scaled constraint and residual at x: by the extremes' times
     /// (`danskin`, steps `h`) and by forward and backward differences of full evaluations
     /// (steps `h` too); and the rows without a derivative to compare: the closure margin's if
-    /// its minimising sample differs between x and a full evaluation's (the margin is a
-    /// minimum over samples: a tie of two samples crossed within the step), and every
+    /// its minimiser moved more than a step between x and a full evaluation's (to another local
+    /// minimum: a tie of two minima crossed within the step), and every
     /// constraint whose full evaluation at x ± h is below its value there at x's times (no
     /// extreme is below a value it is taken over: that evaluation missed a peak between two
     /// samples, under-resolved, as near the loop's closure edge, where lobes narrower than a
@@ -573,8 +587,17 @@ mod tests {
         if !(p.closes() && m.closes() && fp.closes() && fm.closes()) {
             return None;
         }
-        let sample = |f: &Evaluation| f.times.map(|t| t.closure.to_bits());
-        let mut skipped: Vec<usize> = (sample(&fp) != sample(&e) || sample(&fm) != sample(&e))
+        // the margin's minimiser moved to another local minimum (more than a step away, on
+        // the periodic cycle)
+        let period = problem.req.params.period_s;
+        let jumped = |f: &Evaluation| match (f.times, e.times) {
+            (Some(a), Some(b)) => {
+                let d = (a.closure - b.closure).rem_euclid(period);
+                d.min(period - d) > period / PLAN_SAMPLES as f64
+            }
+            _ => true,
+        };
+        let mut skipped: Vec<usize> = (jumped(&fp) || jumped(&fm))
             .then(|| {
                 e.constraints
                     .iter()
@@ -596,46 +619,78 @@ mod tests {
         Some((danskin, forward, backward, skipped))
     }
 
-    /// A setting 5.04° from the ankle's singular pose (a short patient, a 150 mm crank set
-    /// low; found by `cycle_resolution`), where the shank's jerk peaks in a hump that 100
-    /// steps miss by 7 %: the full evaluation takes a finer cycle and finds it.
+    /// Settings near the ankle's singular pose where a peak has a hump that 100 steps miss
+    /// (found by `cycle_resolution` and by the review that bisected onto the thresholds): the
+    /// shank's jerk 5.04° from it (a short patient, a 150 mm crank set low; 7 % low at 100
+    /// steps) and the crank's torque rate 10.2° from it (0.7 % low). The full evaluation takes
+    /// a finer cycle (400 and 200 steps) and finds them as a dense one does.
     #[test]
     fn near_the_singular_pose_a_full_evaluation_resolves_the_peaks() {
-        let mut p = PlanParams::default();
-        p.subject.height_cm = 160.388_453_294_190_07;
-        p.subject.weight_kg = 53.220_755_839_529_524;
-        p.device.crank_mm = 150.0;
-        p.device.crank_height_mm = -304.179_775_859_883;
-        let req = p.build().unwrap();
-        let x = [5.930_317_447_870_648, 606.349_438_149_874_7];
-        let shank_jerk = |steps| {
-            let model = DynamicModel::new(&req.subject, &req.device.at_distance(x[1] / 1000.0));
-            let cycle = CycleParams {
-                n_deg: x[0],
-                period_s: req.params.period_s,
-                samples: steps,
-            }
-            .build()
-            .unwrap();
-            let a = rehabplan_model::smoothness::analyse(&model, &cycle).unwrap();
-            (a.peaks.segment_jerk_dps3[1], a.peaks.singularity_margin_deg)
-        };
-        let (dense, margin) = shank_jerk(4000);
-        let (coarse, _) = shank_jerk(PLAN_SAMPLES);
-        assert!(
-            (5.0..RESOLVED_MARGIN_DEG).contains(&margin),
-            "margin {margin}"
-        );
-        assert!(
-            coarse < dense * (1.0 - 0.05),
-            "{PLAN_SAMPLES} steps: {coarse} vs {dense}"
-        );
-        let e = Problem::new(&req).evaluate(x, &mut CycleAnalysis::default());
-        let full = e.peaks.unwrap().segment_jerk_dps3[1];
-        assert!(
-            (full - dense).abs() <= 1e-9 * dense,
-            "{full} vs dense {dense}"
-        );
+        let cases = [
+            (
+                [
+                    160.388_453_294_190_07,
+                    53.220_755_839_529_524,
+                    -304.179_775_859_883,
+                ],
+                [5.930_317_447_870_648, 606.349_438_149_874_7],
+                PeakQuantity::SegmentJerk(rehabplan_model::smoothness::Segment::Shank),
+                400,
+            ),
+            (
+                [
+                    171.156_976_369_952_13,
+                    77.671_299_774_059_58,
+                    -295.871_896_245_59,
+                ],
+                [5.712_240_174_157_803, 688.403_187_840_428_1],
+                PeakQuantity::CrankTorqueRate,
+                200,
+            ),
+        ];
+        for ([height_cm, weight_kg, crank_height_mm], x, q, steps) in cases {
+            let mut p = PlanParams::default();
+            p.subject.height_cm = height_cm;
+            p.subject.weight_kg = weight_kg;
+            p.device.crank_mm = 150.0;
+            p.device.crank_height_mm = crank_height_mm;
+            let req = p.build().unwrap();
+            let peaks = |steps| {
+                let model = DynamicModel::new(&req.subject, &req.device.at_distance(x[1] / 1000.0));
+                let cycle = CycleParams {
+                    n_deg: x[0],
+                    period_s: req.params.period_s,
+                    samples: steps,
+                }
+                .build()
+                .unwrap();
+                rehabplan_model::smoothness::analyse(&model, &cycle)
+                    .unwrap()
+                    .peaks
+            };
+            let (dense, coarse) = (peaks(4000), peaks(PLAN_SAMPLES));
+            assert_eq!(steps_resolving(dense.singularity_margin_deg), steps);
+            let (dense, coarse) = (q.of(&dense), q.of(&coarse));
+            assert!(coarse < dense * (1.0 - 5e-3), "{q}: {coarse} vs {dense}");
+            let e = Problem::new(&req).evaluate(x, &mut CycleAnalysis::default());
+            let full = q.of(&e.peaks.unwrap());
+            assert!(
+                (full - dense).abs() <= 1e-9 * dense,
+                "{q}: {full} vs dense {dense}"
+            );
+        }
+    }
+
+    #[test]
+    fn the_steps_double_with_each_halving_of_the_margin() {
+        assert_eq!(steps_resolving(45.0), PLAN_SAMPLES);
+        assert_eq!(steps_resolving(RESOLVED_MARGIN_DEG), PLAN_SAMPLES);
+        assert_eq!(steps_resolving(19.9), 2 * PLAN_SAMPLES);
+        assert_eq!(steps_resolving(10.0), 2 * PLAN_SAMPLES);
+        assert_eq!(steps_resolving(9.9), 4 * PLAN_SAMPLES);
+        assert_eq!(steps_resolving(0.0), MAX_PLAN_SAMPLES);
+        // a margin the cycle did not give (the loop failed) takes no finer cycle
+        assert_eq!(steps_resolving(f64::NAN), PLAN_SAMPLES);
     }
 
     proptest::proptest! {

@@ -6,7 +6,8 @@
 //! its singular poses (the limit of every set; `--margin` sets another whole number of
 //! degrees). Prints each quantity's worst relative gap in the unsafe sense (a peak or a
 //! range's top below the dense one, a margin or a range's bottom above it) and how many
-//! settings had a gap beyond 1e-9.
+//! settings had a gap beyond 1e-9, and at how many the coarse cycle closes where the dense one
+//! does not.
 //!
 //! `cargo run --release -p rehabplan-benches --bin cycle_resolution -- [--samples S]
 //! [--dense D] [--n N] [--margin M]`
@@ -66,7 +67,7 @@ fn main() {
         lo + (hi - lo) * ((state >> 11) as f64 / (1u64 << 53) as f64)
     };
     let (mut a, mut b) = (CycleAnalysis::default(), CycleAnalysis::default());
-    let mut compared = 0;
+    let (mut compared, mut missed_failures) = (0, 0);
     for patient in cohort(n) {
         let mut p: PlanParams = patient.request().params;
         p.period_s =
@@ -84,11 +85,18 @@ fn main() {
             period_s: req.params.period_s,
             samples: steps,
         };
-        let (Some(coarse), Some(fine)) = (
+        let (coarse, fine) = (
             measures(&model, at(samples), &mut a),
             measures(&model, at(dense), &mut b),
-        ) else {
-            continue;
+        );
+        let (coarse, fine) = match (coarse, fine) {
+            (Some(c), Some(f)) => (c, f),
+            // the coarse cycle closes where the dense one finds the loop failing: unsafe
+            (Some(_), None) if a.peaks.singularity_margin_deg >= margin_deg => {
+                missed_failures += 1;
+                continue;
+            }
+            _ => continue,
         };
         if b.peaks.singularity_margin_deg < margin_deg || fine[fine.len() - 1] < 0.0 {
             continue;
@@ -104,7 +112,7 @@ fn main() {
         }
     }
     println!(
-        "{compared} settings (singularity margin at least {margin_deg} deg), {samples} steps against {dense}: worst gap in the unsafe sense, settings beyond 1e-9"
+        "{compared} settings (singularity margin at least {margin_deg} deg), {samples} steps against {dense}: worst gap in the unsafe sense, settings beyond 1e-9; {missed_failures} settings where {samples} steps close the loop and {dense} do not"
     );
     for i in 0..names.len() {
         println!("{:28} {:+.2e} {:5}", names[i], worst[i], beyond[i]);
