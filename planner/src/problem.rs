@@ -11,9 +11,9 @@
 //!
 //! Constraints g(x) ≤ 0 from a simulation of the patient's cycle (100 steps, finer near the
 //! ankle's singular poses; peaks, joint ranges and the closure margin refined between the
-//! samples): the smoothness limits, the ankle's distance from its
-//! singular poses, the closure margin, the knee's and the ankle's ROM limits. Bounds
-//! n_min ≤ n ≤ n_max ≤ 7 and the seat travel are kept apart.
+//! samples): the smoothness limits, the ankle's distance from its singular poses, the closure
+//! margin, the knee's and the ankle's ROM limits. Bounds n_min ≤ n ≤ n_max ≤ 7 and the seat
+//! travel are kept apart.
 //!
 //! Every constraint and every residual but the predicted errors and the pull is an extreme
 //! over the cycle, E(x) = max_t f(t, x) (a minimum: the margins, the ranges' low ends). Away
