@@ -121,7 +121,8 @@ pub fn sample_at(link: &Linkage, cycle: &Cycle, t: f64) -> std::result::Result<S
 }
 
 /// [`sample_at`] given e(φ₀), the crank's direction at t = 0, for callers that evaluate many
-/// instants of one linkage (the same sample, one sin/cos fewer). Without `angles`, the
+/// instants of one linkage (the same sample, one sin/cos fewer: the crank's direction is e(φ₀)
+/// turned by ±ωt, so one sin/cos of ωt serves the thigh and the crank). Without `angles`, the
 /// shank's and the foot's angles and the knee's and the ankle's joint motion are NaN (two
 /// `atan2` fewer): for a quantity that reads none of them.
 pub(crate) fn sample_at_phase(

@@ -71,13 +71,21 @@ pub fn refined(link: &Linkage, cycle: &Cycle, samples: Option<&[Sample]>) -> (f6
             .map(|k| at_time(link, cycle, cycle.time(k)))
             .collect(),
     };
-    let time = |k: isize| cycle.period_s * k as f64 / n as f64;
+    periodic_minimum(&values, cycle.period_s, |t| at_time(link, cycle, t))
+}
+
+/// The smallest value of a smooth periodic function of period `period` [s] and its time,
+/// given its `values` at N equally spaced times from 0 (wrapping around: the point after the
+/// last is the first) and `f` at any time: every sampled local minimum that the parabola
+/// through it and its neighbours could take below the best found (8 times its dip) is refined
+/// by Brent's method within its neighbours, the lowest bound first.
+fn periodic_minimum(values: &[f64], period: f64, f: impl Fn(f64) -> f64) -> (f64, f64) {
+    let n = values.len();
+    let time = |k: isize| period * k as f64 / n as f64;
     let at = |k: isize| values[k.rem_euclid(n as isize) as usize];
     let (mut best, mut t_best) = (0..n as isize)
         .map(|k| (at(k), time(k)))
         .fold((f64::INFINITY, 0.0), first_smallest);
-    // each sampled local minimum, by the parabola's dip through it times 8 (its lowest
-    // plausible value), the lowest first
     let mut candidates: Vec<(f64, isize)> = (0..n as isize)
         .filter_map(|k| {
             let (m, z, p) = (at(k - 1), at(k), at(k + 1));
@@ -89,16 +97,16 @@ pub fn refined(link: &Linkage, cycle: &Cycle, samples: Option<&[Sample]>) -> (f6
         if bound >= best {
             break;
         }
-        // Brent maximises: the negated margin, the best seed first
+        // Brent maximises: the negated function, the best seed first
         let mut seeds = [k, k + 1, k - 1].map(|j| (time(j), -at(j)));
         seeds.sort_by(|a, b| b.1.total_cmp(&a.1));
         let Ok((t, v)) = maximise_by_value(
-            |t| Ok::<f64, Infallible>(-at_time(link, cycle, t)),
+            |t| Ok::<f64, Infallible>(-f(t)),
             (time(k - 1), time(k + 1)),
             seeds[0],
             seeds[1],
             seeds[2],
-            VALUE_XTOL * cycle.period_s,
+            VALUE_XTOL * period,
         );
         if -v < best {
             (best, t_best) = (-v, t);
@@ -188,6 +196,27 @@ mod tests {
         assert!(continuous < 0.0);
         assert!(continuous <= sampled_from_inputs(&link, &cycle).0);
         assert_dense(continuous, dense(&link, &cycle));
+    }
+
+    /// A minimum between the last sample and the period's end, and one just after 0, are
+    /// found through the wrap-around (a periodic function sampled at 20 points).
+    #[test]
+    fn a_minimum_across_the_period_s_end_is_found() {
+        let period = 5.0;
+        let n = 20;
+        for t_min in [period * 19.6 / 20.0, period * 0.3 / 20.0] {
+            let f = |t: f64| 3.0 - (std::f64::consts::TAU * (t - t_min) / period).cos();
+            let values: Vec<f64> = (0..n).map(|k| f(period * k as f64 / n as f64)).collect();
+            let smallest = values.iter().copied().fold(f64::INFINITY, f64::min);
+            let (v, t) = periodic_minimum(&values, period, f);
+            assert!(
+                v < smallest - 1e-3,
+                "{v}: not below the samples' {smallest}"
+            );
+            assert!((v - 2.0).abs() <= 1e-14, "{v}");
+            let dt = (t - t_min).rem_euclid(period);
+            assert!(dt.min(period - dt) <= 1e-6, "at {t}, not {t_min}");
+        }
     }
 
     #[test]
