@@ -3,16 +3,17 @@
 //! the refined closure margin. Over the seeded cohort, each patient at a random setting of
 //! the box under a random change of the protocol (a period of 0.5–60 s, a crank length from
 //! 90 to 150 mm, the crank height ±100 mm), where the loop closes and the ankle keeps 10° from
-//! its singular poses (the limit of every set; `--margin` sets another whole number of
-//! degrees). Prints each quantity's worst relative gap in the unsafe sense (a peak or a
-//! range's top below the dense one, a margin or a range's bottom above it) and how many
-//! settings had a gap beyond 1e-9, and at how many the coarse cycle closes where the dense one
-//! does not.
+//! its singular poses (the limit of every set; `--margin M` sets another). Prints each
+//! quantity's worst relative gap in the unsafe sense (a peak or a range's top below the dense
+//! one, a margin or a range's bottom above it), how many settings had a gap beyond 1e-9, and
+//! at how many the coarse cycle closes where the dense one does not. `--bisect M` moves each
+//! setting's distance onto a margin of M° (just above it), where a step count kept to margins
+//! of M or more is most likely to miss.
 //!
 //! `cargo run --release -p rehabplan-benches --bin cycle_resolution -- [--samples S]
-//! [--dense D] [--n N] [--margin M]`
+//! [--dense D] [--n N] [--margin M | --bisect M]`
 
-use rehabplan_benches::args::whole_number;
+use rehabplan_benches::args::{number, whole_number};
 use rehabplan_benches::cohort::cohort;
 use rehabplan_model::cycle::refined_extremes;
 use rehabplan_model::dynamics::DynamicModel;
@@ -37,13 +38,59 @@ fn measures(
     Some(v)
 }
 
+/// A distance [mm] in the request's travel at which the ankle comes within `target_deg` of its
+/// singular poses at n [deg], the margin just at or above it: bisected to 1e-6 mm on a 400-step
+/// cycle (which resolves the margin itself) between `d_mm` and the end of the travel on the
+/// other side of the target (a failing loop counts as below: its edge is the singular pose);
+/// `None` where neither end is.
+fn onto_margin(
+    req: &rehabplan_planner::PlanRequest,
+    n_deg: f64,
+    d_mm: f64,
+    target_deg: f64,
+    scratch: &mut CycleAnalysis,
+) -> Option<f64> {
+    let mut above = |d_mm: f64| {
+        let model = DynamicModel::new(&req.subject, &req.device.at_distance(d_mm / 1000.0));
+        let cycle = CycleParams {
+            n_deg,
+            period_s: req.params.period_s,
+            samples: 400,
+        }
+        .build()
+        .expect("a valid cycle");
+        analyse_into(&model, &cycle, scratch).is_ok()
+            && scratch.peaks.singularity_margin_deg >= target_deg
+    };
+    let here = above(d_mm);
+    let (travel_lo, travel_hi) = req.params.distance_mm;
+    let end = [travel_lo, travel_hi]
+        .into_iter()
+        .find(|&e| above(e) != here)?;
+    let (mut a, mut b) = (d_mm, end);
+    while (b - a).abs() > 1e-6 {
+        let mid = 0.5 * (a + b);
+        if above(mid) == here {
+            a = mid;
+        } else {
+            b = mid;
+        }
+    }
+    Some(if here { a } else { b })
+}
+
 fn main() {
     let (samples, dense, n) = (
         whole_number("--samples", 100),
         whole_number("--dense", 4000),
         whole_number("--n", 1000),
     );
-    let margin_deg = whole_number("--margin", 10) as f64;
+    let bisect_deg = number("--bisect", 0.0);
+    let margin_deg = if bisect_deg > 0.0 {
+        bisect_deg
+    } else {
+        number("--margin", 10.0)
+    };
     let names: Vec<String> = PeakQuantity::all()
         .map(|q| q.name().to_string())
         .chain(["hip", "knee", "ankle"].map(|j| format!("{j}_min")))
@@ -79,6 +126,14 @@ fn main() {
             uniform(0.5, 7.0),
             uniform(req.params.distance_mm.0, req.params.distance_mm.1),
         );
+        let d_mm = if bisect_deg > 0.0 {
+            match onto_margin(&req, n_deg, d_mm, bisect_deg, &mut a) {
+                Some(d) => d,
+                None => continue,
+            }
+        } else {
+            d_mm
+        };
         let model = DynamicModel::new(&req.subject, &req.device.at_distance(d_mm / 1000.0));
         let at = |steps| CycleParams {
             n_deg,
