@@ -122,7 +122,85 @@ type ComMotion = ([nalgebra::Vector2<f64>; 4], [nalgebra::Vector2<f64>; 4]);
 /// sampled peaks. Fails if the loop does not close at a sample, or at a time the refinement
 /// visits.
 pub fn analyse_into(model: &DynamicModel, cycle: &Cycle, out: &mut CycleAnalysis) -> Result<()> {
-    analyse_with(model, cycle, out, true)
+    analyse_with(model, cycle, out, Some(&Refine::EVERY_PEAK))
+}
+
+/// [`analyse_into`] refining only the peaks `refine` names: each of the others is its sampled
+/// peak (at most the continuous one), which `refine` says stays clear of its limit. For a
+/// planner's decisions, at a fraction of the refinement's cost; a figure shown comes from
+/// [`analyse_into`].
+pub fn analyse_refining_into(
+    model: &DynamicModel,
+    cycle: &Cycle,
+    refine: &Refine,
+    out: &mut CycleAnalysis,
+) -> Result<()> {
+    simulate_into(&model.link, cycle, &mut out.samples)?;
+    analyse_simulated(model, cycle, out, Some(refine))
+}
+
+/// The hip's rates, each with the thigh's that it equals (the hip's angle is the thigh's plus
+/// 90°): analysed once, as the thigh's, which come first in [`PeakQuantity::ALL`].
+const HIP_AS_THIGH: [(PeakQuantity, PeakQuantity); 3] = [
+    (
+        PeakQuantity::JointVel(Joint::Hip),
+        PeakQuantity::SegmentVel(Segment::Thigh),
+    ),
+    (
+        PeakQuantity::JointAcc(Joint::Hip),
+        PeakQuantity::SegmentAcc(Segment::Thigh),
+    ),
+    (
+        PeakQuantity::JointJerk(Joint::Hip),
+        PeakQuantity::SegmentJerk(Segment::Thigh),
+    ),
+];
+
+/// Which peaks an analysis refines between the samples: each quantity's wherever one of its
+/// candidates' bounds passes a value, in the quantity's unit (above it; below it for the
+/// singularity margin, a smallest value). A peak whose bounds all stay short of it is the
+/// sampled one.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Refine {
+    /// The value past which each quantity is refined, by [`PeakQuantity::index`], internal
+    /// (SI, the margin negated: refined where a bound is above it).
+    past_si: [f64; PeakQuantity::COUNT],
+}
+
+impl Refine {
+    /// Every peak, as [`analyse_into`] does.
+    pub const EVERY_PEAK: Refine = Refine {
+        past_si: [f64::NEG_INFINITY; PeakQuantity::COUNT],
+    };
+
+    /// The peaks that may come within `fraction` of their limit in `limits` (past
+    /// (1 − fraction) × the limit; the margin's below (1 + fraction) × its limit); a
+    /// quantity without a limit is not refined.
+    pub fn near(limits: &SmoothnessLimits, fraction: f64) -> Refine {
+        let mut past_si = [f64::INFINITY; PeakQuantity::COUNT];
+        for q in PeakQuantity::all() {
+            if let Some(limit) = limits.get(q) {
+                let factor = if q.is_lower_limit() {
+                    1.0 + fraction
+                } else {
+                    1.0 - fraction
+                };
+                past_si[q.index()] = to_si(q, factor * limit);
+            }
+        }
+        // the hip's rates are the thigh's, refined once: where either's limit asks
+        for (hip, thigh) in HIP_AS_THIGH {
+            let past = past_si[hip.index()].min(past_si[thigh.index()]);
+            past_si[thigh.index()] = past;
+        }
+        Refine { past_si }
+    }
+
+    /// These and `q`'s peak, wherever it is.
+    pub fn and(mut self, q: PeakQuantity) -> Refine {
+        self.past_si[q.index()] = f64::NEG_INFINITY;
+        self
+    }
 }
 
 /// [`analyse_into`] without the continuous refinement: `peaks` are the sampled peaks (at most
@@ -132,7 +210,7 @@ pub fn analyse_sampled_into(
     cycle: &Cycle,
     out: &mut CycleAnalysis,
 ) -> Result<()> {
-    analyse_with(model, cycle, out, false)
+    analyse_with(model, cycle, out, None)
 }
 
 /// [`analyse_sampled_into`] of `out.samples` that already are the cycle's samples
@@ -148,25 +226,26 @@ pub fn analyse_sampled_simulated(
         cycle.steps + 1,
         "not this cycle's samples"
     );
-    analyse_simulated(model, cycle, out, false)
+    analyse_simulated(model, cycle, out, None)
 }
 
 fn analyse_with(
     model: &DynamicModel,
     cycle: &Cycle,
     out: &mut CycleAnalysis,
-    continuous_peaks: bool,
+    which: Option<&Refine>,
 ) -> Result<()> {
     simulate_into(&model.link, cycle, &mut out.samples)?;
-    analyse_simulated(model, cycle, out, continuous_peaks)
+    analyse_simulated(model, cycle, out, which)
 }
 
-/// The dynamics and peaks of the simulated `out.samples`.
+/// The dynamics and peaks of the simulated `out.samples`, the peaks `which` names refined
+/// (none without it).
 fn analyse_simulated(
     model: &DynamicModel,
     cycle: &Cycle,
     out: &mut CycleAnalysis,
-    continuous_peaks: bool,
+    which: Option<&Refine>,
 ) -> Result<()> {
     out.dynamics.clear();
     out.dynamics.extend(
@@ -193,23 +272,23 @@ fn analyse_simulated(
     let mut continuous = [0.0; PeakQuantity::COUNT];
     for q in PeakQuantity::all() {
         // the hip's rates are the thigh's (its angle is the thigh's plus 90°), found before
-        let thigh = match q {
-            PeakQuantity::JointVel(Joint::Hip) => Some(PeakQuantity::SegmentVel(Segment::Thigh)),
-            PeakQuantity::JointAcc(Joint::Hip) => Some(PeakQuantity::SegmentAcc(Segment::Thigh)),
-            PeakQuantity::JointJerk(Joint::Hip) => Some(PeakQuantity::SegmentJerk(Segment::Thigh)),
-            _ => None,
-        };
+        let thigh = HIP_AS_THIGH
+            .iter()
+            .find(|(hip, _)| *hip == q)
+            .map(|(_, t)| *t);
         let (s, c, t) = match thigh {
             Some(t) => (
                 sampled[t.index()],
                 continuous[t.index()],
                 peak_times[t.index()],
             ),
-            None if continuous_peaks => refine(model, cycle, samples, dynamics, coms, q, values)?,
-            None => {
-                let (s, t) = sample_values(model, cycle, samples, dynamics, coms, q, values);
-                (s, s, t)
-            }
+            None => match which {
+                Some(w) => refine(model, cycle, samples, dynamics, coms, q, w, values)?,
+                None => {
+                    let (s, t) = sample_values(model, cycle, samples, dynamics, coms, q, values);
+                    (s, s, t)
+                }
+            },
         };
         sampled[q.index()] = s;
         continuous[q.index()] = c;
@@ -225,6 +304,16 @@ pub fn analyse(model: &DynamicModel, cycle: &Cycle) -> Result<CycleAnalysis> {
     let mut out = CycleAnalysis::default();
     analyse_into(model, cycle, &mut out)?;
     Ok(out)
+}
+
+/// `q`'s internal value (SI, a maximum; the margin negated) of `v` in its unit.
+fn to_si(q: PeakQuantity, v: f64) -> f64 {
+    match q.family() {
+        Family::Angular => v.to_radians(),
+        Family::Linear => v / 1000.0,
+        Family::Torque => v,
+        Family::Margin => -v.to_radians(),
+    }
 }
 
 impl Peaks {
@@ -480,7 +569,9 @@ fn first_maximum(values: &[Slope]) -> (f64, usize) {
 }
 
 /// The sampled and the continuous peak of `q` (internal sense and units) and the time [s] of
-/// the continuous one, `values` scratch.
+/// the continuous one, `values` scratch. Only candidates whose bound passes `which`'s value for
+/// `q` are refined: where none does, the "continuous" peak is the sampled one.
+#[allow(clippy::too_many_arguments)]
 fn refine(
     model: &DynamicModel,
     cycle: &Cycle,
@@ -488,6 +579,7 @@ fn refine(
     dynamics: &[DynamicsSample],
     coms: &[ComMotion],
     q: PeakQuantity,
+    which: &Refine,
     values: &mut Vec<Slope>,
 ) -> Result<(f64, f64, f64)> {
     // the cycle is periodic: point N is point 0, so the N distinct points wrap around
@@ -546,8 +638,9 @@ fn refine(
     let mut t_best = t_sampled;
     let e_phase = unit(model.link.crank_phase);
     let eval = |t: f64| at_time(model, cycle, e_phase, q, t);
+    let past = which.past_si[q.index()];
     for &(bound, k) in &cands {
-        if bound == f64::NEG_INFINITY || bound < best {
+        if bound == f64::NEG_INFINITY || bound < best || bound <= past {
             break;
         }
         let ki = k as isize;
@@ -1331,6 +1424,79 @@ mod tests {
                 // error, which the parabola through its top removes)
                 prop_assert!(c.abs() <= 1e-8, "{q}: continuous vs dense + parabola {c:e}");
             }
+        }
+    }
+
+    #[test]
+    fn peaks_near_their_limits_are_refined_and_the_others_sampled() {
+        const NEAR: f64 = 0.05;
+        for (n_deg, samples) in [(7.0, 100), (3.0, 100), (5.0, 60)] {
+            let (model, cycle) = reference(n_deg, 5.0, samples);
+            let full = analyse(&model, &cycle).unwrap();
+            let (c, sampled) = (full.peaks.to_array(), full.sampled_peaks.to_array());
+            // each quantity's limit a factor of its continuous peak: some just past it, some
+            // within NEAR of it, some far (the margin's factors mirrored: a lower limit); the
+            // hip's rates limited alone for some, their thigh's alone for others
+            let factors = [0.97, 1.02, 1.2, 3.0, 1.0 / (1.0 - NEAR) - 1e-3];
+            let mut limits = SmoothnessLimits::none();
+            for q in PeakQuantity::all() {
+                let f = factors[q.index() % factors.len()];
+                let f = if q.is_lower_limit() { 1.0 / f } else { f };
+                limits.set(q, f * c[q.index()]);
+            }
+            limits.clear(PeakQuantity::SegmentVel(Segment::Thigh));
+            limits.clear(PeakQuantity::JointAcc(Joint::Hip));
+            let mut near = CycleAnalysis::default();
+            analyse_refining_into(&model, &cycle, &Refine::near(&limits, NEAR), &mut near).unwrap();
+            let got = near.peaks.to_array();
+            let (mut refined, mut left) = (0, 0);
+            for q in PeakQuantity::all() {
+                let i = q.index();
+                // the value of q's own limit, or of the one it shares with the hip
+                let limit = limits.get(q).or_else(|| {
+                    HIP_AS_THIGH
+                        .iter()
+                        .find(|(h, t)| *h == q || *t == q)
+                        .and_then(|(h, t)| limits.get(*h).or(limits.get(*t)))
+                });
+                let Some(limit) = limit else { continue };
+                let within = if q.is_lower_limit() {
+                    c[i] <= (1.0 + NEAR) * limit
+                } else {
+                    c[i] >= (1.0 - NEAR) * limit
+                };
+                if within {
+                    // refined: the continuous peak, to the bit
+                    assert_eq!(got[i].to_bits(), c[i].to_bits(), "{q} (n = {n_deg})");
+                    refined += 1;
+                } else {
+                    // clear of its limit either way: the sampled peak, or a refined one
+                    assert!(
+                        got[i].to_bits() == sampled[i].to_bits()
+                            || got[i].to_bits() == c[i].to_bits(),
+                        "{q}: {} vs sampled {} and continuous {}",
+                        got[i],
+                        sampled[i],
+                        c[i]
+                    );
+                    left += usize::from(got[i].to_bits() != c[i].to_bits());
+                }
+            }
+            // both kinds were there (the test would be empty otherwise)
+            assert!(
+                refined >= 8 && left >= 5,
+                "{refined} refined, {left} left sampled"
+            );
+            // every peak, as analyse_into (the peaks, their times, the sampled ones)
+            let mut every = CycleAnalysis::default();
+            analyse_refining_into(&model, &cycle, &Refine::EVERY_PEAK, &mut every).unwrap();
+            let bits = |a: &CycleAnalysis| {
+                let p = a.peaks.to_array().into_iter().chain(a.peak_times);
+                p.chain(a.sampled_peaks.to_array())
+                    .map(f64::to_bits)
+                    .collect::<Vec<_>>()
+            };
+            assert_eq!(bits(&every), bits(&full));
         }
     }
 

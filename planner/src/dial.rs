@@ -102,7 +102,7 @@ pub fn dial(
                         }
                     }
                     Some((_, x, Bound::Coarse)) => {
-                        let e = problem.evaluate(x, scratch);
+                        let e = problem.evaluate_near_limits(x, scratch);
                         if is_feasible(&e, bounds) {
                             known.push(e);
                         }
@@ -225,7 +225,7 @@ fn box_holds(
             Some(Known::Breaks) => false,
             Some(Known::Holds) => true,
             Some(Known::Screened) | None => {
-                let holds = is_feasible(&problem.evaluate(x, scratch), tolerance);
+                let holds = is_feasible(&problem.evaluate_near_limits(x, scratch), tolerance);
                 let known = if holds { Known::Holds } else { Known::Breaks };
                 judged.insert(key(x), known);
                 holds

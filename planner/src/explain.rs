@@ -198,7 +198,7 @@ fn explain_binding(
                 ..*settings
             };
             let mut scratch = CycleAnalysis::default();
-            let start = problem.evaluate(eval.x, &mut scratch);
+            let start = problem.evaluate_near_limits(eval.x, &mut scratch);
             run_sqp(&problem, start, &bounds, &nearby, &[], &mut scratch, qp)?.eval
         }
         Explain::Exact => solve(&problem, &bounds, settings, Some(eval.x), qp)?.evaluation,
@@ -311,7 +311,9 @@ fn closing<'e>(grid: &'e [Evaluation], best: &'e Evaluation) -> Vec<&'e Evaluati
 /// value in full. The screen's value is a lower bound of the coarse one, and that of the full
 /// one (their samples are subsets of the full ones), so each least point is found by
 /// evaluating in the screen's order until no bound can beat the best found, coarsely first: a
-/// few full evaluations instead of the whole grid, the same answer.
+/// few full evaluations instead of the whole grid, the same answer. The full ones refine only
+/// the peaks near their limits ([`Problem::evaluate_near_limits`]): a value shown is past its
+/// limit, so refined, and one left sampled is below its limit either way.
 fn needed_in_full(
     problem: &Problem,
     grid: &[Evaluation],
@@ -342,7 +344,8 @@ fn needed_in_full(
             if !c.closes() || value(c) > least {
                 continue;
             }
-            let e = full[i].get_or_insert_with(|| problem.evaluate(grid[i].x, &mut scratch));
+            let e = full[i]
+                .get_or_insert_with(|| problem.evaluate_near_limits(grid[i].x, &mut scratch));
             if e.closes() {
                 least = least.min(value(e));
             }
@@ -402,7 +405,7 @@ fn nearest_feasible(problem: &Problem, bounds: &Bounds) -> Option<Setting> {
         .find(|&(_, x)| {
             problem.may_be_feasible(x, &wide, &mut scratch)
                 && is_feasible(&problem.evaluate_coarse(x, &mut scratch), &wide)
-                && is_feasible(&problem.evaluate(x, &mut scratch), &wide)
+                && is_feasible(&problem.evaluate_near_limits(x, &mut scratch), &wide)
         })
         .map(|(_, [n, d])| Setting { n, distance_mm: d })
 }

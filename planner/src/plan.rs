@@ -55,6 +55,14 @@ pub fn plan_with(req: &PlanRequest, settings: &SqpSettings) -> Result<Plan> {
             (status, Vec::new(), optimum, None)
         }
     };
+    // the figures shown: every peak refined (the planner decided on those near their limits)
+    let decided = evaluation;
+    let evaluation = problem.evaluate(decided.x, &mut CycleAnalysis::default());
+    debug_assert_eq!(
+        violations(&evaluation, &bounds),
+        violations(&decided, &bounds),
+        "a peak left unrefined as clear of its limit breaks it"
+    );
     let mut warnings = Vec::new();
     if qp.reduced_accuracy > 0 {
         warnings.push(format!(

@@ -30,8 +30,8 @@ use rehabplan_model::cycle::{
 use rehabplan_model::dynamics::DynamicModel;
 use rehabplan_model::kinematics::{Linkage, ANKLE, KNEE};
 use rehabplan_model::smoothness::{
-    analyse_into, analyse_sampled_into, analyse_sampled_simulated, peaks_at_times, CycleAnalysis,
-    PeakQuantity, Peaks, CLINICAL_N_CAP_DEG,
+    analyse_into, analyse_refining_into, analyse_sampled_into, analyse_sampled_simulated,
+    peaks_at_times, CycleAnalysis, PeakQuantity, Peaks, Refine, CLINICAL_N_CAP_DEG,
 };
 use rehabplan_model::{Cycle, CycleParams};
 
@@ -59,6 +59,10 @@ pub const RESOLVED_MARGIN_DEG: f64 = 20.0;
 /// singularity-margin limit below the default 10° lets a plan go, and its peaks may be
 /// under-resolved).
 pub const MAX_PLAN_SAMPLES: usize = 256 * PLAN_SAMPLES;
+/// How near its limit (a fraction of it) a peak is refined in [`Problem::evaluate_near_limits`]:
+/// a peak further inside cannot break its limit, and this far from it the SQP's step, which
+/// the peaks' linearisation predicts, is unlikely to reach it.
+pub const NEAR_LIMIT: f64 = 0.05;
 /// Steps of the cycle a coarse evaluation samples (sampled peaks and ranges only).
 pub const COARSE_SAMPLES: usize = 50;
 /// Steps of the cycle the seeding scan ranks settings by, and a screen rejects them by before
@@ -124,6 +128,9 @@ pub struct Evaluation {
     /// When each extreme is reached (None if the loop does not close, or for an evaluation at
     /// given times).
     pub times: Option<ExtremeTimes>,
+    /// Whether every figure is its continuous extreme ([`Problem::evaluate`]'s): an
+    /// evaluation fit to be shown. Every other kind is for the planner's decisions only.
+    pub complete: bool,
 }
 
 /// The times [s] in the cycle at which an evaluation's extremes are reached.
@@ -169,11 +176,19 @@ enum Simulated {
 /// How an evaluation takes its cycle's extremes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Resolution {
-    /// At this many steps, refined between them: a full evaluation.
-    Refined(usize),
+    /// At this many steps, refined between them: every peak (a full evaluation), or only
+    /// those near their limits.
+    Refined(usize, Refining),
     /// At this many steps, sampled only, on the scratch's samples where they are `Already`
     /// this cycle's.
     Sampled(usize, Simulated),
+}
+
+/// Which peaks a refined evaluation refines between the samples.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Refining {
+    Every,
+    NearLimits,
 }
 
 /// The planning problem for one request: immutable, shared across threads.
@@ -185,6 +200,8 @@ pub struct Problem<'a> {
     pub weights: (f64, f64),
     /// The reference setting's distance: the request's device's [mm].
     pub reference_distance_mm: f64,
+    /// The peaks [`Problem::evaluate_near_limits`] refines.
+    near_limits: Refine,
 }
 
 impl<'a> Problem<'a> {
@@ -194,6 +211,9 @@ impl<'a> Problem<'a> {
             req,
             weights: req.params.focus.weights(),
             reference_distance_mm: req.params.device.distance_mm,
+            // (the singularity margin in every case: it decides how finely to sample)
+            near_limits: Refine::near(&req.smoothness, NEAR_LIMIT)
+                .and(PeakQuantity::SingularityMargin),
         }
     }
 
@@ -231,10 +251,28 @@ impl<'a> Problem<'a> {
     /// singular poses at [`steps_resolving`] its margin; peaks, ranges and the closure margin
     /// refined between the samples.
     pub fn evaluate(&self, x: [f64; 2], scratch: &mut CycleAnalysis) -> Evaluation {
-        let e = self.evaluate_at(x, scratch, Resolution::Refined(PLAN_SAMPLES));
+        self.evaluate_refined(x, scratch, Refining::Every)
+    }
+
+    /// [`Problem::evaluate`] for the planner's decisions, at a fraction of its cost: a peak is
+    /// refined only where it may come within [`NEAR_LIMIT`] of its limit, elsewhere it is the
+    /// sampled one (at most the continuous peak, which the refinement's bound keeps further
+    /// inside the limit). So every limit holds or breaks as in [`Problem::evaluate`], with
+    /// the same objective, and the limits that bind have the same values; not `complete`.
+    pub fn evaluate_near_limits(&self, x: [f64; 2], scratch: &mut CycleAnalysis) -> Evaluation {
+        self.evaluate_refined(x, scratch, Refining::NearLimits)
+    }
+
+    fn evaluate_refined(
+        &self,
+        x: [f64; 2],
+        scratch: &mut CycleAnalysis,
+        peaks: Refining,
+    ) -> Evaluation {
+        let e = self.evaluate_at(x, scratch, Resolution::Refined(PLAN_SAMPLES, peaks));
         match e.peaks.map(|p| steps_resolving(p.singularity_margin_deg)) {
             Some(steps) if steps > PLAN_SAMPLES => {
-                self.evaluate_at(x, scratch, Resolution::Refined(steps))
+                self.evaluate_at(x, scratch, Resolution::Refined(steps, peaks))
             }
             _ => e,
         }
@@ -337,15 +375,17 @@ impl<'a> Problem<'a> {
         resolution: Resolution,
     ) -> Evaluation {
         let (full, samples, simulated) = match resolution {
-            Resolution::Refined(steps) => (true, steps, Simulated::Not),
+            Resolution::Refined(steps, _) => (true, steps, Simulated::Not),
             Resolution::Sampled(steps, simulated) => (false, steps, simulated),
         };
         let device = self.req.device.at_distance(x[1] / 1000.0);
         let model = DynamicModel::new(&self.req.subject, &device);
         let cycle = self.cycle(x[0], samples);
         let analysed = cycle.as_ref().is_some_and(|c| {
-            if full {
+            if resolution == Resolution::Refined(samples, Refining::Every) {
                 analyse_into(&model, c, scratch).is_ok()
+            } else if full {
+                analyse_refining_into(&model, c, &self.near_limits, scratch).is_ok()
             } else if simulated == Simulated::Already {
                 analyse_sampled_simulated(&model, c, scratch).is_ok()
             } else {
@@ -381,6 +421,7 @@ impl<'a> Problem<'a> {
             margin.map_or(f64::NAN, |m| m.0),
         );
         e.times = times;
+        e.complete = resolution == Resolution::Refined(samples, Refining::Every);
         e
     }
 
@@ -502,6 +543,7 @@ impl<'a> Problem<'a> {
             ranges,
             peaks,
             times: None,
+            complete: false,
         }
     }
 }
@@ -778,6 +820,61 @@ mod tests {
                     }
                 }
             }
+        }
+
+        /// The evaluation for decisions refines only the peaks near their limits, and decides
+        /// as the full one: the same objective and the same limits broken by the same amounts;
+        /// a limit within NEAR_LIMIT has the full value to the bit, any other no more than it.
+        /// With limits tightened to the setting's own peaks × 1.02 (a few of them bind) and the
+        /// request's own.
+        #[test]
+        fn near_their_limits_the_peaks_are_the_full_ones_and_decide_alike(
+            height in 150.0f64..195.0,
+            n in 3.0f64..7.0,
+            d in 400.0f64..900.0,
+            tight in proptest::bool::ANY,
+        ) {
+            let mut req = of_height(height);
+            let x = [n, d];
+            let full_of = |req: &PlanRequest| {
+                Problem::new(req).evaluate(x, &mut CycleAnalysis::default())
+            };
+            if tight {
+                let Some(peaks) = full_of(&req).peaks else { return Ok(()) };
+                for (i, q) in PeakQuantity::all().enumerate().filter(|(i, _)| i % 3 == 0) {
+                    let f = if q.is_lower_limit() { 1.0 / 1.02 } else { 1.02 };
+                    req.smoothness.set(q, f * peaks.to_array()[i]);
+                }
+            }
+            let problem = Problem::new(&req);
+            let full = problem.evaluate(x, &mut CycleAnalysis::default());
+            let near = problem.evaluate_near_limits(x, &mut CycleAnalysis::default());
+            proptest::prop_assert!(full.complete && !near.complete);
+            proptest::prop_assert_eq!(full.objective().to_bits(), near.objective().to_bits());
+            let bounds = Bounds::of(&req);
+            proptest::prop_assert_eq!(
+                crate::check::violations(&full, &bounds),
+                crate::check::violations(&near, &bounds)
+            );
+            proptest::prop_assert_eq!(full.closes(), near.closes());
+            if !full.closes() {
+                return Ok(());
+            }
+            let mut near_ones = 0;
+            for (f, e) in full.constraints.iter().zip(&near.constraints) {
+                let within = match f.limit.sense() {
+                    Sense::AtMost => f.value >= (1.0 - NEAR_LIMIT) * f.bound,
+                    Sense::AtLeast => f.value <= (1.0 + NEAR_LIMIT) * f.bound,
+                };
+                if within || !matches!(f.limit, Limit::Peak(_)) {
+                    near_ones += usize::from(within);
+                    proptest::prop_assert_eq!(f.value.to_bits(), e.value.to_bits(), "{}", f.limit.name());
+                } else {
+                    proptest::prop_assert!(e.g() <= f.g(), "{}: {} vs {}", f.limit.name(), e.value, f.value);
+                }
+            }
+            // the tightened limits bind (else the test would say nothing of them)
+            proptest::prop_assert!(!tight || near_ones >= 5);
         }
     }
 }

@@ -97,11 +97,13 @@ pub fn solve(
     let mut ends: Vec<End> = Vec::new();
     // the scan's best, evaluated in full: a start (the first unless there is a seed) and a
     // candidate of its own
-    let scan_best = ranked.first().map(|g| problem.evaluate(g.x, &mut scratch));
+    let scan_best = ranked
+        .first()
+        .map(|g| problem.evaluate_near_limits(g.x, &mut scratch));
     for s in &starts {
         let start = match &scan_best {
             Some(b) if b.x.map(f64::to_bits) == s.map(f64::to_bits) => b.clone(),
-            _ => problem.evaluate(*s, &mut scratch),
+            _ => problem.evaluate_near_limits(*s, &mut scratch),
         };
         let out = run_sqp(problem, start, bounds, settings, &ends, &mut scratch, qp)?;
         if out.joined {
@@ -130,7 +132,13 @@ pub fn solve(
     let (best, iterations, sqp_converged) = candidates
         .into_iter()
         .reduce(|a, b| if better(&b.0, &a.0) { b } else { a })
-        .unwrap_or_else(|| (problem.evaluate(grid[0].x, &mut scratch), 0, false));
+        .unwrap_or_else(|| {
+            (
+                problem.evaluate_near_limits(grid[0].x, &mut scratch),
+                0,
+                false,
+            )
+        });
     // every candidate is a full evaluation at its own setting: checked as it is
     let mut evaluation = best;
     let feasible = is_feasible(&evaluation, bounds);
@@ -199,7 +207,7 @@ fn polish(
                 (e.x[1] + dd * step[1]).clamp(lo[1], hi[1]),
             ];
             used += 1;
-            let t = problem.evaluate(x, scratch);
+            let t = problem.evaluate_near_limits(x, scratch);
             if is_feasible(&t, bounds)
                 && t.objective() < e.objective() - 1e-12 * (1.0 + e.objective())
             {

@@ -193,7 +193,7 @@ fn linearise(
     // at the extremes' times of e (envelope theorem); a full evaluation where e has none
     let mut at = |x: [f64; 2]| match &e.times {
         Some(t) => problem.evaluate_at_times(x, t),
-        None => problem.evaluate(x, scratch),
+        None => problem.evaluate_near_limits(x, scratch),
     };
     for k in 0..2 {
         let step = |s: f64| {
@@ -528,7 +528,7 @@ pub fn run_sqp(
         }
         // the interior-point QP may end a rounding error outside the box: clamp into it
         let at = |p: &[f64]| to_x([0, 1].map(|k| (u[k] + p[k]).clamp(lo[k], hi[k])));
-        let mut trial = problem.evaluate(at(&z), scratch);
+        let mut trial = problem.evaluate_near_limits(at(&z), scratch);
         let mut phi_trial = merit(&trial, mu);
         if (phi - phi_trial) / pred <= 0.1 && trial.closes() {
             // second-order correction: the constraints as they are at the trial point, so
@@ -540,7 +540,7 @@ pub fn run_sqp(
                 }
             }
             if let Ok((z2, _)) = step_qp(&soc, u, bounds, trust, mu, qp) {
-                let t2 = problem.evaluate(at(&z2), scratch);
+                let t2 = problem.evaluate_near_limits(at(&z2), scratch);
                 let phi2 = merit(&t2, mu);
                 if phi2 < phi_trial {
                     (trial, phi_trial) = (t2, phi2);
