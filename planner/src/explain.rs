@@ -156,7 +156,9 @@ fn active_limits(
         ));
     for (k, (limit, gap, value)) in bound_rows.enumerate() {
         let lam = multipliers.get(m + k).copied().unwrap_or(0.0);
-        if gap <= 1e-6 * value.abs().max(1.0) && lam > 1e-6 {
+        // as near as a limit's row must be (the SQP stops once the predicted gain is below
+        // 1e-8 relative: under a small multiplier, thousandths of a degree short of a bound)
+        if gap <= 1e-3 * value.abs().max(1.0) && lam > 1e-6 {
             active.push((limit, lam, value));
         }
     }
@@ -412,7 +414,33 @@ fn nearest_feasible(problem: &Problem, bounds: &Bounds) -> Option<Setting> {
 
 #[cfg(test)]
 mod tests {
-    use super::amount;
+    use super::*;
+    use crate::request::PlanParams;
+
+    #[test]
+    fn a_bound_the_sqp_stopped_short_of_binds_when_its_multiplier_says_so() {
+        // the SQP stops once its predicted gain is below 1e-8 relative: with a multiplier of
+        // 3e-4 per degree, up to thousandths of a degree below the cap (a patient of the
+        // 10,000-row batch ended 8e-6 below it, past the old 1e-6 relative tolerance)
+        let req = PlanParams::default().build().expect("valid");
+        let (problem, bounds) = (Problem::new(&req), Bounds::of(&req));
+        let cap = bounds.n.hi;
+        let at = |n: f64| problem.evaluate_near_limits([n, 600.0], &mut CycleAnalysis::default());
+        let m = at(cap).constraints.len();
+        // the multipliers of the limits (none), then of n_lo, n_hi, d_lo, d_hi
+        let mut multipliers = vec![0.0; m + 4];
+        multipliers[m + 1] = 3e-4;
+        let binds = |n: f64, multipliers: &[f64]| {
+            active_limits(&at(n), &bounds, multipliers)
+                .iter()
+                .any(|(l, _, _)| *l == Limit::NMax)
+        };
+        assert!(binds(cap - 8e-6, &multipliers) && binds(cap - 5e-3, &multipliers));
+        // a tenth of a degree away it does not, nor without a multiplier
+        assert!(!binds(cap - 0.1, &multipliers));
+        multipliers[m + 1] = 0.0;
+        assert!(!binds(cap - 8e-6, &multipliers));
+    }
 
     #[test]
     fn an_amount_below_a_thousandth_keeps_two_significant_digits() {
