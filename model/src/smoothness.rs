@@ -1430,13 +1430,15 @@ mod tests {
     #[test]
     fn peaks_near_their_limits_are_refined_and_the_others_sampled() {
         const NEAR: f64 = 0.05;
-        for (n_deg, samples) in [(7.0, 100), (3.0, 100), (5.0, 60)] {
+        // (70 and 90 steps: the hip's acceleration peaks at T/4, between two samples)
+        for (n_deg, samples) in [(7.0, 100), (3.0, 70), (5.0, 90)] {
             let (model, cycle) = reference(n_deg, 5.0, samples);
             let full = analyse(&model, &cycle).unwrap();
             let (c, sampled) = (full.peaks.to_array(), full.sampled_peaks.to_array());
             // each quantity's limit a factor of its continuous peak: some just past it, some
             // within NEAR of it, some far (the margin's factors mirrored: a lower limit); the
-            // hip's rates limited alone for some, their thigh's alone for others
+            // hip's velocity and acceleration limited alone (the acceleration near), their
+            // thigh's unlimited
             let factors = [0.97, 1.02, 1.2, 3.0, 1.0 / (1.0 - NEAR) - 1e-3];
             let mut limits = SmoothnessLimits::none();
             for q in PeakQuantity::all() {
@@ -1444,8 +1446,10 @@ mod tests {
                 let f = if q.is_lower_limit() { 1.0 / f } else { f };
                 limits.set(q, f * c[q.index()]);
             }
+            let (hip_acc, thigh_acc) = HIP_AS_THIGH[1];
             limits.clear(PeakQuantity::SegmentVel(Segment::Thigh));
-            limits.clear(PeakQuantity::JointAcc(Joint::Hip));
+            limits.clear(thigh_acc);
+            limits.set(hip_acc, 1.02 * c[hip_acc.index()]);
             let mut near = CycleAnalysis::default();
             analyse_refining_into(&model, &cycle, &Refine::near(&limits, NEAR), &mut near).unwrap();
             let got = near.peaks.to_array();
@@ -1481,6 +1485,12 @@ mod tests {
                     );
                     left += usize::from(got[i].to_bits() != c[i].to_bits());
                 }
+            }
+            // the thigh's acceleration, refined for the hip's limit, is not its sampled peak
+            if samples % 4 != 0 {
+                let i = thigh_acc.index();
+                assert_ne!(sampled[i].to_bits(), c[i].to_bits(), "n = {n_deg}");
+                assert_eq!(got[i].to_bits(), c[i].to_bits(), "n = {n_deg}");
             }
             // both kinds were there (the test would be empty otherwise)
             assert!(

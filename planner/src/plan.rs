@@ -30,7 +30,10 @@ pub fn plan_with(req: &PlanRequest, settings: &SqpSettings) -> Result<Plan> {
     let mut qp = QpSolver::default();
     let steps = [req.params.n_step_deg, req.params.distance_step_mm];
     let (solution, dialled) = solve_and_dial(&problem, &bounds, steps, settings, &mut qp)?;
-    let optimum = solution.evaluation;
+    // what a plan shows and explains: every peak refined (the planner decided on those near
+    // their limits)
+    let mut scratch = CycleAnalysis::default();
+    let optimum = complete(&problem, solution.evaluation, &bounds, &mut scratch);
     let continuous_optimum = solution.feasible.then_some(Setting {
         n: optimum.x[0],
         distance_mm: optimum.x[1],
@@ -44,7 +47,8 @@ pub fn plan_with(req: &PlanRequest, settings: &SqpSettings) -> Result<Plan> {
             } else {
                 PlanStatus::NotConverged
             };
-            (status, binding, d.evaluation, Some(d.tolerance))
+            let evaluation = complete(&problem, d.evaluation, &bounds, &mut scratch);
+            (status, binding, evaluation, Some(d.tolerance))
         }
         None if solution.feasible => {
             let status = too_narrow_to_dial(&optimum, steps);
@@ -55,14 +59,6 @@ pub fn plan_with(req: &PlanRequest, settings: &SqpSettings) -> Result<Plan> {
             (status, Vec::new(), optimum, None)
         }
     };
-    // the figures shown: every peak refined (the planner decided on those near their limits)
-    let decided = evaluation;
-    let evaluation = problem.evaluate(decided.x, &mut CycleAnalysis::default());
-    debug_assert_eq!(
-        violations(&evaluation, &bounds),
-        violations(&decided, &bounds),
-        "a peak left unrefined as clear of its limit breaks it"
-    );
     let mut warnings = Vec::new();
     if qp.reduced_accuracy > 0 {
         warnings.push(format!(
@@ -82,6 +78,26 @@ pub fn plan_with(req: &PlanRequest, settings: &SqpSettings) -> Result<Plan> {
         warnings,
         solve_us: t0.elapsed().as_micros(),
     })
+}
+
+/// `decided`, an evaluation the planner decided on, as it is shown: every peak refined. Its
+/// limits hold and break as they did (what [`Problem::evaluate_near_limits`] promises).
+fn complete(
+    problem: &Problem,
+    decided: Evaluation,
+    bounds: &Bounds,
+    scratch: &mut CycleAnalysis,
+) -> Evaluation {
+    if decided.complete {
+        return decided;
+    }
+    let shown = problem.evaluate(decided.x, scratch);
+    debug_assert_eq!(
+        violations(&shown, bounds),
+        violations(&decided, bounds),
+        "a peak left unrefined as clear of its limit breaks it"
+    );
+    shown
 }
 
 /// The best setting in the box and, if it keeps every limit, the best one near it on the
@@ -155,4 +171,55 @@ pub fn evaluate(req: &PlanRequest, n: f64, d: f64) -> (Evaluation, Vec<Violation
     let e = problem.evaluate([n, d], &mut CycleAnalysis::default());
     let v = violations(&e, &Bounds::of(req));
     (e, v)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::limit::Limit;
+    use crate::request::PlanParams;
+
+    #[test]
+    fn a_plan_is_shown_and_explained_from_full_evaluations() {
+        // patients where limits bind: what a plan shows is a full evaluation, and its binding
+        // limits and their multipliers are those of a full evaluation at the continuous
+        // optimum
+        let mut explained = 0;
+        let sets = [None, Some(crate::LimitSetName::Article)];
+        for (height_cm, limit_set) in [150.0, 165.0, 175.0, 190.0]
+            .into_iter()
+            .flat_map(|h| sets.map(|s| (h, s)))
+        {
+            let mut p = PlanParams::default();
+            (p.subject.height_cm, p.limit_set) = (height_cm, limit_set.or(p.limit_set));
+            let req = p.build().expect("valid");
+            let plan = plan(&req).expect("plans");
+            assert!(plan.evaluation.complete);
+            let Some(opt) = plan.continuous_optimum else {
+                continue;
+            };
+            let problem = Problem::new(&req);
+            let full = problem.evaluate([opt.n, opt.distance_mm], &mut CycleAnalysis::default());
+            let settings = SqpSettings::default();
+            let again = binding_constraints(
+                &req,
+                &full,
+                &plan.bounds,
+                &settings,
+                &mut QpSolver::default(),
+            )
+            .expect("explains");
+            let limits = |b: &[crate::outcome::Binding]| -> Vec<Limit> {
+                b.iter().map(|b| b.limit).collect()
+            };
+            assert_eq!(limits(&plan.binding), limits(&again), "{height_cm} cm");
+            // (to the QP's rounding: the plan's solver is reused, updated with new data)
+            for (a, b) in plan.binding.iter().zip(&again) {
+                let gap = (a.multiplier - b.multiplier).abs() / b.multiplier.abs();
+                assert!(gap <= 1e-11, "{height_cm} cm, {:?}: {gap:e}", a.limit);
+            }
+            explained += plan.binding.len();
+        }
+        assert!(explained > 0, "no limit binds: the test says nothing");
+    }
 }

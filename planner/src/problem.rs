@@ -254,11 +254,14 @@ impl<'a> Problem<'a> {
         self.evaluate_refined(x, scratch, Refining::Every)
     }
 
-    /// [`Problem::evaluate`] for the planner's decisions, at a fraction of its cost: a peak is
-    /// refined only where it may come within [`NEAR_LIMIT`] of its limit, elsewhere it is the
-    /// sampled one (at most the continuous peak, which the refinement's bound keeps further
-    /// inside the limit). So every limit holds or breaks as in [`Problem::evaluate`], with
-    /// the same objective, and the limits that bind have the same values; not `complete`.
+    /// [`Problem::evaluate`] for the planner's decisions (the full evaluation the solver, the
+    /// dial and the explanations mean), at a fraction of its cost: a peak is refined only
+    /// where it may come within [`NEAR_LIMIT`] of its limit, elsewhere it is the sampled one
+    /// (at most the continuous peak, which the candidates' bounds keep further inside the
+    /// limit; the refinement trusts them as much when it skips a candidate). So every limit
+    /// holds or breaks as in [`Problem::evaluate`], with the same objective, and the limits
+    /// near their bounds have the same values; not `complete`, except at the finest cycle
+    /// ([`MAX_PLAN_SAMPLES`]), where every peak is refined.
     pub fn evaluate_near_limits(&self, x: [f64; 2], scratch: &mut CycleAnalysis) -> Evaluation {
         self.evaluate_refined(x, scratch, Refining::NearLimits)
     }
@@ -271,6 +274,14 @@ impl<'a> Problem<'a> {
     ) -> Evaluation {
         let e = self.evaluate_at(x, scratch, Resolution::Refined(PLAN_SAMPLES, peaks));
         match e.peaks.map(|p| steps_resolving(p.singularity_margin_deg)) {
+            // at the finest cycle the humps near the singular pose may still be narrower
+            // than a step, and the candidates' bounds no bound of them (a review found peaks
+            // 20-70 % above their bounds at margins below 0.03°): every peak is refined there
+            Some(MAX_PLAN_SAMPLES) => self.evaluate_at(
+                x,
+                scratch,
+                Resolution::Refined(MAX_PLAN_SAMPLES, Refining::Every),
+            ),
             Some(steps) if steps > PLAN_SAMPLES => {
                 self.evaluate_at(x, scratch, Resolution::Refined(steps, peaks))
             }
@@ -574,6 +585,39 @@ mod tests {
     use super::*;
     use crate::request::PlanParams;
 
+    #[test]
+    fn at_the_finest_cycle_every_peak_is_refined_for_decisions_too() {
+        // a review's setting 0.005° from the ankle's singular pose, the margin's limit
+        // overridden to 0 and the shank's jerk limited: there the jerk peaks between the
+        // samples of even the finest cycle at 3.3 times its candidates' bound (4.67e9 against
+        // 1.42e9 °/s³), so that refining only the peaks near their limits called the setting
+        // feasible
+        let mut p = PlanParams::default();
+        p.subject.height_cm = 175.66788764423796;
+        p.subject.weight_kg = 80.09651470217885;
+        p.device.crank_mm = 129.86027635544087;
+        p.device.crank_height_mm = -357.37728028768265;
+        (p.closure_margin_mm, p.limit_set) = (0.0, None);
+        (p.rom.knee_min_deg, p.rom.knee_max_deg) = (0.0, 180.0);
+        (p.distance_mm, p.n_min) = ((100.0, 2000.0), 0.5);
+        let jerk = PeakQuantity::SegmentJerk(rehabplan_model::smoothness::Segment::Shank);
+        p.limit_overrides = vec![(PeakQuantity::SingularityMargin, 0.0), (jerk, 4.0e9)];
+        let req = p.build().expect("valid");
+        let (problem, bounds) = (Problem::new(&req), Bounds::of(&req));
+        let x = [2.9940932169236123, 393.5328798346578];
+        let full = problem.evaluate(x, &mut CycleAnalysis::default());
+        let near = problem.evaluate_near_limits(x, &mut CycleAnalysis::default());
+        let margin = full.peaks.expect("closes").singularity_margin_deg;
+        assert_eq!(steps_resolving(margin), MAX_PLAN_SAMPLES, "margin {margin}");
+        let broken = crate::check::violations(&full, &bounds);
+        assert!(
+            broken.iter().any(|v| v.limit == Limit::Peak(jerk)),
+            "{broken:?}"
+        );
+        assert!(near.complete);
+        assert_eq!(crate::check::violations(&near, &bounds), broken);
+    }
+
     /// The default request for a patient of `height_cm`.
     fn of_height(height_cm: f64) -> PlanRequest {
         PlanParams {
@@ -825,14 +869,15 @@ mod tests {
         /// The evaluation for decisions refines only the peaks near their limits, and decides
         /// as the full one: the same objective and the same limits broken by the same amounts;
         /// a limit within NEAR_LIMIT has the full value to the bit, any other no more than it.
-        /// With limits tightened to the setting's own peaks × 1.02 (a few of them bind) and the
-        /// request's own.
+        /// With limits tightened to the setting's own peaks × 1.02 (every fifth quantity's: a
+        /// few of them bind) and the request's own.
         #[test]
         fn near_their_limits_the_peaks_are_the_full_ones_and_decide_alike(
             height in 150.0f64..195.0,
             n in 3.0f64..7.0,
             d in 400.0f64..900.0,
             tight in proptest::bool::ANY,
+            phase in 0usize..5,
         ) {
             let mut req = of_height(height);
             let x = [n, d];
@@ -841,7 +886,9 @@ mod tests {
             };
             if tight {
                 let Some(peaks) = full_of(&req).peaks else { return Ok(()) };
-                for (i, q) in PeakQuantity::all().enumerate().filter(|(i, _)| i % 3 == 0) {
+                // (every fifth: a hip's rate and its thigh's, 12 apart, are not tightened
+                // together)
+                for (i, q) in PeakQuantity::all().enumerate().filter(|(i, _)| i % 5 == phase) {
                     let f = if q.is_lower_limit() { 1.0 / 1.02 } else { 1.02 };
                     req.smoothness.set(q, f * peaks.to_array()[i]);
                 }
@@ -866,7 +913,9 @@ mod tests {
                     Sense::AtMost => f.value >= (1.0 - NEAR_LIMIT) * f.bound,
                     Sense::AtLeast => f.value <= (1.0 + NEAR_LIMIT) * f.bound,
                 };
-                if within || !matches!(f.limit, Limit::Peak(_)) {
+                // (the singularity margin is always refined: it decides the cycle's steps)
+                let always = !matches!(f.limit, Limit::Peak(q) if q != PeakQuantity::SingularityMargin);
+                if within || always {
                     near_ones += usize::from(within);
                     proptest::prop_assert_eq!(f.value.to_bits(), e.value.to_bits(), "{}", f.limit.name());
                 } else {
