@@ -135,8 +135,7 @@ pub fn analyse_refining_into(
     refine: &Refine,
     out: &mut CycleAnalysis,
 ) -> Result<()> {
-    simulate_into(&model.link, cycle, &mut out.samples)?;
-    analyse_simulated(model, cycle, out, Some(refine))
+    analyse_with(model, cycle, out, Some(refine))
 }
 
 /// The hip's rates, each with the thigh's that it equals (the hip's angle is the thigh's plus

@@ -26,23 +26,24 @@ pub fn at_time(link: &Linkage, cycle: &Cycle, t: f64) -> f64 {
     of_distance(link, kp)
 }
 
+/// The margin at a simulated sample, from its pose's knee and pedal (the same points as the
+/// inputs give, no trigonometry) [mm].
+fn of_sample(link: &Linkage, s: &Sample) -> f64 {
+    of_distance(link, (s.pose.pedal - s.pose.knee).norm())
+}
+
 /// The margin of a knee–pedal distance `kp` [m], in mm.
 fn of_distance(link: &Linkage, kp: f64) -> f64 {
     let (lo, hi) = link.closable_interval();
     (kp - lo).min(hi - kp) * 1000.0
 }
 
-/// The smallest margin of a simulated cycle's samples and the time [s] of the first sample
-/// that reaches it, from their poses' knee and pedal (the same points, no trigonometry).
+/// The smallest margin of a simulated cycle's samples ([`of_sample`]) and the time [s] of the
+/// first sample that reaches it.
 pub fn sampled(link: &Linkage, samples: &[Sample]) -> (f64, f64) {
     samples
         .iter()
-        .map(|s| {
-            (
-                of_distance(link, (s.pose.pedal - s.pose.knee).norm()),
-                s.t_s,
-            )
-        })
+        .map(|s| (of_sample(link, s), s.t_s))
         .fold((f64::INFINITY, 0.0), first_smallest)
 }
 
@@ -63,10 +64,7 @@ pub fn refined(link: &Linkage, cycle: &Cycle, samples: Option<&[Sample]>) -> (f6
     // the cycle is periodic: point N is point 0, so the N distinct points wrap around
     let n = cycle.steps;
     let values: Vec<f64> = match samples {
-        Some(s) => s[..n]
-            .iter()
-            .map(|s| of_distance(link, (s.pose.pedal - s.pose.knee).norm()))
-            .collect(),
+        Some(s) => s[..n].iter().map(|s| of_sample(link, s)).collect(),
         None => (0..n)
             .map(|k| at_time(link, cycle, cycle.time(k)))
             .collect(),

@@ -273,20 +273,19 @@ impl<'a> Problem<'a> {
         peaks: Refining,
     ) -> Evaluation {
         let e = self.evaluate_at(x, scratch, Resolution::Refined(PLAN_SAMPLES, peaks));
-        match e.peaks.map(|p| steps_resolving(p.singularity_margin_deg)) {
-            // at the finest cycle the humps near the singular pose may still be narrower
-            // than a step, and the candidates' bounds no bound of them (a review found peaks
-            // 20-70 % above their bounds at margins below 0.03°): every peak is refined there
-            Some(MAX_PLAN_SAMPLES) => self.evaluate_at(
-                x,
-                scratch,
-                Resolution::Refined(MAX_PLAN_SAMPLES, Refining::Every),
-            ),
-            Some(steps) if steps > PLAN_SAMPLES => {
-                self.evaluate_at(x, scratch, Resolution::Refined(steps, peaks))
-            }
-            _ => e,
-        }
+        let steps = match e.peaks.map(|p| steps_resolving(p.singularity_margin_deg)) {
+            Some(steps) if steps > PLAN_SAMPLES => steps,
+            _ => return e,
+        };
+        // at the finest cycle the humps near the singular pose may still be narrower than a
+        // step, and the candidates' bounds no bound of them (a review found peaks 20-70 %
+        // above their bounds at margins below 0.03°): every peak is refined there
+        let peaks = if steps == MAX_PLAN_SAMPLES {
+            Refining::Every
+        } else {
+            peaks
+        };
+        self.evaluate_at(x, scratch, Resolution::Refined(steps, peaks))
     }
 
     /// A cheap approximation of [`Problem::evaluate`]: the cycle at [`COARSE_SAMPLES`] steps,
@@ -385,23 +384,24 @@ impl<'a> Problem<'a> {
         scratch: &mut CycleAnalysis,
         resolution: Resolution,
     ) -> Evaluation {
-        let (full, samples, simulated) = match resolution {
-            Resolution::Refined(steps, _) => (true, steps, Simulated::Not),
-            Resolution::Sampled(steps, simulated) => (false, steps, simulated),
+        let (samples, refining, simulated) = match resolution {
+            Resolution::Refined(steps, refining) => (steps, Some(refining), Simulated::Not),
+            Resolution::Sampled(steps, simulated) => (steps, None, simulated),
         };
+        let full = refining.is_some();
         let device = self.req.device.at_distance(x[1] / 1000.0);
         let model = DynamicModel::new(&self.req.subject, &device);
         let cycle = self.cycle(x[0], samples);
         let analysed = cycle.as_ref().is_some_and(|c| {
-            if resolution == Resolution::Refined(samples, Refining::Every) {
-                analyse_into(&model, c, scratch).is_ok()
-            } else if full {
-                analyse_refining_into(&model, c, &self.near_limits, scratch).is_ok()
-            } else if simulated == Simulated::Already {
-                analyse_sampled_simulated(&model, c, scratch).is_ok()
-            } else {
-                analyse_sampled_into(&model, c, scratch).is_ok()
+            match (refining, simulated) {
+                (Some(Refining::Every), _) => analyse_into(&model, c, scratch),
+                (Some(Refining::NearLimits), _) => {
+                    analyse_refining_into(&model, c, &self.near_limits, scratch)
+                }
+                (None, Simulated::Already) => analyse_sampled_simulated(&model, c, scratch),
+                (None, Simulated::Not) => analyse_sampled_into(&model, c, scratch),
             }
+            .is_ok()
         });
         let extremes = match (&cycle, analysed) {
             (Some(c), true) if full => Some(refined_extremes(&model.link, c, &scratch.samples)),
@@ -432,7 +432,7 @@ impl<'a> Problem<'a> {
             margin.map_or(f64::NAN, |m| m.0),
         );
         e.times = times;
-        e.complete = resolution == Resolution::Refined(samples, Refining::Every);
+        e.complete = refining == Some(Refining::Every);
         e
     }
 
