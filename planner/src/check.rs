@@ -59,6 +59,18 @@ pub fn is_feasible(e: &Evaluation, bounds: &Bounds) -> bool {
         && !bounds.excesses(e.x).iter().any(|(_, v)| past_bound(*v))
 }
 
+/// [`is_feasible`] for an evaluation of part of the constraints (the others NaN): whether the
+/// loop closes and every bound and every limit with a value hold. False where `is_feasible`
+/// would be false for any values of the others.
+pub fn holds_where_known(e: &Evaluation, bounds: &Bounds) -> bool {
+    e.closes()
+        && !e
+            .constraints
+            .iter()
+            .any(|c| c.value.is_finite() && breaks(c))
+        && !bounds.excesses(e.x).iter().any(|(_, v)| past_bound(*v))
+}
+
 /// Whether a constraint is broken at the plan: past its tolerance, or not evaluated.
 fn breaks(c: &Constraint) -> bool {
     !c.value.is_finite() || c.g() > FEASIBILITY_TOL * c.scale()

@@ -359,22 +359,30 @@ impl<'a> Problem<'a> {
     /// [`Problem::evaluate_screen`] would find them (the same simulation): most settings a
     /// screen refuses are refused before their dynamics and peaks.
     fn kinematic_limits_may_hold(&self, x: [f64; 2], scratch: &mut CycleAnalysis) -> bool {
+        self.screen_kinematics(x, scratch).is_some_and(|k| {
+            k.constraints
+                .iter()
+                .filter(|c| !matches!(c.limit, Limit::Peak(_)))
+                .all(may_hold)
+        })
+    }
+
+    /// [`Problem::evaluate_screen`] without the dynamics: its objective, ranges and the limits
+    /// that need only the kinematics (the same simulation, so the same values), the peaks'
+    /// unknown (NaN); `None` where the loop does not close at the screen's samples. The
+    /// screen's cycle is left in `scratch`.
+    pub fn screen_kinematics(
+        &self,
+        x: [f64; 2],
+        scratch: &mut CycleAnalysis,
+    ) -> Option<Evaluation> {
         let device = self.req.device.at_distance(x[1] / 1000.0);
         let link = Linkage::new(&self.req.subject, &device);
-        let Some(cycle) = self.cycle(x[0], SCREEN_SAMPLES) else {
-            return false;
-        };
-        if simulate_into(&link, &cycle, &mut scratch.samples).is_err() {
-            return false;
-        }
-        // the constraints as assemble builds them, the peaks' (not known yet) left out
+        let cycle = self.cycle(x[0], SCREEN_SAMPLES)?;
+        simulate_into(&link, &cycle, &mut scratch.samples).ok()?;
         let ranges = Some(sampled_extremes(&scratch.samples).ranges);
         let margin = closure_margin::sampled(&link, &scratch.samples).0;
-        self.assemble(x, ranges, None, margin)
-            .constraints
-            .iter()
-            .filter(|c| !matches!(c.limit, Limit::Peak(_)))
-            .all(may_hold)
+        Some(self.assemble(x, ranges, None, margin))
     }
 
     /// The evaluation at one resolution of the cycle.

@@ -8,7 +8,7 @@
 use rehabplan_model::smoothness::CycleAnalysis;
 
 use crate::bounds::Bounds;
-use crate::check::is_feasible;
+use crate::check::{holds_where_known, is_feasible};
 use crate::error::Result;
 use crate::problem::{Evaluation, Problem};
 use crate::qp::QpSolver;
@@ -78,17 +78,12 @@ pub fn solve(
 ) -> Result<Solution> {
     settings.validate()?;
     let mut scratch = CycleAnalysis::default();
-    let grid = screened(problem, bounds, SEED_GRID, &mut scratch);
     let mu = settings.penalty;
-
+    let points: Vec<[f64; 2]> = grid_points(bounds, SEED_GRID).collect();
     // starts: the seed, then the best feasible points, else the least violating ones that close
-    // (each point's key once, not at every comparison)
-    let mut keyed: Vec<(bool, f64, &Evaluation)> = (grid.iter().filter(|e| e.closes()))
-        .map(|e| (!is_feasible(e, bounds), merit(e, mu), e))
-        .collect();
-    keyed.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
-    let ranked: Vec<&Evaluation> = keyed.into_iter().map(|(_, _, e)| e).collect();
-    let starts = distinct_starts(seed, &ranked);
+    let mut ranked = Ranking::new(problem, bounds, &points, mu, &mut scratch).peekable();
+    let scan_best = ranked.peek().copied();
+    let starts = distinct_starts(seed, ranked);
 
     // every SQP end and the scan's best compete: feasible first, then the lower merit
     let mut candidates: Vec<(Evaluation, usize, bool)> = Vec::new();
@@ -97,9 +92,7 @@ pub fn solve(
     let mut ends: Vec<End> = Vec::new();
     // the scan's best, evaluated in full: a start (the first unless there is a seed) and a
     // candidate of its own
-    let scan_best = ranked
-        .first()
-        .map(|g| problem.evaluate_near_limits(g.x, &mut scratch));
+    let scan_best = scan_best.map(|x| problem.evaluate_near_limits(x, &mut scratch));
     for s in &starts {
         let start = match &scan_best {
             Some(b) if b.x.map(f64::to_bits) == s.map(f64::to_bits) => b.clone(),
@@ -134,7 +127,7 @@ pub fn solve(
         .reduce(|a, b| if better(&b.0, &a.0) { b } else { a })
         .unwrap_or_else(|| {
             (
-                problem.evaluate_near_limits(grid[0].x, &mut scratch),
+                problem.evaluate_near_limits(points[0], &mut scratch),
                 0,
                 false,
             )
@@ -155,21 +148,122 @@ pub fn solve(
     })
 }
 
-/// The seed, then the ranked points that lie apart from every start taken, up to [`STARTS`].
-fn distinct_starts(seed: Option<[f64; 2]>, ranked: &[&Evaluation]) -> Vec<[f64; 2]> {
+/// The seed, then the `ranked` points that lie apart from every start taken, up to
+/// [`STARTS`] (taking no more of `ranked` than that needs).
+fn distinct_starts(
+    seed: Option<[f64; 2]>,
+    ranked: impl Iterator<Item = [f64; 2]>,
+) -> Vec<[f64; 2]> {
     let mut starts: Vec<[f64; 2]> = seed.into_iter().collect();
     let wanted = STARTS + usize::from(seed.is_some());
-    for e in ranked {
+    for x in ranked {
         if starts.len() == wanted {
             break;
         }
         let apart =
-            |s: &[f64; 2]| (s[0] - e.x[0]).abs() >= APART[0] || (s[1] - e.x[1]).abs() >= APART[1];
+            |s: &[f64; 2]| (s[0] - x[0]).abs() >= APART[0] || (s[1] - x[1]).abs() >= APART[1];
         if starts.iter().all(apart) {
-            starts.push(e.x);
+            starts.push(x);
         }
     }
     starts
+}
+
+/// The seeding scan's points that close, as starts are taken from them: the feasible ones
+/// first, then the others, each group by the screen's merit (among equals in grid order).
+/// Lazily: every point's kinematics first (its objective, the limits they decide, and so a
+/// lower bound of its merit), its dynamics only when no feasible point known has a lower
+/// merit than that bound. A few screens instead of the grid's, the same order; the grid in
+/// full only once the feasible points are used up.
+struct Ranking<'a, 'p> {
+    problem: &'a Problem<'p>,
+    bounds: &'a Bounds,
+    points: &'a [[f64; 2]],
+    penalty: f64,
+    scratch: &'a mut CycleAnalysis,
+    /// The points whose kinematics keep their limits, not screened yet: (lower bound of the
+    /// merit, index), the highest first.
+    pending: Vec<(f64, usize)>,
+    /// The feasible points screened and not yet taken: (merit, index).
+    feasible: Vec<(f64, usize)>,
+    /// Once the feasible points are taken: the infeasible points that close, the highest
+    /// merit first.
+    infeasible: Option<Vec<(f64, usize)>>,
+}
+
+impl<'a, 'p> Ranking<'a, 'p> {
+    fn new(
+        problem: &'a Problem<'p>,
+        bounds: &'a Bounds,
+        points: &'a [[f64; 2]],
+        penalty: f64,
+        scratch: &'a mut CycleAnalysis,
+    ) -> Self {
+        let mut pending: Vec<(f64, usize)> = (points.iter().enumerate())
+            .filter_map(|(i, &x)| {
+                let k = problem.screen_kinematics(x, scratch)?;
+                // (merit's penalty on the limits known: the peaks' add to it)
+                let bound = k.objective() + penalty * k.violation();
+                holds_where_known(&k, bounds).then_some((bound, i))
+            })
+            .collect();
+        pending.sort_by(|a, b| by_value_then_index(b, a));
+        Ranking {
+            problem,
+            bounds,
+            points,
+            penalty,
+            scratch,
+            pending,
+            feasible: Vec::new(),
+            infeasible: None,
+        }
+    }
+}
+
+/// (value, index) pairs in order of value, then of index.
+fn by_value_then_index(a: &(f64, usize), b: &(f64, usize)) -> std::cmp::Ordering {
+    a.0.total_cmp(&b.0).then(a.1.cmp(&b.1))
+}
+
+impl Iterator for Ranking<'_, '_> {
+    type Item = [f64; 2];
+
+    fn next(&mut self) -> Option<[f64; 2]> {
+        while self.infeasible.is_none() {
+            let lowest = (0..self.feasible.len())
+                .min_by(|&a, &b| by_value_then_index(&self.feasible[a], &self.feasible[b]));
+            if let Some(l) = lowest {
+                let below_every_bound = self.pending.last().is_none_or(|p| {
+                    by_value_then_index(&self.feasible[l], p) == std::cmp::Ordering::Less
+                });
+                if below_every_bound {
+                    return Some(self.points[self.feasible.swap_remove(l).1]);
+                }
+            }
+            match self.pending.pop() {
+                Some((_, i)) => {
+                    let e = self.problem.evaluate_screen(self.points[i], self.scratch);
+                    if is_feasible(&e, self.bounds) {
+                        self.feasible.push((merit(&e, self.penalty), i));
+                    }
+                }
+                None => {
+                    let mut rest: Vec<(f64, usize)> = (self.points.iter().enumerate())
+                        .filter_map(|(i, &x)| {
+                            let e = self.problem.evaluate_screen(x, self.scratch);
+                            (e.closes() && !is_feasible(&e, self.bounds))
+                                .then(|| (merit(&e, self.penalty), i))
+                        })
+                        .collect();
+                    rest.sort_by(|a, b| by_value_then_index(b, a));
+                    self.infeasible = Some(rest);
+                }
+            }
+        }
+        let (_, i) = self.infeasible.as_mut()?.pop()?;
+        Some(self.points[i])
+    }
 }
 
 /// Compass search on the feasible set from a feasible `e`: steps of (0.05°, 5 mm) in the eight
