@@ -189,6 +189,8 @@ struct Ranking<'a, 'p> {
     /// Once the feasible points are taken: the infeasible points that close, the highest
     /// merit first.
     infeasible: Option<Vec<(f64, usize)>>,
+    /// Points screened (with their dynamics) so far.
+    screens: usize,
 }
 
 impl<'a, 'p> Ranking<'a, 'p> {
@@ -217,6 +219,7 @@ impl<'a, 'p> Ranking<'a, 'p> {
             pending,
             feasible: Vec::new(),
             infeasible: None,
+            screens: 0,
         }
     }
 }
@@ -243,12 +246,14 @@ impl Iterator for Ranking<'_, '_> {
             }
             match self.pending.pop() {
                 Some((_, i)) => {
+                    self.screens += 1;
                     let e = self.problem.evaluate_screen(self.points[i], self.scratch);
                     if is_feasible(&e, self.bounds) {
                         self.feasible.push((merit(&e, self.penalty), i));
                     }
                 }
                 None => {
+                    self.screens += self.points.len();
                     let mut rest: Vec<(f64, usize)> = (self.points.iter().enumerate())
                         .filter_map(|(i, &x)| {
                             let e = self.problem.evaluate_screen(x, self.scratch);
@@ -315,4 +320,60 @@ fn polish(
         }
     }
     (e, true)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::request::PlanParams;
+
+    /// The order of the whole grid screened and sorted, as the scan once took it.
+    fn sorted_grid(problem: &Problem, bounds: &Bounds, penalty: f64) -> Vec<[f64; 2]> {
+        let grid = screened(problem, bounds, SEED_GRID, &mut CycleAnalysis::default());
+        let mut keyed: Vec<(bool, f64, [f64; 2])> = (grid.iter().filter(|e| e.closes()))
+            .map(|e| (!is_feasible(e, bounds), merit(e, penalty), e.x))
+            .collect();
+        keyed.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
+        keyed.into_iter().map(|k| k.2).collect()
+    }
+
+    #[test]
+    fn the_lazy_ranking_is_the_sorted_grid_and_screens_a_few_points_for_the_starts() {
+        // 150-195 cm on each limit set: grids without a feasible point, with a few and with
+        // many, in full and as far as the starts take them
+        // (lazy_starts: the starts taken before every point whose kinematics hold was screened)
+        let (mut without, mut lazy_starts) = (0, 0);
+        for height_cm in (150..=195).step_by(5) {
+            for limits in crate::LimitSetName::ALL {
+                let mut p = PlanParams::default();
+                (p.subject.height_cm, p.limit_set) = (height_cm as f64, Some(limits));
+                let req = p.build().expect("valid");
+                let (problem, bounds) = (Problem::new(&req), Bounds::of(&req));
+                let penalty = SqpSettings::default().penalty;
+                let points: Vec<[f64; 2]> = grid_points(&bounds, SEED_GRID).collect();
+                let sorted = sorted_grid(&problem, &bounds, penalty);
+                let mut scratch = CycleAnalysis::default();
+                let ranking = Ranking::new(&problem, &bounds, &points, penalty, &mut scratch);
+                assert_eq!(
+                    ranking.collect::<Vec<_>>(),
+                    sorted,
+                    "{height_cm} cm, {limits:?}"
+                );
+
+                let mut scratch = CycleAnalysis::default();
+                let mut ranking = Ranking::new(&problem, &bounds, &points, penalty, &mut scratch);
+                let kinematic = ranking.pending.len();
+                let starts = distinct_starts(None, ranking.by_ref());
+                assert_eq!(starts, distinct_starts(None, sorted.into_iter()));
+                if ranking.infeasible.is_none() {
+                    // (the points whose kinematics hold, not all of them)
+                    assert!(ranking.screens <= kinematic);
+                    lazy_starts += usize::from(ranking.screens < kinematic);
+                } else {
+                    without += usize::from(starts.is_empty());
+                }
+            }
+        }
+        assert!(without > 0 && lazy_starts >= 8, "{without} {lazy_starts}");
+    }
 }
