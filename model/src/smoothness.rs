@@ -111,6 +111,8 @@ pub struct CycleAnalysis {
     pub peak_times: [f64; PeakQuantity::COUNT],
     /// One quantity at the N distinct samples (scratch).
     values: Vec<Slope>,
+    /// One quantity's values alone at the N distinct samples (scratch).
+    sampled_values: Vec<f64>,
     /// The COM velocities and accelerations at each sample (scratch: six quantities read them).
     coms: Vec<ComMotion>,
 }
@@ -259,6 +261,7 @@ fn analyse_simulated(
         sampled_peaks,
         peak_times,
         values,
+        sampled_values,
         coms,
     } = out;
     coms.clear();
@@ -284,7 +287,8 @@ fn analyse_simulated(
             None => match which {
                 Some(w) => refine(model, cycle, samples, dynamics, coms, q, w, values)?,
                 None => {
-                    let (s, t) = sample_values(model, cycle, samples, dynamics, coms, q, values);
+                    let (s, t) =
+                        sampled_peak(model, cycle, samples, dynamics, coms, q, sampled_values);
                     (s, s, t)
                 }
             },
@@ -380,6 +384,64 @@ fn abs_slope(x: f64, dx: f64, d2x: Option<f64>) -> Slope {
     }
 }
 
+/// The kinds of [`PeakQuantity`], as the const parameter of [`at_sample_of`] (a loop over the
+/// samples of one kind then has its match decided at compile time).
+mod kind {
+    pub const SEGMENT_VEL: u8 = 0;
+    pub const SEGMENT_ACC: u8 = 1;
+    pub const SEGMENT_JERK: u8 = 2;
+    pub const JOINT_VEL: u8 = 3;
+    pub const JOINT_ACC: u8 = 4;
+    pub const JOINT_JERK: u8 = 5;
+    pub const COM_SPEED: u8 = 6;
+    pub const COM_ACC: u8 = 7;
+    pub const HIP_TORQUE: u8 = 8;
+    pub const CRANK_TORQUE: u8 = 9;
+    pub const HIP_TORQUE_RATE: u8 = 10;
+    pub const CRANK_TORQUE_RATE: u8 = 11;
+    pub const SINGULARITY_MARGIN: u8 = 12;
+}
+
+/// `$m!` applied to every kind of quantity.
+macro_rules! each_kind {
+    ($m:ident) => {
+        $m!(
+            kind::SEGMENT_VEL,
+            kind::SEGMENT_ACC,
+            kind::SEGMENT_JERK,
+            kind::JOINT_VEL,
+            kind::JOINT_ACC,
+            kind::JOINT_JERK,
+            kind::COM_SPEED,
+            kind::COM_ACC,
+            kind::HIP_TORQUE,
+            kind::CRANK_TORQUE,
+            kind::HIP_TORQUE_RATE,
+            kind::CRANK_TORQUE_RATE,
+            kind::SINGULARITY_MARGIN
+        )
+    };
+}
+
+/// `q`'s kind and the index of its segment or joint in the loop's arrays (0 for the others).
+fn kind_of(q: PeakQuantity) -> (u8, usize) {
+    match q {
+        PeakQuantity::SegmentVel(g) => (kind::SEGMENT_VEL, g.segment()),
+        PeakQuantity::SegmentAcc(g) => (kind::SEGMENT_ACC, g.segment()),
+        PeakQuantity::SegmentJerk(g) => (kind::SEGMENT_JERK, g.segment()),
+        PeakQuantity::JointVel(j) => (kind::JOINT_VEL, j.index()),
+        PeakQuantity::JointAcc(j) => (kind::JOINT_ACC, j.index()),
+        PeakQuantity::JointJerk(j) => (kind::JOINT_JERK, j.index()),
+        PeakQuantity::ComSpeed(g) => (kind::COM_SPEED, g.segment()),
+        PeakQuantity::ComAcc(g) => (kind::COM_ACC, g.segment()),
+        PeakQuantity::HipTorque => (kind::HIP_TORQUE, 0),
+        PeakQuantity::CrankTorque => (kind::CRANK_TORQUE, 0),
+        PeakQuantity::HipTorqueRate => (kind::HIP_TORQUE_RATE, 0),
+        PeakQuantity::CrankTorqueRate => (kind::CRANK_TORQUE_RATE, 0),
+        PeakQuantity::SingularityMargin => (kind::SINGULARITY_MARGIN, 0),
+    }
+}
+
 /// A quantity at one instant, in the maximised sense (SI; the singularity margin negated),
 /// with its slope where analytic (`df` is NaN where it is not). `com`: the COM motion at the
 /// instant if known (else computed where needed).
@@ -391,32 +453,58 @@ fn at_sample(
     d: &DynamicsSample,
     com: Option<&ComMotion>,
 ) -> Slope {
-    let com = || {
-        com.copied()
-            .unwrap_or_else(|| com_motion(model, &s.pose, &s.segments))
-    };
+    let (kind, i) = kind_of(q);
+    macro_rules! dispatch {
+        ($($k:path),*) => {
+            match kind {
+                $($k => at_sample_of::<{ $k }>(model, i, s, d, com),)*
+                _ => unreachable!("a kind of quantity without a case: {kind}"),
+            }
+        };
+    }
+    each_kind!(dispatch)
+}
+
+/// [`at_sample`] of the quantity of kind `K` and segment or joint `i`.
+#[inline(always)]
+fn at_sample_of<const K: u8>(
+    model: &DynamicModel,
+    i: usize,
+    s: &Sample,
+    d: &DynamicsSample,
+    com: Option<&ComMotion>,
+) -> Slope {
+    // the COM's velocity and acceleration
+    #[inline(always)]
+    fn com_of(
+        model: &DynamicModel,
+        s: &Sample,
+        com: Option<&ComMotion>,
+        i: usize,
+    ) -> (nalgebra::Vector2<f64>, nalgebra::Vector2<f64>) {
+        match com {
+            Some(c) => (c.0[i], c.1[i]),
+            None => {
+                let c = com_motion(model, &s.pose, &s.segments);
+                (c.0[i], c.1[i])
+            }
+        }
+    }
     let value = |f: f64| Slope {
         f,
         df: f64::NAN,
         d2f: None,
     };
     let (seg, jm) = (&s.segments, &s.joints);
-    match q {
-        PeakQuantity::SegmentVel(g) => {
-            let k = g.segment();
-            abs_slope(seg.rate[k], seg.acc[k], Some(seg.jerk[k]))
-        }
-        PeakQuantity::SegmentAcc(g) => abs_slope(seg.acc[g.segment()], seg.jerk[g.segment()], None),
-        PeakQuantity::SegmentJerk(g) => value(seg.jerk[g.segment()].abs()),
-        PeakQuantity::JointVel(j) => {
-            let k = j.index();
-            abs_slope(jm.rate[k], jm.acc[k], Some(jm.jerk[k]))
-        }
-        PeakQuantity::JointAcc(j) => abs_slope(jm.acc[j.index()], jm.jerk[j.index()], None),
-        PeakQuantity::JointJerk(j) => value(jm.jerk[j.index()].abs()),
-        PeakQuantity::ComSpeed(g) => {
-            let (v, a) = com();
-            let (v, a) = (v[g.segment()], a[g.segment()]);
+    match K {
+        kind::SEGMENT_VEL => abs_slope(seg.rate[i], seg.acc[i], Some(seg.jerk[i])),
+        kind::SEGMENT_ACC => abs_slope(seg.acc[i], seg.jerk[i], None),
+        kind::SEGMENT_JERK => value(seg.jerk[i].abs()),
+        kind::JOINT_VEL => abs_slope(jm.rate[i], jm.acc[i], Some(jm.jerk[i])),
+        kind::JOINT_ACC => abs_slope(jm.acc[i], jm.jerk[i], None),
+        kind::JOINT_JERK => value(jm.jerk[i].abs()),
+        kind::COM_SPEED => {
+            let (v, a) = com_of(model, s, com, i);
             let speed = v.norm();
             Slope {
                 f: speed,
@@ -428,13 +516,13 @@ fn at_sample(
                 d2f: None,
             }
         }
-        PeakQuantity::ComAcc(g) => value(com().1[g.segment()].norm()),
-        PeakQuantity::HipTorque => abs_slope(d.torque_nm[0], d.torque_rate_nm_s[0], None),
-        PeakQuantity::CrankTorque => abs_slope(d.torque_nm[1], d.torque_rate_nm_s[1], None),
-        PeakQuantity::HipTorqueRate => value(d.torque_rate_nm_s[0].abs()),
-        PeakQuantity::CrankTorqueRate => value(d.torque_rate_nm_s[1].abs()),
-        PeakQuantity::SingularityMargin => {
-            // margin = min(a, π − a); maximise −margin
+        kind::COM_ACC => value(com_of(model, s, com, i).1.norm()),
+        kind::HIP_TORQUE => abs_slope(d.torque_nm[0], d.torque_rate_nm_s[0], None),
+        kind::CRANK_TORQUE => abs_slope(d.torque_nm[1], d.torque_rate_nm_s[1], None),
+        kind::HIP_TORQUE_RATE => value(d.torque_rate_nm_s[0].abs()),
+        kind::CRANK_TORQUE_RATE => value(d.torque_rate_nm_s[1].abs()),
+        _ => {
+            // the singularity margin = min(a, π − a); maximise −margin
             let (a, r, acc) = (jm.angle[ANKLE], jm.rate[ANKLE], jm.acc[ANKLE]);
             if a <= std::f64::consts::FRAC_PI_2 {
                 Slope {
@@ -520,8 +608,8 @@ fn has_slope(q: PeakQuantity) -> bool {
     )
 }
 
-/// `q` at the N distinct samples into `values`; returns their maximum (the sampled peak) and
-/// the time [s] of the first sample that reaches it.
+/// The sampled peak of `q` (internal sense and units) and its time [s], with `q` at each of
+/// the N distinct samples in `values` (the cycle is periodic: point N is point 0).
 fn sample_values(
     model: &DynamicModel,
     cycle: &Cycle,
@@ -531,32 +619,79 @@ fn sample_values(
     q: PeakQuantity,
     values: &mut Vec<Slope>,
 ) -> (f64, f64) {
-    // the cycle is periodic: point N is point 0, so the N distinct points wrap around
-    let n = cycle.steps;
     values.clear();
-    values.extend((0..n).map(|k| at_sample(model, q, &samples[k], &dynamics[k], Some(&coms[k]))));
-    let (best, at) = first_maximum(values);
-    (best, cycle.period_s * at as f64 / n as f64)
+    at_samples(model, cycle, samples, dynamics, coms, q, values, |v| v);
+    let (best, at) = first_maximum(values, |v| v.f);
+    (best, cycle.period_s * at as f64 / cycle.steps as f64)
 }
 
-/// The largest f of `values` and the first index that reaches it. Four interleaved running
+/// [`sample_values`] of a peak left sampled: its values only (their slopes are not computed),
+/// in `values`.
+fn sampled_peak(
+    model: &DynamicModel,
+    cycle: &Cycle,
+    samples: &[Sample],
+    dynamics: &[DynamicsSample],
+    coms: &[ComMotion],
+    q: PeakQuantity,
+    values: &mut Vec<f64>,
+) -> (f64, f64) {
+    values.clear();
+    at_samples(model, cycle, samples, dynamics, coms, q, values, |v| v.f);
+    let (best, at) = first_maximum(values, |&f| f);
+    (best, cycle.period_s * at as f64 / cycle.steps as f64)
+}
+
+/// `pick` of `q` at each of the N distinct samples, appended to `out`: one loop per kind of
+/// quantity, `q`'s kind known in each (at_sample's match decided once, not at every sample,
+/// and what `pick` drops not computed).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn at_samples<T>(
+    model: &DynamicModel,
+    cycle: &Cycle,
+    samples: &[Sample],
+    dynamics: &[DynamicsSample],
+    coms: &[ComMotion],
+    q: PeakQuantity,
+    out: &mut Vec<T>,
+    pick: impl Fn(Slope) -> T,
+) {
+    let n = cycle.steps;
+    let (samples, dynamics, coms) = (&samples[..n], &dynamics[..n], &coms[..n]);
+    let (kind, i) = kind_of(q);
+    macro_rules! per_kind {
+        ($($k:path),*) => {
+            match kind {
+                $($k => out.extend(
+                    (samples.iter().zip(dynamics).zip(coms))
+                        .map(|((s, d), c)| pick(at_sample_of::<{ $k }>(model, i, s, d, Some(c)))),
+                ),)*
+                _ => unreachable!("a kind of quantity without a case: {kind}"),
+            }
+        };
+    }
+    each_kind!(per_kind);
+}
+
+/// The largest `f` of `values` and the first index that reaches it. Four interleaved running
 /// maxima, merged at the end (the smallest index among equals): one running maximum is a chain
 /// of dependent compares, which took a quarter of the sampled peaks' time.
-fn first_maximum(values: &[Slope]) -> (f64, usize) {
+fn first_maximum<T>(values: &[T], f: impl Fn(&T) -> f64) -> (f64, usize) {
     let mut lanes = [(f64::NEG_INFINITY, 0usize); 4];
     let chunks = values.chunks_exact(4);
     let rest = chunks.remainder();
     for (c, chunk) in chunks.enumerate() {
         for (l, v) in chunk.iter().enumerate() {
-            if v.f > lanes[l].0 {
-                lanes[l] = (v.f, 4 * c + l);
+            if f(v) > lanes[l].0 {
+                lanes[l] = (f(v), 4 * c + l);
             }
         }
     }
     let mut best = (f64::NEG_INFINITY, 0);
     for (k, v) in rest.iter().enumerate() {
-        if v.f > best.0 {
-            best = (v.f, values.len() - rest.len() + k);
+        if f(v) > best.0 {
+            best = (f(v), values.len() - rest.len() + k);
         }
     }
     for lane in lanes {
@@ -1136,7 +1271,7 @@ mod tests {
         for len in 1..=f.len() {
             for rot in 0..len {
                 let v: Vec<Slope> = (0..len).map(|k| slope(f[(k + rot) % len])).collect();
-                let (a, b) = (first_maximum(&v), running(&v));
+                let (a, b) = (first_maximum(&v, |s| s.f), running(&v));
                 assert!(
                     a.0.to_bits() == b.0.to_bits() && a.1 == b.1,
                     "{len} {rot}: {a:?} {b:?}"
