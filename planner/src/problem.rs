@@ -359,12 +359,24 @@ impl<'a> Problem<'a> {
     /// [`Problem::evaluate_screen`] would find them (the same simulation): most settings a
     /// screen refuses are refused before their dynamics and peaks.
     fn kinematic_limits_may_hold(&self, x: [f64; 2], scratch: &mut CycleAnalysis) -> bool {
-        self.screen_kinematics(x, scratch).is_some_and(|k| {
-            k.constraints
-                .iter()
-                .filter(|c| !matches!(c.limit, Limit::Peak(_)))
-                .all(may_hold)
-        })
+        self.simulate_screen(x, scratch)
+            .is_some_and(|(ranges, margin)| {
+                self.kinematic_constraints(Some(ranges), margin)
+                    .iter()
+                    .flatten()
+                    .all(may_hold)
+            })
+    }
+
+    /// The screen's cycle at x simulated into `scratch`, with its sampled ranges and closure
+    /// margin [mm]; `None` where the loop does not close at its samples.
+    fn simulate_screen(&self, x: [f64; 2], scratch: &mut CycleAnalysis) -> Option<(Ranges, f64)> {
+        let device = self.req.device.at_distance(x[1] / 1000.0);
+        let link = Linkage::new(&self.req.subject, &device);
+        let cycle = self.cycle(x[0], SCREEN_SAMPLES)?;
+        simulate_into(&link, &cycle, &mut scratch.samples).ok()?;
+        let ranges = sampled_extremes(&scratch.samples).ranges;
+        Some((ranges, closure_margin::sampled(&link, &scratch.samples).0))
     }
 
     /// [`Problem::evaluate_screen`] without the dynamics: its objective, ranges and the limits
@@ -376,13 +388,8 @@ impl<'a> Problem<'a> {
         x: [f64; 2],
         scratch: &mut CycleAnalysis,
     ) -> Option<Evaluation> {
-        let device = self.req.device.at_distance(x[1] / 1000.0);
-        let link = Linkage::new(&self.req.subject, &device);
-        let cycle = self.cycle(x[0], SCREEN_SAMPLES)?;
-        simulate_into(&link, &cycle, &mut scratch.samples).ok()?;
-        let ranges = Some(sampled_extremes(&scratch.samples).ranges);
-        let margin = closure_margin::sampled(&link, &scratch.samples).0;
-        Some(self.assemble(x, ranges, None, margin))
+        let (ranges, margin) = self.simulate_screen(x, scratch)?;
+        Some(self.assemble(x, Some(ranges), None, margin))
     }
 
     /// The evaluation at one resolution of the cycle.
@@ -527,33 +534,11 @@ impl<'a> Problem<'a> {
                 });
             }
         }
-        let deg = |v: Option<f64>| v.map_or(nan, f64::to_degrees);
-        let r = ranges;
-        let mut push = |limit, value, bound| {
-            constraints.push(Constraint {
-                limit,
-                value,
-                bound,
-            })
-        };
-        push(Limit::ClosureMargin, closure_margin_mm, p.closure_margin_mm);
-        push(
-            Limit::KneeMin,
-            deg(r.map(|r| r.min[KNEE])),
-            p.rom.knee_min_deg,
+        constraints.extend(
+            self.kinematic_constraints(ranges, closure_margin_mm)
+                .into_iter()
+                .flatten(),
         );
-        push(
-            Limit::KneeMax,
-            deg(r.map(|r| r.max[KNEE])),
-            p.rom.knee_max_deg,
-        );
-        if let Some(limit) = self.req.ankle_rom_deg {
-            push(
-                Limit::AnkleRom,
-                deg(r.map(|r| r.max[ANKLE] - r.min[ANKLE])),
-                limit,
-            );
-        }
         Evaluation {
             x,
             residuals,
@@ -564,6 +549,50 @@ impl<'a> Problem<'a> {
             times: None,
             complete: false,
         }
+    }
+}
+
+impl Problem<'_> {
+    /// The limits that need only the kinematics — the closure margin, the knee's range and,
+    /// where it is limited, the ankle's arc — of the ranges (NaN without) and the closure
+    /// margin [mm]: the constraints [`Problem::assemble`] ends with.
+    fn kinematic_constraints(
+        &self,
+        ranges: Option<Ranges>,
+        closure_margin_mm: f64,
+    ) -> [Option<Constraint>; 4] {
+        let p = &self.req.params;
+        let deg = |v: Option<f64>| v.map_or(f64::NAN, f64::to_degrees);
+        let constraint = |limit, value, bound| Constraint {
+            limit,
+            value,
+            bound,
+        };
+        let r = ranges;
+        [
+            Some(constraint(
+                Limit::ClosureMargin,
+                closure_margin_mm,
+                p.closure_margin_mm,
+            )),
+            Some(constraint(
+                Limit::KneeMin,
+                deg(r.map(|r| r.min[KNEE])),
+                p.rom.knee_min_deg,
+            )),
+            Some(constraint(
+                Limit::KneeMax,
+                deg(r.map(|r| r.max[KNEE])),
+                p.rom.knee_max_deg,
+            )),
+            self.req.ankle_rom_deg.map(|limit| {
+                constraint(
+                    Limit::AnkleRom,
+                    deg(r.map(|r| r.max[ANKLE] - r.min[ANKLE])),
+                    limit,
+                )
+            }),
+        ]
     }
 }
 
