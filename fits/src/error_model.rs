@@ -147,18 +147,36 @@ impl ErrorModel {
         self.joints[joint.index()].sigma_pct
     }
 
-    /// The predicted error of `joint` for patient `x`.
-    pub fn predict(&self, joint: Joint, x: &PatientFeatures) -> Prediction {
+    /// The predicted mean error of `joint` for patient `x` [%]: [`ErrorModel::predict`]'s, to
+    /// the bit, without its spread (for a planner that ranks many settings by it).
+    pub fn predict_mean(&self, joint: Joint, x: &PatientFeatures) -> f64 {
         let m = &self.joints[joint.index()];
-        let k = self.features.len() + 1;
-        let mut v = Vec::with_capacity(k);
-        v.push(1.0);
-        v.extend(
+        self.design_row(joint, x)
+            .zip(&m.centred)
+            .map(|(a, b)| a * b)
+            .sum()
+    }
+
+    /// `x`'s row of `joint`'s centred design: 1, then each feature less its centre.
+    fn design_row<'a>(
+        &'a self,
+        joint: Joint,
+        x: &'a PatientFeatures,
+    ) -> impl Iterator<Item = f64> + 'a {
+        let m = &self.joints[joint.index()];
+        std::iter::once(1.0).chain(
             self.features
                 .iter()
                 .zip(&m.centre)
                 .map(|(f, c)| x.value(*f) - c),
-        );
+        )
+    }
+
+    /// The predicted error of `joint` for patient `x`.
+    pub fn predict(&self, joint: Joint, x: &PatientFeatures) -> Prediction {
+        let m = &self.joints[joint.index()];
+        let k = self.features.len() + 1;
+        let v: Vec<f64> = self.design_row(joint, x).collect();
         let mean: f64 = v.iter().zip(&m.centred).map(|(a, b)| a * b).sum();
         let mut coef_var = 0.0;
         for a in 0..k {

@@ -9,7 +9,7 @@ use rehabplan_model::smoothness::CycleAnalysis;
 
 use crate::bounds::{Bounds, Interval};
 use crate::check::is_feasible;
-use crate::problem::{Evaluation, Problem, KNEE_ROM_RESIDUAL};
+use crate::problem::{Evaluation, Problem, KNEE_ROM_RESIDUAL, RESIDUALS};
 
 /// Points per side of the tolerance box checked (3: corners, edge midpoints and centre).
 const BOX_POINTS: usize = 3;
@@ -56,7 +56,7 @@ pub fn dial(
             for j in (centre[1] - ring).max(ranges[1].0)..=(centre[1] + ring).min(ranges[1].1) {
                 if seen.insert((i, j)) {
                     let x = [on_scale(i, steps[0]), on_scale(j, steps[1])];
-                    let bound = objective_lower_bound(&problem.evaluate_without_cycle(x));
+                    let bound = objective_lower_bound(&problem.cycle_free_residuals(x));
                     pending.push((bound, x, Bound::CycleFree));
                 }
             }
@@ -129,19 +129,18 @@ enum Bound {
 /// Puts a candidate back into `pending` (highest bound first) with the bound of its partial
 /// evaluation `e`, the tier after it to come.
 fn insert_by_bound(pending: &mut Vec<(f64, [f64; 2], Bound)>, e: &Evaluation, tier: Bound) {
-    let bound = objective_lower_bound(e);
+    let bound = objective_lower_bound(&e.residuals);
     let at = pending.partition_point(|p| p.0 > bound);
     pending.insert(at, (bound, e.x, tier));
 }
 
-/// A lower bound of the full objective F from a partial evaluation (a screen, a coarse one or
-/// the cycle-free terms): F without the knee ROM term (≥ 0, and a sampled knee range is no
-/// bound of the full one). Every other term is equal or, the ankle arc's cost, no larger (the
-/// arc is sampled on a subset of the full samples, so at most the refined one; 0 without a
-/// cycle); 1e-9 relative below, for the rounding of the two simulations.
-fn objective_lower_bound(sampled: &Evaluation) -> f64 {
-    let f: f64 = sampled
-        .residuals
+/// A lower bound of the full objective F from the residuals of a partial evaluation (a screen,
+/// a coarse one or the cycle-free terms): F without the knee ROM term (≥ 0, and a sampled knee
+/// range is no bound of the full one). Every other term is equal or, the ankle arc's cost, no
+/// larger (the arc is sampled on a subset of the full samples, so at most the refined one; 0
+/// without a cycle); 1e-9 relative below, for the rounding of the two simulations.
+fn objective_lower_bound(residuals: &[f64; RESIDUALS]) -> f64 {
+    let f: f64 = residuals
         .iter()
         .enumerate()
         .filter(|&(i, _)| i != KNEE_ROM_RESIDUAL)

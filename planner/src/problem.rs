@@ -219,15 +219,20 @@ impl<'a> Problem<'a> {
 
     /// The predicted errors at a setting.
     pub fn predict(&self, x: [f64; 2]) -> [Prediction; 2] {
+        let f = self.features(x);
+        let m = &self.req.params.model;
+        [m.predict(Joint::Hip, &f), m.predict(Joint::Knee, &f)]
+    }
+
+    /// The patient's features at a setting.
+    fn features(&self, x: [f64; 2]) -> PatientFeatures {
         let s = &self.req.subject;
-        let f = PatientFeatures {
+        PatientFeatures {
             height_cm: s.height_m * 100.0,
             weight_kg: s.weight_kg,
             n: x[0],
             distance_mm: x[1],
-        };
-        let m = &self.req.params.model;
-        [m.predict(Joint::Hip, &f), m.predict(Joint::Knee, &f)]
+        }
     }
 
     /// Whether the n and d effects of `joint` came from the data or from the prior.
@@ -311,11 +316,15 @@ impl<'a> Problem<'a> {
         )
     }
 
-    /// The evaluation's part that needs no cycle: the predicted errors and the terms of F in
-    /// x alone, the knee ROM and ankle arc terms 0 and every constraint unknown (NaN). A lower
-    /// bound of F for ranking settings before any is simulated, never a result.
-    pub fn evaluate_without_cycle(&self, x: [f64; 2]) -> Evaluation {
-        self.assemble(x, None, None, f64::NAN)
+    /// The objective's residuals that need no cycle: the predicted mean errors and the terms
+    /// of F in x alone, the knee ROM and ankle arc terms 0 (their bits [`Problem::evaluate`]'s).
+    /// Their sum of squares is a lower bound of F for ranking settings before any is
+    /// simulated, never a result.
+    pub fn cycle_free_residuals(&self, x: [f64; 2]) -> [f64; RESIDUALS] {
+        let f = self.features(x);
+        let m = &self.req.params.model;
+        let means = [Joint::Hip, Joint::Knee].map(|j| m.predict_mean(j, &f));
+        self.residuals(x, means, None)
     }
 
     /// Whether a setting may be feasible, at a fraction of a coarse evaluation's cost: `false`
@@ -502,24 +511,8 @@ impl<'a> Problem<'a> {
         peaks: Option<Peaks>,
         closure_margin_mm: f64,
     ) -> Evaluation {
-        let p = &self.req.params;
         let predicted = self.predict(x);
-        let (wh, wk) = self.weights;
-        let knee_rom = ranges.map(|r| (r.max[KNEE] - r.min[KNEE]).to_degrees());
-        let ankle_arc = ranges.map_or(0.0, |r| (r.max[ANKLE] - r.min[ANKLE]).to_degrees());
-        let knee_term = match (p.target_knee_rom_deg, knee_rom) {
-            (Some(t), Some(rom)) => ROM_WEIGHT.sqrt() * (rom - t),
-            _ => 0.0,
-        };
-        let residuals = [
-            wh.sqrt() * predicted[0].mean_pct,
-            wk.sqrt() * predicted[1].mean_pct,
-            ROM_WEIGHT.sqrt() * (2.0 * x[0] - self.req.target_hip_rom_deg),
-            knee_term,
-            REGULARISER.sqrt() * (x[0] - CLINICAL_N_CAP_DEG),
-            REGULARISER.sqrt() * (x[1] - self.reference_distance_mm) / REGULARISER_D_MM,
-            ROM_WEIGHT.sqrt() * (ankle_arc - NORMAL_ANKLE_ARC_DEG).max(0.0),
-        ];
+        let residuals = self.residuals(x, [predicted[0].mean_pct, predicted[1].mean_pct], ranges);
 
         let nan = f64::NAN;
         let values = peaks.map(|p| p.to_array());
@@ -553,6 +546,33 @@ impl<'a> Problem<'a> {
 }
 
 impl Problem<'_> {
+    /// The objective's residuals at x of the predicted mean errors (hip, knee) [%] and the
+    /// cycle's ranges (without, the knee ROM and ankle arc terms are 0).
+    fn residuals(
+        &self,
+        x: [f64; 2],
+        mean_errors_pct: [f64; 2],
+        ranges: Option<Ranges>,
+    ) -> [f64; RESIDUALS] {
+        let p = &self.req.params;
+        let (wh, wk) = self.weights;
+        let knee_rom = ranges.map(|r| (r.max[KNEE] - r.min[KNEE]).to_degrees());
+        let ankle_arc = ranges.map_or(0.0, |r| (r.max[ANKLE] - r.min[ANKLE]).to_degrees());
+        let knee_term = match (p.target_knee_rom_deg, knee_rom) {
+            (Some(t), Some(rom)) => ROM_WEIGHT.sqrt() * (rom - t),
+            _ => 0.0,
+        };
+        [
+            wh.sqrt() * mean_errors_pct[0],
+            wk.sqrt() * mean_errors_pct[1],
+            ROM_WEIGHT.sqrt() * (2.0 * x[0] - self.req.target_hip_rom_deg),
+            knee_term,
+            REGULARISER.sqrt() * (x[0] - CLINICAL_N_CAP_DEG),
+            REGULARISER.sqrt() * (x[1] - self.reference_distance_mm) / REGULARISER_D_MM,
+            ROM_WEIGHT.sqrt() * (ankle_arc - NORMAL_ANKLE_ARC_DEG).max(0.0),
+        ]
+    }
+
     /// The limits that need only the kinematics — the closure margin, the knee's range and,
     /// where it is limited, the ankle's arc — of the ranges (NaN without) and the closure
     /// margin [mm]: the constraints [`Problem::assemble`] ends with.
@@ -859,8 +879,8 @@ mod tests {
             let req = of_height(height);
             let problem = Problem::new(&req);
             let full = problem.evaluate([n, d], &mut CycleAnalysis::default());
-            let free = problem.evaluate_without_cycle([n, d]);
-            for (i, (a, b)) in free.residuals.iter().zip(&full.residuals).enumerate() {
+            let free = problem.cycle_free_residuals([n, d]);
+            for (i, (a, b)) in free.iter().zip(&full.residuals).enumerate() {
                 // the ankle arc's term is the last
                 if i == KNEE_ROM_RESIDUAL || i == RESIDUALS - 1 {
                     proptest::prop_assert_eq!(a.to_bits(), 0.0f64.to_bits(), "residual {}", i);
@@ -868,7 +888,8 @@ mod tests {
                     proptest::prop_assert_eq!(a.to_bits(), b.to_bits(), "residual {}", i);
                 }
             }
-            proptest::prop_assert!(free.objective() <= full.objective());
+            let objective: f64 = free.iter().map(|r| r * r).sum();
+            proptest::prop_assert!(objective <= full.objective());
         }
 
         /// Every constraint of the coarse evaluation is at most the full one's (g ≤ 0 holds),
