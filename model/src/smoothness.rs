@@ -287,8 +287,17 @@ fn analyse_simulated(
             None => match which {
                 Some(w) => refine(model, cycle, samples, dynamics, coms, q, w, values)?,
                 None => {
-                    let (s, t) =
-                        sampled_peak(model, cycle, samples, dynamics, coms, q, sampled_values);
+                    let values_only = (|v: Slope| v.f, |&f: &f64| f);
+                    let (s, t) = sampled_peak(
+                        model,
+                        cycle,
+                        samples,
+                        dynamics,
+                        coms,
+                        q,
+                        sampled_values,
+                        values_only,
+                    );
                     (s, s, t)
                 }
             },
@@ -608,62 +617,29 @@ fn has_slope(q: PeakQuantity) -> bool {
     )
 }
 
-/// The sampled peak of `q` (internal sense and units) and its time [s], with `q` at each of
-/// the N distinct samples in `values` (the cycle is periodic: point N is point 0).
-fn sample_values(
-    model: &DynamicModel,
-    cycle: &Cycle,
-    samples: &[Sample],
-    dynamics: &[DynamicsSample],
-    coms: &[ComMotion],
-    q: PeakQuantity,
-    values: &mut Vec<Slope>,
-) -> (f64, f64) {
-    values.clear();
-    at_samples(model, cycle, samples, dynamics, coms, q, values, |v| v);
-    let (best, at) = first_maximum(values, |v| v.f);
-    (best, cycle.period_s * at as f64 / cycle.steps as f64)
-}
-
-/// [`sample_values`] of a peak left sampled: its values only (their slopes are not computed),
-/// in `values`.
-fn sampled_peak(
-    model: &DynamicModel,
-    cycle: &Cycle,
-    samples: &[Sample],
-    dynamics: &[DynamicsSample],
-    coms: &[ComMotion],
-    q: PeakQuantity,
-    values: &mut Vec<f64>,
-) -> (f64, f64) {
-    values.clear();
-    at_samples(model, cycle, samples, dynamics, coms, q, values, |v| v.f);
-    let (best, at) = first_maximum(values, |&f| f);
-    (best, cycle.period_s * at as f64 / cycle.steps as f64)
-}
-
-/// `pick` of `q` at each of the N distinct samples, appended to `out`: one loop per kind of
-/// quantity, `q`'s kind known in each (at_sample's match decided once, not at every sample,
-/// and what `pick` drops not computed).
+/// The sampled peak of `q` (internal sense and units) and its time [s], with `pick` of `q` at
+/// each of the N distinct samples in `values` (the cycle is periodic: point N is point 0) and
+/// `f` its value: one loop per kind of quantity, `q`'s kind known in each (at_sample's match
+/// decided once, not at every sample, and what `pick` drops not computed).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn at_samples<T>(
+fn sampled_peak<T>(
     model: &DynamicModel,
     cycle: &Cycle,
     samples: &[Sample],
     dynamics: &[DynamicsSample],
     coms: &[ComMotion],
     q: PeakQuantity,
-    out: &mut Vec<T>,
-    pick: impl Fn(Slope) -> T,
-) {
+    values: &mut Vec<T>,
+    (pick, f): (impl Fn(Slope) -> T, impl Fn(&T) -> f64),
+) -> (f64, f64) {
     let n = cycle.steps;
     let (samples, dynamics, coms) = (&samples[..n], &dynamics[..n], &coms[..n]);
     let (kind, i) = kind_of(q);
     macro_rules! per_kind {
         ($($k:path),*) => {
             match kind {
-                $($k => out.extend(
+                $($k => values.extend(
                     (samples.iter().zip(dynamics).zip(coms))
                         .map(|((s, d), c)| pick(at_sample_of::<{ $k }>(model, i, s, d, Some(c)))),
                 ),)*
@@ -671,7 +647,10 @@ fn at_samples<T>(
             }
         };
     }
+    values.clear();
     each_kind!(per_kind);
+    let (best, at) = first_maximum(values, f);
+    (best, cycle.period_s * at as f64 / n as f64)
 }
 
 /// The largest `f` of `values` and the first index that reaches it. Four interleaved running
@@ -720,7 +699,17 @@ fn refine(
     let n = cycle.steps;
     let dt = cycle.period_s / n as f64;
     let time = |k: isize| cycle.period_s * k as f64 / n as f64;
-    let (sampled, t_sampled) = sample_values(model, cycle, samples, dynamics, coms, q, values);
+    let with_slopes = (|v: Slope| v, |v: &Slope| v.f);
+    let (sampled, t_sampled) = sampled_peak(
+        model,
+        cycle,
+        samples,
+        dynamics,
+        coms,
+        q,
+        values,
+        with_slopes,
+    );
     let threshold = sampled - CANDIDATE_SLACK * sampled.abs();
     let at = |k: usize| &values[k % n];
 
