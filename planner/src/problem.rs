@@ -543,9 +543,7 @@ impl<'a> Problem<'a> {
             complete: false,
         }
     }
-}
 
-impl Problem<'_> {
     /// The objective's residuals at x of the predicted mean errors (hip, knee) [%] and the
     /// cycle's ranges (without, the knee ROM and ankle arc terms are 0).
     fn residuals(
