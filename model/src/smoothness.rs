@@ -393,8 +393,9 @@ fn abs_slope(x: f64, dx: f64, d2x: Option<f64>) -> Slope {
     }
 }
 
-/// The kinds of [`PeakQuantity`], as the const parameter of [`at_sample_of`] (a loop over the
-/// samples of one kind then has its match decided at compile time).
+/// The kinds of [`PeakQuantity`], as the const parameter of [`at_sample_of`]: a loop over the
+/// samples of one kind then has its match decided at compile time (a plain match on `q` around
+/// identical loops does not: LLVM merges them back into one loop with the match inside).
 mod kind {
     pub const SEGMENT_VEL: u8 = 0;
     pub const SEGMENT_ACC: u8 = 1;
@@ -530,7 +531,7 @@ fn at_sample_of<const K: u8>(
         kind::CRANK_TORQUE => abs_slope(d.torque_nm[1], d.torque_rate_nm_s[1], None),
         kind::HIP_TORQUE_RATE => value(d.torque_rate_nm_s[0].abs()),
         kind::CRANK_TORQUE_RATE => value(d.torque_rate_nm_s[1].abs()),
-        _ => {
+        kind::SINGULARITY_MARGIN => {
             // the singularity margin = min(a, π − a); maximise −margin
             let (a, r, acc) = (jm.angle[ANKLE], jm.rate[ANKLE], jm.acc[ANKLE]);
             if a <= std::f64::consts::FRAC_PI_2 {
@@ -547,6 +548,7 @@ fn at_sample_of<const K: u8>(
                 }
             }
         }
+        _ => unreachable!("a kind of quantity without a case: {K}"),
     }
 }
 

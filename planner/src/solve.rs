@@ -156,14 +156,18 @@ fn distinct_starts(
 ) -> Vec<[f64; 2]> {
     let mut starts: Vec<[f64; 2]> = seed.into_iter().collect();
     let wanted = STARTS + usize::from(seed.is_some());
+    if starts.len() == wanted {
+        return starts;
+    }
     for x in ranked {
-        if starts.len() == wanted {
-            break;
-        }
         let apart =
             |s: &[f64; 2]| (s[0] - x[0]).abs() >= APART[0] || (s[1] - x[1]).abs() >= APART[1];
         if starts.iter().all(apart) {
             starts.push(x);
+            // (not one point more: the next may be the whole grid's screens)
+            if starts.len() == wanted {
+                break;
+            }
         }
     }
     starts
@@ -326,6 +330,7 @@ fn polish(
 mod tests {
     use super::*;
     use crate::request::PlanParams;
+    use rehabplan_model::smoothness::PeakQuantity;
 
     /// The order of the whole grid screened and sorted, as the scan once took it.
     fn sorted_grid(problem: &Problem, bounds: &Bounds, penalty: f64) -> Vec<[f64; 2]> {
@@ -375,5 +380,28 @@ mod tests {
             }
         }
         assert!(without > 0 && lazy_starts >= 8, "{without} {lazy_starts}");
+    }
+
+    #[test]
+    fn a_feasible_point_inside_the_tolerance_waits_for_the_lower_merits() {
+        // (a review's case) at 180.785 cm with the shank's rate limited a hair below its
+        // value at [7°, 600 mm], that point is feasible within the tolerance (0.9e-6 past the
+        // limit), with the lowest bound of its merit (47.784) but a merit (47.874) above that
+        // of [7°, 650 mm] (47.850): taken as soon as it is screened, it would come first
+        let mut p = PlanParams::default();
+        p.subject.height_cm = 180.785;
+        let shank_rate = PeakQuantity::SegmentVel(rehabplan_model::smoothness::Segment::Shank);
+        p.limit_overrides = vec![(shank_rate, 31.752333033713015)];
+        let req = p.build().expect("valid");
+        let (problem, bounds) = (Problem::new(&req), Bounds::of(&req));
+        let penalty = SqpSettings::default().penalty;
+        let points: Vec<[f64; 2]> = grid_points(&bounds, SEED_GRID).collect();
+        let mut scratch = CycleAnalysis::default();
+        let within_tolerance = problem.evaluate_screen([7.0, 600.0], &mut scratch);
+        assert!(is_feasible(&within_tolerance, &bounds) && within_tolerance.violation() > 0.0);
+        let lazy: Vec<[f64; 2]> =
+            Ranking::new(&problem, &bounds, &points, penalty, &mut scratch).collect();
+        assert_eq!(lazy, sorted_grid(&problem, &bounds, penalty));
+        assert_eq!(lazy[..2], [[7.0, 650.0], [7.0, 600.0]]);
     }
 }
