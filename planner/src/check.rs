@@ -54,20 +54,20 @@ pub fn violations(e: &Evaluation, bounds: &Bounds) -> Vec<Violation> {
 /// Whether the loop closes and every limit and bound holds at `e`: [`violations`] is empty
 /// (without building it; the solver and the dial ask for every point they look at).
 pub fn is_feasible(e: &Evaluation, bounds: &Bounds) -> bool {
-    e.closes()
-        && !e.constraints.iter().any(breaks)
-        && !bounds.excesses(e.x).iter().any(|(_, v)| past_bound(*v))
+    holds(e, bounds, |_| true)
 }
 
 /// [`is_feasible`] for an evaluation of part of the constraints (the others NaN): whether the
 /// loop closes and every bound and every limit with a value hold. False where `is_feasible`
 /// would be false for any values of the others.
 pub fn holds_where_known(e: &Evaluation, bounds: &Bounds) -> bool {
+    holds(e, bounds, |c| c.value.is_finite())
+}
+
+/// Whether the loop closes and every bound and every limit `checked` picks hold at `e`.
+fn holds(e: &Evaluation, bounds: &Bounds, checked: impl Fn(&Constraint) -> bool) -> bool {
     e.closes()
-        && !e
-            .constraints
-            .iter()
-            .any(|c| c.value.is_finite() && breaks(c))
+        && !e.constraints.iter().any(|c| checked(c) && breaks(c))
         && !bounds.excesses(e.x).iter().any(|(_, v)| past_bound(*v))
 }
 

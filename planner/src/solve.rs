@@ -190,9 +190,13 @@ struct Ranking<'a, 'p> {
     pending: Vec<(f64, usize)>,
     /// The feasible points screened and not yet taken: (merit, index).
     feasible: Vec<(f64, usize)>,
-    /// Once the feasible points are taken: the infeasible points that close, the highest
-    /// merit first.
-    infeasible: Option<Vec<(f64, usize)>>,
+    /// The infeasible points that close among those screened: (merit, index); once the
+    /// feasible points are taken, every one of the grid's, the highest merit first.
+    infeasible: Vec<(f64, usize)>,
+    /// Which points were screened.
+    screened: Vec<bool>,
+    /// Whether the feasible points are taken and `infeasible` holds the grid's.
+    feasible_taken: bool,
     /// Points screened (with their dynamics) so far.
     screens: usize,
 }
@@ -222,8 +226,23 @@ impl<'a, 'p> Ranking<'a, 'p> {
             scratch,
             pending,
             feasible: Vec::new(),
-            infeasible: None,
+            infeasible: Vec::new(),
+            screened: vec![false; points.len()],
+            feasible_taken: false,
             screens: 0,
+        }
+    }
+
+    /// Screens point `i` into `feasible` or, if it closes, `infeasible`.
+    fn screen(&mut self, i: usize) {
+        self.screens += 1;
+        self.screened[i] = true;
+        let e = self.problem.evaluate_screen(self.points[i], self.scratch);
+        let keyed = (merit(&e, self.penalty), i);
+        if is_feasible(&e, self.bounds) {
+            self.feasible.push(keyed);
+        } else if e.closes() {
+            self.infeasible.push(keyed);
         }
     }
 }
@@ -237,7 +256,7 @@ impl Iterator for Ranking<'_, '_> {
     type Item = [f64; 2];
 
     fn next(&mut self) -> Option<[f64; 2]> {
-        while self.infeasible.is_none() {
+        while !self.feasible_taken {
             let lowest = (0..self.feasible.len())
                 .min_by(|&a, &b| by_value_then_index(&self.feasible[a], &self.feasible[b]));
             if let Some(l) = lowest {
@@ -249,28 +268,20 @@ impl Iterator for Ranking<'_, '_> {
                 }
             }
             match self.pending.pop() {
-                Some((_, i)) => {
-                    self.screens += 1;
-                    let e = self.problem.evaluate_screen(self.points[i], self.scratch);
-                    if is_feasible(&e, self.bounds) {
-                        self.feasible.push((merit(&e, self.penalty), i));
-                    }
-                }
+                Some((_, i)) => self.screen(i),
                 None => {
-                    self.screens += self.points.len();
-                    let mut rest: Vec<(f64, usize)> = (self.points.iter().enumerate())
-                        .filter_map(|(i, &x)| {
-                            let e = self.problem.evaluate_screen(x, self.scratch);
-                            (e.closes() && !is_feasible(&e, self.bounds))
-                                .then(|| (merit(&e, self.penalty), i))
-                        })
-                        .collect();
-                    rest.sort_by(|a, b| by_value_then_index(b, a));
-                    self.infeasible = Some(rest);
+                    // the points not screened yet: feasible ones are not among them
+                    for i in 0..self.points.len() {
+                        if !self.screened[i] {
+                            self.screen(i);
+                        }
+                    }
+                    self.infeasible.sort_by(|a, b| by_value_then_index(b, a));
+                    self.feasible_taken = true;
                 }
             }
         }
-        let (_, i) = self.infeasible.as_mut()?.pop()?;
+        let (_, i) = self.infeasible.pop()?;
         Some(self.points[i])
     }
 }
@@ -370,7 +381,7 @@ mod tests {
                 let kinematic = ranking.pending.len();
                 let starts = distinct_starts(None, ranking.by_ref());
                 assert_eq!(starts, distinct_starts(None, sorted.into_iter()));
-                if ranking.infeasible.is_none() {
+                if !ranking.feasible_taken {
                     // (the points whose kinematics hold, not all of them)
                     assert!(ranking.screens <= kinematic);
                     lazy_starts += usize::from(ranking.screens < kinematic);
