@@ -13,7 +13,7 @@ use crate::outcome::{Binding, Plan, PlanStatus, Setting};
 use crate::problem::{Evaluation, Problem};
 use crate::qp::QpSolver;
 use crate::request::{Explain, PlanRequest};
-use crate::solve::{screened, solve, SEARCH_GRID};
+use crate::solve::{grid_points, screened, solve, SEARCH_GRID};
 use crate::sqp::{multipliers_at, run_sqp, SqpSettings};
 
 /// Cautions about a setting's numbers that a therapist should read with them: a patient
@@ -221,7 +221,6 @@ fn explain_binding(
 /// Why no setting in the box works, and the nearest one that would, in words, from the search
 /// grid over the box and `best`, the solver's least-violating end.
 pub fn infeasibility(problem: &Problem, best: &Evaluation, bounds: &Bounds) -> PlanStatus {
-    let screened = screened(problem, bounds, SEARCH_GRID, &mut CycleAnalysis::default());
     // the limit named is the one whose least value over the grid and `best` is furthest past
     // it: a limit that holds at `best` cannot be, and needs no search (most hold there; one
     // without a value there is searched); the total violation is searched only if no limit is
@@ -230,7 +229,12 @@ pub fn infeasibility(problem: &Problem, best: &Evaluation, bounds: &Bounds) -> P
         .filter(|&j| !(best.closes() && best.constraints[j].g() <= 0.0))
         .map(Some)
         .collect();
-    let mut grid = needed_in_full(problem, &screened, &past_at_best);
+    let kinematic = past_at_best
+        .iter()
+        .all(|k| k.is_some_and(|j| !matches!(best.constraints[j].limit, Limit::Peak(_))));
+    let mut scratch = CycleAnalysis::default();
+    let screens = closing_screens(problem, bounds, kinematic, &mut scratch);
+    let mut grid = needed_in_full(problem, &screens, &past_at_best);
     let (n, d) = (bounds.n, bounds.distance_mm);
     let setting = format!(
         "n in [{:.1}, {:.1}] deg and distance in [{:.0}, {:.0}] mm",
@@ -251,7 +255,12 @@ pub fn infeasibility(problem: &Problem, best: &Evaluation, bounds: &Bounds) -> P
         !c.is_empty() && furthest_past(&c).is_none()
     };
     if nothing_past {
-        grid.extend(needed_in_full(problem, &screened, &[None]));
+        // (the total violation reads every limit)
+        let whole = match kinematic {
+            true => closing_screens(problem, bounds, false, &mut scratch),
+            false => screens,
+        };
+        grid.extend(needed_in_full(problem, &whole, &[None]));
     }
     let closing = closing(&grid, best);
     let (limit, sentence) = if closing.is_empty() {
@@ -297,6 +306,26 @@ pub fn infeasibility(problem: &Problem, best: &Evaluation, bounds: &Bounds) -> P
         limit,
         sentence: format!("{sentence}{nearest_words}"),
         nearest,
+    }
+}
+
+/// The search grid's screens that close, in grid order, as [`needed_in_full`] reads them: if
+/// `kinematic`, only the limits that need no dynamics are read, and the kinematic screens
+/// ([`Problem::screen_kinematics`]) give their values at a fraction of a screen's cost.
+fn closing_screens(
+    problem: &Problem,
+    bounds: &Bounds,
+    kinematic: bool,
+    scratch: &mut CycleAnalysis,
+) -> Vec<Evaluation> {
+    if kinematic {
+        grid_points(bounds, SEARCH_GRID)
+            .filter_map(|x| problem.screen_kinematics(x, scratch))
+            .collect()
+    } else {
+        let mut grid = screened(problem, bounds, SEARCH_GRID, scratch);
+        grid.retain(Evaluation::closes);
+        grid
     }
 }
 
@@ -440,6 +469,34 @@ mod tests {
         assert!(!binds(cap - 0.1, &multipliers));
         multipliers[m + 1] = 0.0;
         assert!(!binds(cap - 8e-6, &multipliers));
+    }
+
+    #[test]
+    fn the_kinematic_screens_are_the_screens_where_they_close_with_the_same_kinematic_limits() {
+        // what lets `infeasibility` search the kinematic limits over the kinematic screens:
+        // the same points close, with those limits' values to the bit
+        let mut compared = 0;
+        for height_cm in [150.0, 165.0, 175.0, 190.0, 200.0] {
+            let mut p = PlanParams::default();
+            p.subject.height_cm = height_cm;
+            let req = p.build().expect("valid");
+            let (problem, bounds) = (Problem::new(&req), Bounds::of(&req));
+            let mut scratch = CycleAnalysis::default();
+            let kinematic = closing_screens(&problem, &bounds, true, &mut scratch);
+            let whole = closing_screens(&problem, &bounds, false, &mut scratch);
+            assert_eq!(kinematic.len(), whole.len(), "{height_cm} cm");
+            for (k, w) in kinematic.iter().zip(&whole) {
+                assert_eq!(k.x.map(f64::to_bits), w.x.map(f64::to_bits));
+                for (a, b) in k.constraints.iter().zip(&w.constraints) {
+                    assert_eq!(a.limit, b.limit);
+                    if !matches!(a.limit, Limit::Peak(_)) {
+                        assert_eq!(a.value.to_bits(), b.value.to_bits(), "{:?}", a.limit);
+                        compared += 1;
+                    }
+                }
+            }
+        }
+        assert!(compared > 100, "{compared} values compared");
     }
 
     #[test]
