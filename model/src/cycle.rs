@@ -7,7 +7,7 @@
 use crate::error::{ClosureFailure, ModelError, Result};
 use crate::input_range::{AMPLITUDE_DEG, PERIOD_S};
 use crate::kinematics::{
-    close_loop, close_loop_angled, close_loops, joint_motion, segment_derivatives, unit,
+    close_loop, close_loop_angled, close_loops, closes_at, joint_motion, segment_derivatives, unit,
     InputMotion, JointMotion, Linkage, LoopInput, Pose, SegmentDerivatives,
 };
 use nalgebra::Vector2;
@@ -189,12 +189,7 @@ pub fn simulate_into(link: &Linkage, cycle: &Cycle, out: &mut Vec<Sample>) -> Re
                 (s, c) = (TAU * k as f64 / cycle.steps as f64).sin_cos();
             }
             let t = cycle.time(k);
-            motions[l] = cycle.input_from(link, t, s, c);
-            inputs[l] = LoopInput {
-                thigh: motions[l].thigh[0],
-                crank: motions[l].crank[0],
-                e_crank: crank_direction(link, (s, c), e_phase),
-            };
+            (motions[l], inputs[l]) = point_input(link, cycle, t, (s, c), e_phase);
             slot.t_s = t;
             (s, c) = (s * cd + c * sd, c * cd - s * sd);
         }
@@ -208,6 +203,41 @@ pub fn simulate_into(link: &Linkage, cycle: &Cycle, out: &mut Vec<Sample>) -> Re
         }
     }
     Ok(())
+}
+
+/// The input motion and the loop's input at time `t` of the cycle, given (sin ωt, cos ωt) and
+/// e(φ₀).
+#[inline(always)]
+fn point_input(
+    link: &Linkage,
+    cycle: &Cycle,
+    t: f64,
+    (s, c): (f64, f64),
+    e_phase: Vector2<f64>,
+) -> (InputMotion, LoopInput) {
+    let motion = cycle.input_from(link, t, s, c);
+    let input = LoopInput {
+        thigh: motion.thigh[0],
+        crank: motion.crank[0],
+        e_crank: crank_direction(link, (s, c), e_phase),
+    };
+    (motion, input)
+}
+
+/// Whether the loop closes at the cycle's first point, t = 0 (the thigh at its mean angle,
+/// whatever the amplitude, and the crank at its phase): [`simulate_into`] fails there exactly
+/// when this is false (the same input, sin/cos ω·0 being exactly (0, 1)). Most settings whose
+/// loop fails, fail there: a caller that needs only whether the cycle closes rejects them
+/// without simulating.
+pub fn closes_at_start(link: &Linkage, cycle: &Cycle) -> bool {
+    let (_, input) = point_input(
+        link,
+        cycle,
+        cycle.time(0),
+        (0.0, 1.0),
+        unit(link.crank_phase),
+    );
+    closes_at(link, &input)
 }
 
 /// Points whose loops [`simulate_into`] closes together.
@@ -496,9 +526,50 @@ mod tests {
             }
         }
     }
-    use crate::device::Device;
+    use crate::device::{CrankDirection, Device};
     use crate::kinematics::{HIP, KNEE};
     use crate::subject::Subject;
+
+    #[test]
+    fn a_cycle_fails_at_its_start_exactly_where_closes_at_start_says() {
+        // over distances, crank heights, phases and both directions, and amplitudes (the start
+        // is the same for every one): simulate_into fails at t = 0 exactly where the check
+        // says the start does not close
+        let mut seen = [0; 2];
+        for phase_deg in [0.0_f64, 37.0, 180.0, 291.5] {
+            for direction in [CrankDirection::Ccw, CrankDirection::Cw] {
+                for height_mm in [0.0, 150.0, 420.0] {
+                    for d_mm in (150..=1250).step_by(7) {
+                        let device = Device {
+                            distance_m: d_mm as f64 / 1000.0,
+                            crank_height_m: height_mm / 1000.0,
+                            crank_phase_rad: phase_deg.to_radians(),
+                            direction,
+                            ..Device::reference()
+                        };
+                        let link = Linkage::new(&Subject::reference(), &device);
+                        for (n_deg, samples) in [(1.0, 10), (7.0, 50), (20.0, 101)] {
+                            let cycle = CycleParams {
+                                n_deg,
+                                samples,
+                                ..CycleParams::default()
+                            }
+                            .build()
+                            .unwrap();
+                            let fails_at_start = matches!(
+                                simulate(&link, &cycle),
+                                Err(ModelError::Closure(f)) if f.t_s == 0.0
+                            );
+                            let closes = closes_at_start(&link, &cycle);
+                            assert_eq!(closes, !fails_at_start, "{d_mm} mm, {phase_deg} deg");
+                            seen[usize::from(closes)] += 1;
+                        }
+                    }
+                }
+            }
+        }
+        assert!(seen[0] > 100 && seen[1] > 100, "{seen:?}");
+    }
 
     #[test]
     fn fifty_steps_give_51_points_and_the_article_hip_range() {

@@ -275,6 +275,14 @@ pub struct LoopInput {
     pub e_crank: Vector2<f64>,
 }
 
+/// Whether the loop closes at `input`: [`close_loops`]' verdict there (the same arithmetic,
+/// without closing it).
+pub fn closes_at(link: &Linkage, input: &LoopInput) -> bool {
+    let e1 = unit(input.thigh);
+    let (_, _, _, l2) = knee_pedal(link, V::from(e1), V::from(input.e_crank));
+    closes(link, l2)
+}
+
 /// [`close_loop_with`] at each input into the matching slot of `out`, with e(θ₁) computed from
 /// θ₁: four points at a time on four-lane arithmetic, the last `len % 4` one by one through
 /// the scalar path.

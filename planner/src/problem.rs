@@ -25,7 +25,7 @@
 
 use rehabplan_fits::{Feature, Joint, PatientFeatures, Prediction};
 use rehabplan_model::cycle::{
-    refined_extremes, sample_at, sampled_extremes, simulate_into, Ranges,
+    closes_at_start, refined_extremes, sample_at, sampled_extremes, simulate_into, Ranges,
 };
 use rehabplan_model::dynamics::DynamicModel;
 use rehabplan_model::kinematics::{Linkage, ANKLE, KNEE};
@@ -383,6 +383,10 @@ impl<'a> Problem<'a> {
         let device = self.req.device.at_distance(x[1] / 1000.0);
         let link = Linkage::new(&self.req.subject, &device);
         let cycle = self.cycle(x[0], SCREEN_SAMPLES)?;
+        // (most settings whose loop fails, fail at the start: then nothing is simulated)
+        if !closes_at_start(&link, &cycle) {
+            return None;
+        }
         simulate_into(&link, &cycle, &mut scratch.samples).ok()?;
         let ranges = sampled_extremes(&scratch.samples).ranges;
         Some((ranges, closure_margin::sampled(&link, &scratch.samples).0))
