@@ -13,8 +13,7 @@
 //! for the limits that no step in the trust region can mend (positive semidefinite; 0 while
 //! every limit can be met). A step is taken when the
 //! merit φ = F + μ·Σmax(0, ĝ) falls by at least a tenth of what the QP predicted, after a
-//! second-order correction when the step from an iterate that keeps every limit was spoiled by
-//! a limit it breaks (its curvature); the trust region
+//! second-order correction when the step was spoiled by a limit's curvature; the trust region
 //! halves on a poor step and doubles on a good one that reached its edge. Stopping rules
 //! (converged): the predicted merit decrease falls below 1e-8·(1 + φ), the step below 1e-7,
 //! the trust region below 1e-6, or the merit fell by less than 1e-7·(1 + φ) over the last five
@@ -531,12 +530,9 @@ pub fn run_sqp(
         let at = |p: &[f64]| to_x([0, 1].map(|k| (u[k] + p[k]).clamp(lo[k], hi[k])));
         let mut trial = problem.evaluate_near_limits(at(&z), scratch);
         let mut phi_trial = merit(&trial, mu);
-        // second-order correction: the constraints as they are at the trial point, so that a
-        // step along a curved limit is not rejected for its curvature (Maratos). Only from an
-        // iterate that keeps every limit to a trial that breaks one: on the 1,000-patient
-        // cohort no other correction (1,462 of 1,870) saved a step
-        let spoiled = e.violation() <= 0.0 && trial.violation() > 0.0;
-        if (phi - phi_trial) / pred <= 0.1 && trial.closes() && spoiled {
+        if (phi - phi_trial) / pred <= 0.1 && trial.closes() {
+            // second-order correction: the constraints as they are at the trial point, so
+            // that a step along a curved limit is not rejected for its curvature (Maratos)
             let mut soc = lin.clone();
             for (j, c) in trial.constraints.iter().enumerate() {
                 if c.value.is_finite() {
