@@ -225,8 +225,9 @@ fn point_input(
 }
 
 /// Whether the loop closes at the cycle's first point, t = 0 (the thigh at its mean angle,
-/// whatever the amplitude, and the crank at its phase): [`simulate_into`] fails there exactly
-/// when this is false (the same input, sin/cos ω·0 being exactly (0, 1)). Most settings whose
+/// whatever the amplitude, and the crank at its phase): for a cycle that [`CycleParams::build`]
+/// accepts, [`simulate_into`] fails there exactly when this is false (the same input, sin/cos
+/// ω·0 being exactly (0, 1)). Most settings whose
 /// loop fails, fail there: a caller that needs only whether the cycle closes rejects them
 /// without simulating.
 pub fn closes_at_start(link: &Linkage, cycle: &Cycle) -> bool {
@@ -548,7 +549,8 @@ mod tests {
                             ..Device::reference()
                         };
                         let link = Linkage::new(&Subject::reference(), &device);
-                        for (n_deg, samples) in [(1.0, 10), (7.0, 50), (20.0, 101)] {
+                        // (2 steps: the first point on close_loops' scalar path)
+                        for (n_deg, samples) in [(1.0, 10), (7.0, 50), (20.0, 101), (3.0, 2)] {
                             let cycle = CycleParams {
                                 n_deg,
                                 samples,

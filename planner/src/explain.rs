@@ -229,9 +229,11 @@ pub fn infeasibility(problem: &Problem, best: &Evaluation, bounds: &Bounds) -> P
         .filter(|&j| !(best.closes() && best.constraints[j].g() <= 0.0))
         .map(Some)
         .collect();
-    let kinematic = past_at_best
-        .iter()
-        .all(|k| k.is_some_and(|j| !matches!(best.constraints[j].limit, Limit::Peak(_))));
+    // (with none past at `best`, the total violation is searched: the whole screens)
+    let kinematic = !past_at_best.is_empty()
+        && past_at_best
+            .iter()
+            .all(|k| k.is_some_and(|j| !matches!(best.constraints[j].limit, Limit::Peak(_))));
     let mut scratch = CycleAnalysis::default();
     let screens = closing_screens(problem, bounds, kinematic, &mut scratch);
     let mut grid = needed_in_full(problem, &screens, &past_at_best);
