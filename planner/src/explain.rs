@@ -258,9 +258,10 @@ pub fn infeasibility(problem: &Problem, best: &Evaluation, bounds: &Bounds) -> P
     };
     if nothing_past {
         // (the total violation reads every limit)
-        let whole = match kinematic {
-            true => closing_screens(problem, bounds, false, &mut scratch),
-            false => screens,
+        let whole = if kinematic {
+            closing_screens(problem, bounds, false, &mut scratch)
+        } else {
+            screens
         };
         grid.extend(needed_in_full(problem, &whole, &[None]));
     }
